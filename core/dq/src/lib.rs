@@ -1,0 +1,9 @@
+#![doc = include_str!("../README.md")]
+
+mod dual_quaternion;
+mod quaternion;
+mod unit;
+
+pub use dual_quaternion::{DualQuaternion, Matrix8, Vector8, c8};
+pub use quaternion::{Quaternion, c4, cross};
+pub use unit::{NotUnit, UnitDualQuaternion};
