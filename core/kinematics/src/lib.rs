@@ -1,0 +1,51 @@
+#![doc = include_str!("../README.md")]
+
+mod chain;
+mod error;
+mod jacobian;
+mod manipulability;
+mod robot_file;
+mod urdf;
+
+use std::path::Path;
+
+pub use chain::{DEFAULT_RESOLUTION, Joint, JointKind, JointLimits, SerialChain};
+pub use error::{Error, Result};
+pub use jacobian::{
+    Matrix8xX, frame_invariant_jacobian, frame_invariant_jacobian_into, rotation_jacobian,
+    translation_jacobian, translation_jacobian_into,
+};
+pub use manipulability::Manipulability;
+pub use robot_file::{load_robot_file, parse_robot_file};
+pub use urdf::{load_urdf, parse_urdf};
+
+/// Loads a robot model by its file name: a `.urdf` (or `.xml`) file with the
+/// optional `base`/`tip` links, or a trocar robot file (`.toml`, see
+/// `docs/robot-files.md`), which names its own links.
+///
+/// # Errors
+/// The errors of [`load_urdf`] or [`load_robot_file`]; a robot file with
+/// `base`/`tip` given from outside is refused with [`Error::RobotFile`]
+/// unless it is a URDF robot, because a DH chain has no links to name.
+pub fn load_robot(path: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialChain> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("urdf" | "xml") => load_urdf(path, base, tip),
+        _ => {
+            if base.is_some() || tip.is_some() {
+                return Err(Error::RobotFile {
+                    path: path.to_path_buf(),
+                    line: 1,
+                    column: 1,
+                    message: "--base/--tip pick links of a URDF; a trocar robot file sets \
+                              `base_link`/`tip_link` itself"
+                        .into(),
+                });
+            }
+            load_robot_file(path)
+        }
+    }
+}

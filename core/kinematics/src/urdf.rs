@@ -1,0 +1,199 @@
+//! Serial chains from URDF files (through `urdf-rs`).
+//!
+//! The chain is the path from a base link to a tip link. Fixed joints on it
+//! are folded into the next movable joint (or into the effector frame);
+//! revolute, continuous and prismatic joints with any axis become joints,
+//! with their `<origin>` (xyz, rpy) and `<limit>`. The chain's base frame is
+//! the base link's frame and its effector frame is the tip link's frame.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use trocar_dq::{Quaternion, UnitDualQuaternion};
+
+use crate::chain::{DEFAULT_RESOLUTION, Joint, JointKind, JointLimits, SerialChain};
+use crate::{Error, Result};
+
+fn origin(o: &urdf_rs::Pose) -> UnitDualQuaternion {
+    let r = Quaternion::from_rpy(o.rpy[0], o.rpy[1], o.rpy[2]);
+    UnitDualQuaternion::from_rotation_translation(r, *o.xyz)
+}
+
+fn list(names: &[&str]) -> String {
+    let mut v: Vec<&str> = names.to_vec();
+    v.sort_unstable();
+    v.join(", ")
+}
+
+/// Reads the URDF at `path` and builds the chain from `base` to `tip`.
+///
+/// Without `base`, the URDF's root link is used; without `tip`, the one leaf
+/// link below the base (a branched tree, such as a hand with two fingers,
+/// needs `tip` to say which branch).
+///
+/// # Errors
+/// [`Error::Io`], [`Error::UrdfParse`], [`Error::UrdfUnknownLink`],
+/// [`Error::UrdfNoPath`], [`Error::UrdfAmbiguous`], [`Error::UrdfJointType`],
+/// and [`Error::InvalidJoint`] for a zero axis or upside-down limits.
+pub fn load_urdf(path: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialChain> {
+    let src = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_urdf(path, &src, base, tip)
+}
+
+/// [`load_urdf`] from the URDF's text; `path` names it in errors.
+///
+/// # Errors
+/// As [`load_urdf`], except [`Error::Io`].
+pub fn parse_urdf(path: &Path, src: &str, base: Option<&str>, tip: Option<&str>) -> Result<SerialChain> {
+    let robot = urdf_rs::read_from_string(src).map_err(|e| Error::UrdfParse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    let by_child: HashMap<&str, &urdf_rs::Joint> =
+        robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+    let mut children: HashMap<&str, Vec<&str>> = HashMap::new();
+    for j in &robot.joints {
+        children.entry(j.parent.link.as_str()).or_default().push(j.child.link.as_str());
+    }
+    let known = |l: &str| -> Result<()> {
+        if links.contains(&l) {
+            Ok(())
+        } else {
+            Err(Error::UrdfUnknownLink {
+                path: path.to_path_buf(),
+                link: l.to_string(),
+                known: list(&links),
+            })
+        }
+    };
+    let base: &str = match base {
+        Some(b) => {
+            known(b)?;
+            b
+        }
+        None => {
+            let roots: Vec<&str> = links.iter().copied().filter(|l| !by_child.contains_key(l)).collect();
+            match roots.as_slice() {
+                [r] => r,
+                _ => {
+                    return Err(Error::UrdfAmbiguous {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "the URDF has {} root links ({}); name the base link (--base LINK / base_link)",
+                            roots.len(),
+                            list(&roots)
+                        ),
+                    });
+                }
+            }
+        }
+    };
+    let tip: &str = match tip {
+        Some(t) => {
+            known(t)?;
+            t
+        }
+        None => {
+            let mut leaves = Vec::new();
+            let mut stack = vec![base];
+            while let Some(l) = stack.pop() {
+                match children.get(l) {
+                    Some(c) if !c.is_empty() => stack.extend(c.iter().copied()),
+                    _ => leaves.push(l),
+                }
+            }
+            match leaves.as_slice() {
+                [t] => t,
+                _ => {
+                    return Err(Error::UrdfAmbiguous {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "the tree below `{base}` branches into {} tips ({}); name the tip link (--tip LINK / tip_link)",
+                            leaves.len(),
+                            list(&leaves)
+                        ),
+                    });
+                }
+            }
+        }
+    };
+    // Walk up from the tip to the base.
+    let mut path_joints = Vec::new();
+    let mut link = tip;
+    while link != base {
+        match by_child.get(link) {
+            Some(j) => {
+                path_joints.push(*j);
+                link = j.parent.link.as_str();
+            }
+            None => {
+                return Err(Error::UrdfNoPath {
+                    path: path.to_path_buf(),
+                    base: base.to_string(),
+                    tip: tip.to_string(),
+                });
+            }
+        }
+    }
+    path_joints.reverse();
+
+    let mut joints = Vec::new();
+    let mut pending = UnitDualQuaternion::IDENTITY;
+    for j in path_joints {
+        let o = origin(&j.origin);
+        let kind = match j.joint_type {
+            urdf_rs::JointType::Fixed => {
+                pending = pending * o;
+                continue;
+            }
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+            urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+            ref other => {
+                return Err(Error::UrdfJointType {
+                    path: path.to_path_buf(),
+                    joint: j.name.clone(),
+                    kind: format!("{other:?}").to_lowercase(),
+                });
+            }
+        };
+        let continuous = j.joint_type == urdf_rs::JointType::Continuous;
+        let l = &j.limit;
+        // URDF requires `velocity`; a zero or missing value means "not given".
+        let velocity = if l.velocity > 0.0 { l.velocity } else { f64::INFINITY };
+        let limits = if continuous {
+            JointLimits {
+                velocity,
+                ..JointLimits::NONE
+            }
+        } else {
+            JointLimits {
+                lower: l.lower,
+                upper: l.upper,
+                velocity,
+            }
+        };
+        joints.push(Joint {
+            name: j.name.clone(),
+            kind,
+            axis: *j.axis.xyz,
+            before: pending * o,
+            after: UnitDualQuaternion::IDENTITY,
+            limits,
+            resolution: DEFAULT_RESOLUTION,
+        });
+        pending = UnitDualQuaternion::IDENTITY;
+    }
+    let chain = SerialChain::new(robot.name.clone(), joints).map_err(|e| match e {
+        Error::EmptyChain => Error::UrdfNoJoints {
+            path: path.to_path_buf(),
+            base: base.to_string(),
+            tip: tip.to_string(),
+        },
+        other => other,
+    })?;
+    Ok(chain.with_effector(pending))
+}
