@@ -1,6 +1,11 @@
 //! trocar's FKM, intermediate frames and pose Jacobian against DQ Robotics
 //! (PyPI `dqrobotics`), at 100+ random configurations of each robot DQ
 //! Robotics can describe: agreement to 1e-12.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -36,7 +41,11 @@ fn crosscheck(robot: &str) {
         let pose = floats(&r["pose"]);
         for (k, v) in x.to_array().iter().enumerate() {
             worst = worst.max((v - pose[k]).abs());
-            assert!((v - pose[k]).abs() < TOL, "{robot} q={q:?}: pose[{k}] {v} vs DQ Robotics {}", pose[k]);
+            assert!(
+                (v - pose[k]).abs() < TOL,
+                "{robot} q={q:?}: pose[{k}] {v} vs DQ Robotics {}",
+                pose[k]
+            );
         }
         let frames = chain.link_frames(q).expect("n values");
         for (i, f) in r["frames"].as_array().expect("frames").iter().enumerate() {
@@ -44,7 +53,11 @@ fn crosscheck(robot: &str) {
             // DQ Robotics adds the effector to the last frame only.
             let ours = if i + 1 == n { x } else { frames[i] };
             for (k, v) in ours.to_array().iter().enumerate() {
-                assert!((v - theirs[k]).abs() < TOL, "{robot} q={q:?}: frame {i}[{k}] {v} vs {}", theirs[k]);
+                assert!(
+                    (v - theirs[k]).abs() < TOL,
+                    "{robot} q={q:?}: frame {i}[{k}] {v} vs {}",
+                    theirs[k]
+                );
             }
         }
         let rows = r["jacobian"].as_array().expect("jacobian");
@@ -54,11 +67,18 @@ fn crosscheck(robot: &str) {
             assert_eq!(theirs.len(), n);
             for (c, v) in theirs.iter().enumerate() {
                 worst = worst.max((j[(row, c)] - v).abs());
-                assert!((j[(row, c)] - v).abs() < TOL, "{robot} q={q:?}: J[{row},{c}] {} vs {v}", j[(row, c)]);
+                assert!(
+                    (j[(row, c)] - v).abs() < TOL,
+                    "{robot} q={q:?}: J[{row},{c}] {} vs {v}",
+                    j[(row, c)]
+                );
             }
         }
     }
-    println!("{robot}: {} configurations, largest difference {worst:e}", configurations.len());
+    println!(
+        "{robot}: {} configurations, largest difference {worst:e}",
+        configurations.len()
+    );
 }
 
 #[test]

@@ -1,5 +1,10 @@
 //! The Panda URDF through trocar against Pinocchio (PyPI `pin`): placement
 //! of the hand frame and its Jacobian, agreement to 1e-10.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -33,12 +38,20 @@ fn crosscheck(tip: &str) {
     let mut worst = 0.0f64;
     let mut check = |what: String, ours: f64, theirs: f64| {
         worst = worst.max((ours - theirs).abs());
-        assert!((ours - theirs).abs() < TOL, "{tip}: {what}: trocar {ours} vs Pinocchio {theirs}");
+        assert!(
+            (ours - theirs).abs() < TOL,
+            "{tip}: {what}: trocar {ours} vs Pinocchio {theirs}"
+        );
     };
     for (q, r) in configurations.iter().zip(results) {
         let (x, j) = chain.pose_jacobian(q).expect("n values");
         let m = x.to_homogeneous();
-        for (row, v) in r["rotation"].as_array().expect("rotation").iter().enumerate() {
+        for (row, v) in r["rotation"]
+            .as_array()
+            .expect("rotation")
+            .iter()
+            .enumerate()
+        {
             for (c, theirs) in floats(v).iter().enumerate() {
                 check(format!("q={q:?} R[{row},{c}]"), m[(row, c)], *theirs);
             }
@@ -61,7 +74,10 @@ fn crosscheck(tip: &str) {
             }
         }
     }
-    println!("panda.urdf → {tip}: {} configurations, largest difference {worst:e}", configurations.len());
+    println!(
+        "panda.urdf → {tip}: {} configurations, largest difference {worst:e}",
+        configurations.len()
+    );
 }
 
 #[test]

@@ -1,6 +1,10 @@
 //! Helpers shared by the integration tests: where the repository's files
 //! are, and how to ask a Python reference implementation for numbers.
-#![allow(clippy::missing_panics_doc, reason = "test support: a panic is a failed test")]
+#![allow(
+    clippy::missing_panics_doc,
+    clippy::expect_used,
+    reason = "test support: a panic is a failed test"
+)]
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -37,7 +41,12 @@ pub fn run_python(script: &str, input: &serde_json::Value) -> serde_json::Value 
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {} ({e}); install Python 3 or set TROCAR_PYTHON", python()));
+        .unwrap_or_else(|e| {
+            panic!(
+                "cannot start {} ({e}); install Python 3 or set TROCAR_PYTHON",
+                python()
+            )
+        });
     child
         .stdin
         .take()

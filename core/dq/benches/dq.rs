@@ -1,4 +1,9 @@
 //! Cost of the basic dual quaternion operations.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -14,9 +19,13 @@ fn bench(c: &mut Criterion) {
         Quaternion::from_axis_angle([-0.5, 0.1, 0.2], -1.3),
         [0.3, 0.2, -0.1],
     );
-    c.bench_function("dq_product", |bench| bench.iter(|| black_box(a) * black_box(b)));
+    c.bench_function("dq_product", |bench| {
+        bench.iter(|| black_box(a) * black_box(b))
+    });
     c.bench_function("dq_log", |bench| bench.iter(|| black_box(a).log()));
-    c.bench_function("dq_pow", |bench| bench.iter(|| black_box(a).pow(black_box(0.1))));
+    c.bench_function("dq_pow", |bench| {
+        bench.iter(|| black_box(a).pow(black_box(0.1)))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -118,7 +118,10 @@ impl DualQuaternion {
             return Self::ZERO;
         }
         let b = self.p.dot(&self.d) / a;
-        Self::new(Quaternion::new(a, 0.0, 0.0, 0.0), Quaternion::new(b, 0.0, 0.0, 0.0))
+        Self::new(
+            Quaternion::new(a, 0.0, 0.0, 0.0),
+            Quaternion::new(b, 0.0, 0.0, 0.0),
+        )
     }
 
     /// `h ‖h‖⁻¹`, the closest unit dual quaternion in the dual-number sense;
@@ -126,7 +129,7 @@ impl DualQuaternion {
     #[must_use]
     pub fn try_normalize(&self) -> Option<UnitDualQuaternion> {
         let a = self.p.norm();
-        if !(a > 0.0 && a.is_finite()) || !self.d.is_finite() {
+        if !(a > 0.0 && a.is_finite() && self.d.is_finite()) {
             return None;
         }
         let b = self.p.dot(&self.d) / a;
@@ -142,7 +145,7 @@ impl DualQuaternion {
     #[must_use]
     pub fn try_inverse(&self) -> Option<Self> {
         let s0 = self.p.norm_squared();
-        if !(s0 > 0.0 && s0.is_finite()) || !self.d.is_finite() {
+        if !(s0 > 0.0 && s0.is_finite() && self.d.is_finite()) {
             return None;
         }
         let s1 = 2.0 * self.p.dot(&self.d);

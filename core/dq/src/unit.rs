@@ -65,7 +65,8 @@ impl UnitDualQuaternion {
             primary_norm_error: h.p.norm() - 1.0,
             orthogonality_error: h.p.dot(&h.d),
         };
-        if e.primary_norm_error.abs() <= tol && e.orthogonality_error.abs() <= tol && h.is_finite() {
+        if e.primary_norm_error.abs() <= tol && e.orthogonality_error.abs() <= tol && h.is_finite()
+        {
             Ok(Self(h))
         } else {
             Err(e)
@@ -82,7 +83,9 @@ impl UnitDualQuaternion {
     /// identity).
     #[must_use]
     pub fn from_rotation(r: Quaternion) -> Self {
-        Self(DualQuaternion::from(r.try_normalize().unwrap_or(Quaternion::ONE)))
+        Self(DualQuaternion::from(
+            r.try_normalize().unwrap_or(Quaternion::ONE),
+        ))
     }
 
     /// The pure translation `1 + ½ ε t`, `t` in metres.

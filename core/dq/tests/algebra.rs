@@ -1,4 +1,9 @@
 //! Property tests of the algebra identities of the thesis appendix I.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 
 use proptest::prelude::*;
 use trocar_dq::{DualQuaternion, Quaternion, UnitDualQuaternion, c4, c8};
@@ -22,7 +27,10 @@ fn pose() -> impl Strategy<Value = UnitDualQuaternion> {
             a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > 1e-4
         })
         .prop_map(|(axis, angle, t)| {
-            UnitDualQuaternion::from_rotation_translation(Quaternion::from_axis_angle(axis, angle), t)
+            UnitDualQuaternion::from_rotation_translation(
+                Quaternion::from_axis_angle(axis, angle),
+                t,
+            )
         })
 }
 

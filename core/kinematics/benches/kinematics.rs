@@ -1,4 +1,9 @@
 //! FKM + pose Jacobian of the shipped 7-DOF robots (issue goal: ≤ 0.35 µs).
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 #![allow(missing_docs)]
 
 use std::hint::black_box;
@@ -14,9 +19,19 @@ fn robots_dir() -> PathBuf {
 fn bench(c: &mut Criterion) {
     let cases = [
         ("lwa3 (DH)", "schunk-lwa3.toml", None, None),
-        ("lwa3-endoscope (DH)", "schunk-lwa3-endoscope.toml", None, None),
+        (
+            "lwa3-endoscope (DH)",
+            "schunk-lwa3-endoscope.toml",
+            None,
+            None,
+        ),
         ("panda (MDH)", "franka-panda.toml", None, None),
-        ("panda (URDF)", "panda/panda.urdf", Some("panda_link0"), Some("panda_hand")),
+        (
+            "panda (URDF)",
+            "panda/panda.urdf",
+            Some("panda_link0"),
+            Some("panda_hand"),
+        ),
     ];
     let q = [0.3, -0.5, 0.7, -1.2, 0.4, 1.1, -0.6];
     for (label, file, base, tip) in cases {
@@ -26,9 +41,15 @@ fn bench(c: &mut Criterion) {
         };
         let mut jac = Matrix8xX::zeros(chain.dof());
         c.bench_function(&format!("fkm+pose_jacobian {label}"), |b| {
-            b.iter(|| chain.pose_jacobian_into(black_box(&q), &mut jac).map(|x| black_box(x)))
+            b.iter(|| {
+                chain
+                    .pose_jacobian_into(black_box(&q), &mut jac)
+                    .map(black_box)
+            })
         });
-        c.bench_function(&format!("fkm {label}"), |b| b.iter(|| chain.fkm(black_box(&q))));
+        c.bench_function(&format!("fkm {label}"), |b| {
+            b.iter(|| chain.fkm(black_box(&q)))
+        });
     }
 }
 

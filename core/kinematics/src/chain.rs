@@ -125,12 +125,18 @@ impl SerialChain {
                 ));
             }
             if l.velocity.is_nan() || l.velocity <= 0.0 {
-                return Err(invalid(j, format!("velocity limit {} must be > 0", l.velocity)));
+                return Err(invalid(
+                    j,
+                    format!("velocity limit {} must be > 0", l.velocity),
+                ));
             }
             if !(j.resolution.is_finite() && j.resolution > 0.0) {
                 return Err(invalid(
                     j,
-                    format!("encoder resolution {} must be a positive number", j.resolution),
+                    format!(
+                        "encoder resolution {} must be a positive number",
+                        j.resolution
+                    ),
                 ));
             }
         }

@@ -177,7 +177,11 @@ pub fn translation_jacobian(jac: &Matrix8xX, x: &UnitDualQuaternion) -> Matrix4x
 
 /// [`translation_jacobian`] into a caller-owned 4×n matrix with as many
 /// columns as `jac`. Extra or missing columns are left alone.
-pub fn translation_jacobian_into(jac: &Matrix8xX, x: &UnitDualQuaternion, out: &mut Matrix4xX<f64>) {
+pub fn translation_jacobian_into(
+    jac: &Matrix8xX,
+    x: &UnitDualQuaternion,
+    out: &mut Matrix4xX<f64>,
+) {
     let pc = x.p.conjugate();
     let d = x.d;
     for (i, c) in jac.column_iter().enumerate().take(out.ncols()) {
@@ -201,7 +205,11 @@ pub fn frame_invariant_jacobian(jac: &Matrix8xX, xd: &UnitDualQuaternion) -> Mat
 /// [`frame_invariant_jacobian`] into a caller-owned 8×n matrix. Column `i` is
 /// `vec8(Jᵢ* x_d)`, since `H⁻(x_d) vec8(h) = vec8(h x_d)` and
 /// `C8 vec8(h) = vec8(h*)`.
-pub fn frame_invariant_jacobian_into(jac: &Matrix8xX, xd: &UnitDualQuaternion, out: &mut Matrix8xX) {
+pub fn frame_invariant_jacobian_into(
+    jac: &Matrix8xX,
+    xd: &UnitDualQuaternion,
+    out: &mut Matrix8xX,
+) {
     let xd = xd.into_inner();
     for (i, c) in jac.column_iter().enumerate().take(out.ncols()) {
         let h = DualQuaternion::from_array([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]);

@@ -38,13 +38,20 @@ impl Manipulability {
     #[must_use]
     pub fn from_singular_values(singular_values: Vec<f64>) -> Self {
         let r = singular_values.len().min(6);
-        let (first, last) = match (singular_values.first(), singular_values.get(r.wrapping_sub(1))) {
+        let (first, last) = match (
+            singular_values.first(),
+            singular_values.get(r.wrapping_sub(1)),
+        ) {
             (Some(f), Some(l)) => (*f, *l),
             _ => (0.0, 0.0),
         };
         let w_dq = singular_values.iter().take(r).product();
         let inv_kappa = if first > 0.0 { last / first } else { 0.0 };
-        let kappa = if last > 0.0 { first / last } else { f64::INFINITY };
+        let kappa = if last > 0.0 {
+            first / last
+        } else {
+            f64::INFINITY
+        };
         Self {
             singular_values,
             rank_used: r,

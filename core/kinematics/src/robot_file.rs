@@ -6,8 +6,8 @@ use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use serde::de::{self, Deserializer, Visitor};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, Visitor};
 use toml::Spanned;
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 
@@ -66,7 +66,11 @@ fn parse_num(s: &str) -> Option<f64> {
     };
     let k = num.strip_suffix("pi")?;
     let k = k.strip_suffix('*').unwrap_or(k);
-    let k = if k.is_empty() { 1.0 } else { k.parse::<f64>().ok()? };
+    let k = if k.is_empty() {
+        1.0
+    } else {
+        k.parse::<f64>().ok()?
+    };
     let mut v = k * std::f64::consts::PI;
     if let Some(d) = den {
         if d == 0.0 {
@@ -141,9 +145,15 @@ struct JointSpec {
 #[serde(deny_unknown_fields)]
 struct RobotSpec {
     name: String,
-    #[allow(dead_code, reason = "free text for people; read so that typos are caught")]
+    #[allow(
+        dead_code,
+        reason = "free text for people; read so that typos are caught"
+    )]
     description: Option<String>,
-    #[allow(dead_code, reason = "free text for people; read so that typos are caught")]
+    #[allow(
+        dead_code,
+        reason = "free text for people; read so that typos are caught"
+    )]
     source: Option<String>,
     convention: Spanned<Convention>,
     base: Option<Spanned<FrameSpec>>,
@@ -206,7 +216,8 @@ fn tx(a: f64) -> UnitDualQuaternion {
 
 fn frame(ctx: &Ctx<'_>, spec: &Spanned<FrameSpec>, what: &str) -> Result<UnitDualQuaternion> {
     let f = spec.get_ref();
-    let has_pose = f.translation.is_some() || f.rpy.is_some() || f.axis.is_some() || f.angle.is_some();
+    let has_pose =
+        f.translation.is_some() || f.rpy.is_some() || f.axis.is_some() || f.angle.is_some();
     let conflict = |m: &str| ctx.err(spec.span(), format!("[{what}]: {m}"));
     match (&f.dh, &f.mdh) {
         (Some(_), Some(_)) => return Err(conflict("give either `dh` or `mdh`, not both")),
@@ -221,7 +232,9 @@ fn frame(ctx: &Ctx<'_>, spec: &Spanned<FrameSpec>, what: &str) -> Result<UnitDua
     }
     let rotation = match (&f.rpy, &f.axis, &f.angle) {
         (Some(_), Some(_), _) | (Some(_), _, Some(_)) => {
-            return Err(conflict("give the rotation either as `rpy` or as `axis` + `angle`"));
+            return Err(conflict(
+                "give the rotation either as `rpy` or as `axis` + `angle`",
+            ));
         }
         (Some(rpy), None, None) => Quaternion::from_rpy(rpy[0].0, rpy[1].0, rpy[2].0),
         (None, Some(axis), Some(angle)) => {
@@ -239,7 +252,12 @@ fn frame(ctx: &Ctx<'_>, spec: &Spanned<FrameSpec>, what: &str) -> Result<UnitDua
     Ok(UnitDualQuaternion::from_rotation_translation(rotation, t))
 }
 
-fn joint(ctx: &Ctx<'_>, convention: Convention, i: usize, spec: &Spanned<JointSpec>) -> Result<Joint> {
+fn joint(
+    ctx: &Ctx<'_>,
+    convention: Convention,
+    i: usize,
+    spec: &Spanned<JointSpec>,
+) -> Result<Joint> {
     let j = spec.get_ref();
     let name = j.name.clone().unwrap_or_else(|| format!("joint{}", i + 1));
     let at = |m: String| ctx.err(spec.span(), format!("joints[{i}] ({name}): {m}"));
@@ -279,11 +297,9 @@ fn joint(ctx: &Ctx<'_>, convention: Convention, i: usize, spec: &Spanned<JointSp
     // Split each row into what comes before the joint's own motion and after.
     let (kind, before, after) = match (convention, j.kind) {
         // Standard DH: Rz(θ) Tz(d) Tx(a) Rx(α).
-        (Convention::Dh, JointType::Revolute) => (
-            JointKind::Revolute,
-            rz(j.theta.0),
-            dh(&row(0.0, j.d.0)),
-        ),
+        (Convention::Dh, JointType::Revolute) => {
+            (JointKind::Revolute, rz(j.theta.0), dh(&row(0.0, j.d.0)))
+        }
         (Convention::Dh, JointType::Prismatic) => (
             JointKind::Prismatic,
             rz(j.theta.0) * tz(j.d.0),
@@ -301,7 +317,9 @@ fn joint(ctx: &Ctx<'_>, convention: Convention, i: usize, spec: &Spanned<JointSp
             UnitDualQuaternion::IDENTITY,
         ),
         (Convention::Urdf, _) => {
-            return Err(at("a `urdf` robot takes its joints from the URDF; remove [[joints]]".into()));
+            return Err(at(
+                "a `urdf` robot takes its joints from the URDF; remove [[joints]]".into(),
+            ));
         }
     };
     Ok(Joint {
@@ -347,7 +365,11 @@ pub fn parse_robot_file(path: &Path, src: &str) -> Result<SerialChain> {
         }
         let dir = path.parent().unwrap_or(Path::new("."));
         let urdf_path: PathBuf = dir.join(file.get_ref());
-        urdf::load_urdf(&urdf_path, spec.base_link.as_deref(), spec.tip_link.as_deref())?
+        urdf::load_urdf(
+            &urdf_path,
+            spec.base_link.as_deref(),
+            spec.tip_link.as_deref(),
+        )?
     } else {
         if let Some(u) = &spec.urdf {
             return Err(ctx.err(u.span(), "`urdf` only goes with convention = \"urdf\""));

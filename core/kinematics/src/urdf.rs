@@ -47,17 +47,28 @@ pub fn load_urdf(path: &Path, base: Option<&str>, tip: Option<&str>) -> Result<S
 ///
 /// # Errors
 /// As [`load_urdf`], except [`Error::Io`].
-pub fn parse_urdf(path: &Path, src: &str, base: Option<&str>, tip: Option<&str>) -> Result<SerialChain> {
+pub fn parse_urdf(
+    path: &Path,
+    src: &str,
+    base: Option<&str>,
+    tip: Option<&str>,
+) -> Result<SerialChain> {
     let robot = urdf_rs::read_from_string(src).map_err(|e| Error::UrdfParse {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
     let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
-    let by_child: HashMap<&str, &urdf_rs::Joint> =
-        robot.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+    let by_child: HashMap<&str, &urdf_rs::Joint> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j))
+        .collect();
     let mut children: HashMap<&str, Vec<&str>> = HashMap::new();
     for j in &robot.joints {
-        children.entry(j.parent.link.as_str()).or_default().push(j.child.link.as_str());
+        children
+            .entry(j.parent.link.as_str())
+            .or_default()
+            .push(j.child.link.as_str());
     }
     let known = |l: &str| -> Result<()> {
         if links.contains(&l) {
@@ -76,7 +87,11 @@ pub fn parse_urdf(path: &Path, src: &str, base: Option<&str>, tip: Option<&str>)
             b
         }
         None => {
-            let roots: Vec<&str> = links.iter().copied().filter(|l| !by_child.contains_key(l)).collect();
+            let roots: Vec<&str> = links
+                .iter()
+                .copied()
+                .filter(|l| !by_child.contains_key(l))
+                .collect();
             match roots.as_slice() {
                 [r] => r,
                 _ => {
@@ -163,7 +178,11 @@ pub fn parse_urdf(path: &Path, src: &str, base: Option<&str>, tip: Option<&str>)
         let continuous = j.joint_type == urdf_rs::JointType::Continuous;
         let l = &j.limit;
         // URDF requires `velocity`; a zero or missing value means "not given".
-        let velocity = if l.velocity > 0.0 { l.velocity } else { f64::INFINITY };
+        let velocity = if l.velocity > 0.0 {
+            l.velocity
+        } else {
+            f64::INFINITY
+        };
         let limits = if continuous {
             JointLimits {
                 velocity,

@@ -1,5 +1,10 @@
 //! Every Jacobian against central finite differences of its FKM, on random
 //! configurations of every shipped robot.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 
 use std::path::PathBuf;
 
@@ -22,8 +27,14 @@ fn robots() -> Vec<(String, SerialChain)> {
         }
     }
     let urdf = dir.join("panda/panda.urdf");
-    for tip in ["panda_link8", "panda_hand", "panda_hand_tcp", "panda_leftfinger"] {
-        let chain = load_robot(&urdf, Some("panda_link0"), Some(tip)).unwrap_or_else(|e| panic!("{e}"));
+    for tip in [
+        "panda_link8",
+        "panda_hand",
+        "panda_hand_tcp",
+        "panda_leftfinger",
+    ] {
+        let chain =
+            load_robot(&urdf, Some("panda_link0"), Some(tip)).unwrap_or_else(|e| panic!("{e}"));
         out.push((format!("panda.urdf → {tip}"), chain));
     }
     assert!(out.len() >= 9, "all shipped robots found: {}", out.len());
@@ -91,15 +102,28 @@ fn jacobians_match_finite_differences_on_every_robot() {
                 let t = chain.fkm(q).expect("right length").translation();
                 [0.0, t[0], t[1], t[2]]
             };
-            assert_columns_close("J_t", &name, |r, c| jt[(r, c)], &central_difference(&q, trans));
+            assert_columns_close(
+                "J_t",
+                &name,
+                |r, c| jt[(r, c)],
+                &central_difference(&q, trans),
+            );
 
             let jr = rotation_jacobian(&j);
             let rot = |q: &[f64]| chain.fkm(q).expect("right length").rotation().to_array();
-            assert_columns_close("J_r", &name, |r, c| jr[(r, c)], &central_difference(&q, rot));
+            assert_columns_close(
+                "J_r",
+                &name,
+                |r, c| jr[(r, c)],
+                &central_difference(&q, rot),
+            );
 
             // N against d/dq vec8(x* x_d) for a random desired pose.
             let xd = UnitDualQuaternion::from_rotation_translation(
-                Quaternion::from_axis_angle([rng.random(), rng.random(), 1.0], rng.random_range(-3.0..3.0)),
+                Quaternion::from_axis_angle(
+                    [rng.random(), rng.random(), 1.0],
+                    rng.random_range(-3.0..3.0),
+                ),
                 [rng.random(), rng.random(), rng.random()],
             );
             let n = frame_invariant_jacobian(&j, &xd);
@@ -145,7 +169,10 @@ fn jacobian_rank_is_at_most_six() {
         for s in m.singular_values.iter().skip(6) {
             assert!(*s < 1e-12, "{name}: σ beyond the 6th is {s}");
         }
-        assert!(m.kappa >= 1.0 && m.inv_kappa <= 1.0 && m.inv_kappa > 0.0, "{name}: {m:?}");
+        assert!(
+            m.kappa >= 1.0 && m.inv_kappa <= 1.0 && m.inv_kappa > 0.0,
+            "{name}: {m:?}"
+        );
         assert!((m.kappa * m.inv_kappa - 1.0).abs() < 1e-12);
         let w: f64 = m.singular_values.iter().take(6).product();
         assert!((w - m.w_dq).abs() <= 1e-15 * w.abs().max(1.0));
@@ -162,7 +189,9 @@ fn lwa3_start_of_section_2_5_is_singular() {
     let (_, j) = chain.pose_jacobian(&q).expect("7 values");
     let singular = Manipulability::of(&j);
     assert!(singular.sigma_min < 1e-12, "σ6 = {}", singular.sigma_min);
-    let (_, j) = chain.pose_jacobian(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]).expect("7 values");
+    let (_, j) = chain
+        .pose_jacobian(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
+        .expect("7 values");
     let regular = Manipulability::of(&j);
     assert!(regular.sigma_min > 1e-2, "σ6 = {}", regular.sigma_min);
 }
@@ -195,11 +224,17 @@ fn preallocated_jacobian_of_wrong_width_is_refused() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../workspaces/robots");
     let chain = load_robot(&dir.join("kuka-lwr4.toml"), None, None).expect("ships");
     let mut j = Matrix8xX::zeros(6);
-    let e = chain.pose_jacobian_into(&[0.0; 7], &mut j).expect_err("6 columns for 7 joints");
+    let e = chain
+        .pose_jacobian_into(&[0.0; 7], &mut j)
+        .expect_err("6 columns for 7 joints");
     assert!(e.to_string().contains("expected 7"), "{e}");
     assert!(chain.fkm(&[0.0; 6]).is_err());
-    let e = chain.check_configuration(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]).expect_err("NaN");
+    let e = chain
+        .check_configuration(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0])
+        .expect_err("NaN");
     assert!(e.to_string().contains("lwr4_a3"), "{e}");
-    let e = chain.check_within_limits(&[0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]).expect_err("±120°");
+    let e = chain
+        .check_within_limits(&[0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .expect_err("±120°");
     assert!(e.to_string().contains("lwr4_a2"), "{e}");
 }

@@ -1,0 +1,273 @@
+//! The `trocar` binary: output formats and one clear error line on bad input.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn trocar(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_trocar"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("the binary runs")
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Runs a command that must fail and returns its one error line.
+fn error_line(args: &[&str]) -> String {
+    let out = trocar(args);
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+    assert!(
+        out.stdout.is_empty(),
+        "{args:?} printed results despite the error"
+    );
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: one error line, got {stderr}");
+    assert!(lines[0].starts_with("error: "), "{stderr}");
+    lines[0].to_string()
+}
+
+const LWA3: &str = "workspaces/robots/schunk-lwa3.toml";
+const Q0: &str = "0,0.75,0,0.75,0,1.5,0";
+
+#[test]
+fn json_output_has_the_documented_shape() {
+    let out = trocar(&["kinematics", "--robot", LWA3, "--q", Q0, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["pose"].as_array().map(Vec::len), Some(8));
+    assert_eq!(v["translation"].as_array().map(Vec::len), Some(3));
+    let j = v["jacobian"].as_array().expect("jacobian");
+    assert_eq!(j.len(), 8);
+    assert!(j.iter().all(|r| r.as_array().map(Vec::len) == Some(7)));
+    assert_eq!(v["sigma"].as_array().map(Vec::len), Some(7));
+    // The LWA3 at θ = 0 stands straight up: 0.3 + 0.328 + 0.2765 + 0.1793 m.
+    let out = trocar(&[
+        "kinematics",
+        "--robot",
+        LWA3,
+        "--q",
+        "0,0,0,0,0,0,0",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let z = v["translation"][2].as_f64().expect("number");
+    assert!((z - 1.0838).abs() < 1e-12, "z = {z}");
+}
+
+#[test]
+fn negative_joint_values_and_urdf_links() {
+    let out = trocar(&[
+        "kinematics",
+        "--robot",
+        "workspaces/robots/panda/panda.urdf",
+        "--base",
+        "panda_link0",
+        "--tip",
+        "panda_hand",
+        "--q",
+        "-0.3,0.2,0.1,-1.5,0.0,1.6,0.7",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("pose Jacobian J (8×7)"), "{stdout}");
+}
+
+#[test]
+fn syntax_error_names_file_and_line() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/syntax-error.toml",
+        "--q",
+        "0",
+    ]);
+    assert!(e.contains("syntax-error.toml:6:"), "{e}");
+}
+
+#[test]
+fn missing_field_names_file_and_line() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/missing-limit.toml",
+        "--q",
+        "0,0",
+    ]);
+    assert!(e.contains("missing-limit.toml:10:"), "{e}");
+    assert!(e.contains("upper"), "{e}");
+}
+
+#[test]
+fn unknown_joint_type_is_refused() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/unknown-joint-type.toml",
+        "--q",
+        "0,0",
+    ]);
+    assert!(e.contains("unknown-joint-type.toml:11:"), "{e}");
+    assert!(e.contains("spherical") && e.contains("revolute"), "{e}");
+}
+
+#[test]
+fn misspelt_field_and_unknown_convention_are_refused() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/misspelt-field.toml",
+        "--q",
+        "0",
+    ]);
+    assert!(
+        e.contains("misspelt-field.toml:6:") && e.contains("alhpa"),
+        "{e}"
+    );
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/unknown-convention.toml",
+        "--q",
+        "0",
+    ]);
+    assert!(
+        e.contains("unknown-convention.toml:2:") && e.contains("screw"),
+        "{e}"
+    );
+}
+
+#[test]
+fn upside_down_limits_are_refused() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/limits-upside-down.toml",
+        "--q",
+        "0",
+    ]);
+    assert!(
+        e.contains("limits-upside-down.toml:4:") && e.contains("lower"),
+        "{e}"
+    );
+}
+
+#[test]
+fn urdf_without_path_between_links() {
+    let f = "tests/fixtures/robots/two-arms.urdf";
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        f,
+        "--base",
+        "left_upper",
+        "--tip",
+        "right_hand",
+        "--q",
+        "0",
+    ]);
+    assert!(
+        e.contains("two-arms.urdf") && e.contains("no serial path"),
+        "{e}"
+    );
+    // Without --tip, the branch must be resolved by the user.
+    let e = error_line(&["kinematics", "--robot", f, "--q", "0"]);
+    assert!(
+        e.contains("left_hand") && e.contains("right_hand") && e.contains("--tip"),
+        "{e}"
+    );
+    let e = error_line(&["kinematics", "--robot", f, "--tip", "nowhere", "--q", "0"]);
+    assert!(e.contains("no link named `nowhere`"), "{e}");
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        f,
+        "--tip",
+        "right_hand",
+        "--q",
+        "0,0",
+    ]);
+    assert!(e.contains("right_elbow") && e.contains("planar"), "{e}");
+    // The good branch works.
+    let out = trocar(&[
+        "kinematics",
+        "--robot",
+        f,
+        "--tip",
+        "left_hand",
+        "--q",
+        "0.1,0.2",
+        "--json",
+    ]);
+    assert!(out.status.success());
+}
+
+#[test]
+fn malformed_urdf_and_missing_file() {
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "tests/fixtures/robots/not-xml.urdf",
+        "--q",
+        "0",
+    ]);
+    assert!(
+        e.contains("not-xml.urdf") && e.contains("not a valid URDF"),
+        "{e}"
+    );
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        "workspaces/robots/nope.toml",
+        "--q",
+        "0",
+    ]);
+    assert!(e.contains("nope.toml"), "{e}");
+}
+
+#[test]
+fn wrong_q_is_refused() {
+    let e = error_line(&["kinematics", "--robot", LWA3, "--q", "0,0.75,0"]);
+    assert!(
+        e.contains("expected 7 joint values, got 3") && e.contains("schunk-lwa3.toml"),
+        "{e}"
+    );
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        LWA3,
+        "--q",
+        "0,0.75,NaN,0.75,0,1.5,0",
+    ]);
+    assert!(e.contains("lwa3_joint3") && e.contains("NaN"), "{e}");
+    let e = error_line(&[
+        "kinematics",
+        "--robot",
+        LWA3,
+        "--q",
+        "0,0.75,inf,0.75,0,1.5,0",
+    ]);
+    assert!(e.contains("inf"), "{e}");
+    let e = error_line(&["kinematics", "--robot", LWA3, "--q", "0,zero,0,0,0,0,0"]);
+    assert!(e.contains("value 2") && e.contains("zero"), "{e}");
+    let e = error_line(&["kinematics", "--robot", LWA3, "--base", "x", "--q", Q0]);
+    assert!(e.contains("URDF"), "{e}");
+}
