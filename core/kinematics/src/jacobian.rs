@@ -7,7 +7,7 @@
 //! it) and `wᵢ = ε l` for a prismatic one. One forward pass gives the pose and
 //! all `n` columns, with no allocation.
 
-use nalgebra::{Dyn, Matrix4xX, OMatrix, U8};
+use nalgebra::{Dyn, Matrix4xX, OMatrix, U6, U8};
 use trocar_dq::{DualQuaternion, Quaternion, UnitDualQuaternion, cross};
 
 use crate::chain::{JointKind, SerialChain};
@@ -15,6 +15,10 @@ use crate::{Error, Result};
 
 /// An 8×n matrix: the pose Jacobian `J` or the frame-invariant `N`.
 pub type Matrix8xX = OMatrix<f64, U8, Dyn>;
+
+/// A 6×n matrix: the twist Jacobian `W` whose column `i` is joint `i`'s
+/// axis as a Plücker line `[l; m]` in the base's reference frame.
+pub type Matrix6xX = OMatrix<f64, U6, Dyn>;
 
 /// `x · M(q)` for a revolute joint: `M = cos(q/2) + sin(q/2) a`, no dual part.
 #[inline(always)]
@@ -41,6 +45,29 @@ impl SerialChain {
             JointKind::Revolute => mul_rotation(x, j.axis, q),
             JointKind::Prismatic => mul_translation(x, j.axis, q),
         }
+    }
+
+    /// One forward pass: calls `f(i, l, m)` with joint `i`'s axis line
+    /// `l + ε m` in the base frame (`l = 0` for a prismatic joint, whose `m`
+    /// is its direction) and returns the effector pose.
+    #[inline(always)]
+    fn for_each_axis(
+        &self,
+        q: &[f64],
+        mut f: impl FnMut(usize, [f64; 3], [f64; 3]),
+    ) -> UnitDualQuaternion {
+        let joints = self.joints();
+        let mut x = UnitDualQuaternion::IDENTITY;
+        for (i, &qi) in q.iter().enumerate() {
+            let xm = self.joint_frame(i, x);
+            let l = xm.rotation().rotate(joints[i].axis);
+            match joints[i].kind {
+                JointKind::Revolute => f(i, l, cross(xm.translation(), l)),
+                JointKind::Prismatic => f(i, [0.0; 3], l),
+            }
+            x = self.advance(i, xm, qi);
+        }
+        x * self.tail()
     }
 
     /// The joint frame of joint `i` given the moved frame of joint `i−1`.
@@ -102,6 +129,31 @@ impl SerialChain {
         Ok(frames)
     }
 
+    /// The twist Jacobian `W` (6×n) into a caller-owned matrix, with the
+    /// effector pose: column `i` is `[l; m]`, joint `i`'s axis line `l + ε m`
+    /// in the base's reference frame (`m = p × l` for a revolute joint through
+    /// `p`; `l = 0`, `m` = the direction for a prismatic one). The spatial
+    /// twist `ξ = ω + ε v₀ = Σ wᵢ q̇ᵢ` gives `ẋ = ½ ξ x`, so the pose Jacobian
+    /// is `J = ½ H⁻(x) S W` with `S` placing `[l; m]` in rows 1–3 and 5–7:
+    /// `J` factors through the rank-≤6 matrix `W`, which controllers exploit.
+    ///
+    /// # Errors
+    /// [`Error::WrongJointCount`] when `q.len() ≠ n` or `w` does not have
+    /// `n` columns.
+    pub fn twist_jacobian_into(&self, q: &[f64], w: &mut Matrix6xX) -> Result<UnitDualQuaternion> {
+        self.check_len(q)?;
+        if w.ncols() != q.len() {
+            return Err(Error::WrongJointCount {
+                expected: q.len(),
+                got: w.ncols(),
+            });
+        }
+        Ok(self.for_each_axis(q, |i, l, m| {
+            w.column_mut(i)
+                .copy_from_slice(&[l[0], l[1], l[2], m[0], m[1], m[2]]);
+        }))
+    }
+
     /// The analytical pose Jacobian `J` (8×n), `vec8(ẋ) = J q̇`, with the pose.
     ///
     /// # Errors
@@ -126,25 +178,13 @@ impl SerialChain {
                 got: jac.ncols(),
             });
         }
-        let joints = self.joints();
-        let mut x = UnitDualQuaternion::IDENTITY;
         // First pass: the joint axes as lines, stored in the columns.
-        for (i, &qi) in q.iter().enumerate() {
-            let xm = self.joint_frame(i, x);
-            let l = xm.rotation().rotate(joints[i].axis);
-            let mut col = jac.column_mut(i);
-            match joints[i].kind {
-                JointKind::Revolute => {
-                    let m = cross(xm.translation(), l);
-                    col.copy_from_slice(&[0.0, l[0], l[1], l[2], 0.0, m[0], m[1], m[2]]);
-                }
-                JointKind::Prismatic => {
-                    col.copy_from_slice(&[0.0, 0.0, 0.0, 0.0, 0.0, l[0], l[1], l[2]]);
-                }
-            }
-            x = self.advance(i, xm, qi);
-        }
-        let xe = (x * self.tail()).into_inner();
+        let xe = self
+            .for_each_axis(q, |i, l, m| {
+                jac.column_mut(i)
+                    .copy_from_slice(&[0.0, l[0], l[1], l[2], 0.0, m[0], m[1], m[2]]);
+            })
+            .into_inner();
         // Second pass: ∂x/∂qᵢ = ½ wᵢ x.
         for i in 0..q.len() {
             let mut col = jac.column_mut(i);

@@ -12,8 +12,8 @@ use std::path::Path;
 pub use chain::{DEFAULT_RESOLUTION, Joint, JointKind, JointLimits, SerialChain};
 pub use error::{Error, Result};
 pub use jacobian::{
-    Matrix8xX, frame_invariant_jacobian, frame_invariant_jacobian_into, rotation_jacobian,
-    translation_jacobian, translation_jacobian_into,
+    Matrix6xX, Matrix8xX, frame_invariant_jacobian, frame_invariant_jacobian_into,
+    rotation_jacobian, translation_jacobian, translation_jacobian_into,
 };
 pub use manipulability::Manipulability;
 pub use robot_file::{load_robot_file, parse_robot_file};

@@ -10,9 +10,9 @@ use std::path::PathBuf;
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
-use trocar_dq::{Quaternion, UnitDualQuaternion};
+use trocar_dq::{DualQuaternion, Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{
-    Manipulability, Matrix8xX, SerialChain, frame_invariant_jacobian, load_robot,
+    Manipulability, Matrix6xX, Matrix8xX, SerialChain, frame_invariant_jacobian, load_robot,
     rotation_jacobian, translation_jacobian,
 };
 
@@ -96,6 +96,27 @@ fn jacobians_match_finite_differences_on_every_robot() {
             assert!(x.approx_eq(&chain.fkm(&q).expect("right length"), 1e-15));
             let fkm = |q: &[f64]| chain.fkm(q).expect("right length").to_array();
             assert_columns_close("J", &name, |r, c| j[(r, c)], &central_difference(&q, fkm));
+
+            // J = ½ H⁻(x) S W.
+            let mut w = Matrix6xX::zeros(chain.dof());
+            let xw = chain.twist_jacobian_into(&q, &mut w).expect("right length");
+            assert!(xw.approx_eq(&x, 0.0));
+            for c in 0..chain.dof() {
+                let line = DualQuaternion::from_array([
+                    0.0,
+                    w[(0, c)],
+                    w[(1, c)],
+                    w[(2, c)],
+                    0.0,
+                    w[(3, c)],
+                    w[(4, c)],
+                    w[(5, c)],
+                ]);
+                let col = (line * x.into_inner() * 0.5).to_array();
+                for r in 0..8 {
+                    assert!((col[r] - j[(r, c)]).abs() < 1e-15, "{name}: ½ w x vs J");
+                }
+            }
 
             let jt = translation_jacobian(&j, &x);
             let trans = |q: &[f64]| {
