@@ -1,0 +1,143 @@
+//! One control step of each controller on the 7-DOF LWA3.
+//! Goals: plain pose step ≤ 2 µs, nullspace step with the numerical κ
+//! gradient ≤ 15 µs.
+#![allow(
+    missing_docs,
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "benchmark"
+)]
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use trocar_control::{
+    Controller, Damped, Evasion, Filtered, Measure, MoorePenrose, NullspaceController, Part,
+    PartialController, PoseController, PoseError, TaskPriorityController,
+};
+use trocar_kinematics::load_robot;
+
+fn bench(c: &mut Criterion) {
+    let p =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../workspaces/robots/schunk-lwa3.toml");
+    let chain = load_robot(&p, None, None).unwrap();
+    let q = [0.1, 0.75, -0.1, 0.75, 0.1, 1.5, 0.1];
+    let target = chain.fkm(&[0.2, 0.7, 0.0, 0.8, 0.0, 1.4, 0.2]).unwrap();
+    let controllers: Vec<(&str, Box<dyn Controller>)> = vec![
+        (
+            "pose invariant pinv (plain)",
+            Box::new(
+                PoseController::new(
+                    chain.clone(),
+                    PoseError::Invariant,
+                    0.3,
+                    Box::new(MoorePenrose),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "pose subtractive pinv",
+            Box::new(
+                PoseController::new(
+                    chain.clone(),
+                    PoseError::Subtractive,
+                    0.35,
+                    Box::new(MoorePenrose),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "pose subtractive damped",
+            Box::new(
+                PoseController::new(
+                    chain.clone(),
+                    PoseError::Subtractive,
+                    0.35,
+                    Box::new(Damped::new(0.1).unwrap()),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "pose subtractive filtered",
+            Box::new(
+                PoseController::new(
+                    chain.clone(),
+                    PoseError::Subtractive,
+                    0.35,
+                    Box::new(Filtered::new(0.1, 0.01, 0.1).unwrap()),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "translation only damped",
+            Box::new(
+                PartialController::new(
+                    chain.clone(),
+                    Part::Translation,
+                    0.35,
+                    Box::new(Damped::new(0.1).unwrap()),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "rotation only damped",
+            Box::new(
+                PartialController::new(
+                    chain.clone(),
+                    Part::Rotation,
+                    0.35,
+                    Box::new(Damped::new(0.1).unwrap()),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "task priority",
+            Box::new(
+                TaskPriorityController::new(
+                    chain.clone(),
+                    0.25,
+                    0.05,
+                    Box::new(Damped::new(0.15).unwrap()),
+                    Box::new(Damped::new(0.4).unwrap()),
+                )
+                .unwrap(),
+            ),
+        ),
+        (
+            "nullspace singularity evasion (n+1 κ)",
+            Box::new(
+                NullspaceController::new(
+                    chain.clone(),
+                    0.3,
+                    Box::new(MoorePenrose),
+                    Box::new(Damped::new(1e-4).unwrap()),
+                    Evasion {
+                        measure: Measure::InverseKappa,
+                        desired: 1.0,
+                        gain: 0.1,
+                    },
+                )
+                .unwrap(),
+            ),
+        ),
+    ];
+    let mut next = [0.0; 7];
+    for (name, mut ctrl) in controllers {
+        c.bench_function(&format!("step {name}"), |b| {
+            b.iter(|| {
+                ctrl.step(black_box(&q), black_box(&target), 0.01, &mut next)
+                    .unwrap()
+            })
+        });
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

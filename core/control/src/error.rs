@@ -1,0 +1,55 @@
+//! The one error type of this crate.
+
+/// What can go wrong configuring or stepping a controller.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter is out of its range (a negative damping, a zero gain…).
+    #[error("{name} = {value}: must be {expected}")]
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+    /// The target pose is not a finite unit dual quaternion.
+    #[error("target pose is not a finite unit dual quaternion ({reason})")]
+    InvalidTarget {
+        /// Why it was refused.
+        reason: String,
+    },
+    /// The joint configuration or an output buffer does not fit the robot.
+    #[error(transparent)]
+    Kinematics(#[from] trocar_kinematics::Error),
+}
+
+/// This crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Checks `value` is finite and `> 0`.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            expected: "a finite number > 0",
+        })
+    }
+}
+
+/// Checks `value` is finite and `≥ 0`.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            expected: "a finite number ≥ 0",
+        })
+    }
+}

@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+
+mod controller;
+pub mod decomposition;
+mod error;
+mod inverse;
+mod laws;
+mod nullspace;
+
+pub use controller::{Controller, StepReport, limit_scale};
+pub use error::{Error, Result};
+pub use inverse::{Damped, Filtered, Inverse, MoorePenrose, RANK_TOLERANCE, Spectrum};
+pub use laws::{
+    Part, PartialController, PoseController, PoseError, TaskPriorityController, invariant_error,
+    nearest_cover,
+};
+pub use nullspace::{
+    Evasion, Measure, NullspaceController, singularity_gradient, singularity_measure,
+};
