@@ -18,3 +18,15 @@ impl From<trocar_kinematics::Error> for CliError {
 
 /// The CLI's result type.
 pub(crate) type CliResult<T = ()> = Result<T, CliError>;
+
+impl From<trocar_experiments::Error> for CliError {
+    fn from(e: trocar_experiments::Error) -> Self {
+        Self(e.to_string())
+    }
+}
+
+impl From<trocar_control::Error> for CliError {
+    fn from(e: trocar_control::Error) -> Self {
+        Self(e.to_string())
+    }
+}

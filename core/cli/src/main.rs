@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 mod error;
+mod experiment;
 mod kinematics;
 
 use std::process::ExitCode;
@@ -19,12 +20,16 @@ struct Cli {
 enum Command {
     /// Effector pose and pose Jacobian of a robot at one configuration.
     Kinematics(kinematics::Args),
+    /// Rerun a thesis experiment with its own setup.
+    #[command(subcommand)]
+    Experiment(experiment::Command),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Kinematics(args) => kinematics::run(&args),
+        Command::Experiment(cmd) => experiment::run(&cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

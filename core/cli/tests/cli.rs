@@ -271,3 +271,44 @@ fn wrong_q_is_refused() {
     let e = error_line(&["kinematics", "--robot", LWA3, "--base", "x", "--q", Q0]);
     assert!(e.contains("URDF"), "{e}");
 }
+
+#[test]
+fn experiment_controllers_json_and_plots() {
+    let dir = std::env::temp_dir().join(format!("trocar-plots-{}", std::process::id()));
+    let out = trocar(&[
+        "experiment",
+        "controllers",
+        "--json",
+        "--plot",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["experiment"], "controllers");
+    assert_eq!(v["robot"], "schunk-lwa3");
+    assert!(v["target_reachable"].is_boolean());
+    let names: Vec<&str> = v["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["pinv", "damped", "filtered", "priority"]);
+    for c in v["controllers"].as_array().unwrap() {
+        assert!(c["converged"].is_boolean());
+        assert!(c["time_s"].is_null() || c["time_s"].is_number());
+        assert!(c["iterations"].is_u64());
+        assert!(c["peak_joint_velocity"].is_number() && c["final_error"].is_number());
+    }
+    for f in ["controllers-velocities.png", "controllers-error.png"] {
+        let bytes = std::fs::read(dir.join(f)).expect("the plot was written");
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{f} is a PNG");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let e = error_line(&["experiment", "controllers", "--max-time", "-1"]);
+    assert!(e.contains("--max-time"), "{e}");
+}

@@ -69,17 +69,32 @@ pub trait Controller: Send {
     ) -> Result<StepReport> {
         positive("control period T", period)?;
         let mut report = self.velocity(q, target, q_next)?;
-        let scale = limit_scale(self.chain(), q, q_next, period);
+        let (scale, peak) = integrate_limited(self.chain(), q, q_next, period);
         report.limit_scale = scale;
-        let mut peak = 0.0f64;
-        for (next, &qi) in q_next.iter_mut().zip(q) {
-            let v = *next * scale;
-            peak = peak.max(v.abs());
-            *next = qi + period * v;
-        }
         report.peak_velocity = peak;
         Ok(report)
     }
+}
+
+/// Turns the joint velocity in `qdot_then_q` into the next configuration
+/// `θ + T s θ̇` in place, with `s` = [`limit_scale`]. Returns `s` and the peak
+/// applied speed. [`Controller::step`] is `velocity` followed by this; call
+/// it yourself to see the law's velocity before the limits.
+pub fn integrate_limited(
+    chain: &SerialChain,
+    q: &[f64],
+    qdot_then_q: &mut [f64],
+    period: f64,
+) -> (f64, f64) {
+    let scale = limit_scale(chain, q, qdot_then_q, period);
+    let mut peak = 0.0f64;
+    for (next, &qi) in qdot_then_q.iter_mut().zip(q) {
+        // A zero scale (including a non-finite θ̇) means no motion at all: NaN · 0 is NaN.
+        let v = if scale > 0.0 { *next * scale } else { 0.0 };
+        peak = peak.max(v.abs());
+        *next = qi + period * v;
+    }
+    (scale, peak)
 }
 
 /// The largest `s ∈ [0, 1]` such that `s θ̇` respects every velocity limit

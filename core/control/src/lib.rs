@@ -7,7 +7,7 @@ mod inverse;
 mod laws;
 mod nullspace;
 
-pub use controller::{Controller, StepReport, limit_scale};
+pub use controller::{Controller, StepReport, integrate_limited, limit_scale};
 pub use error::{Error, Result};
 pub use inverse::{Damped, Filtered, Inverse, MoorePenrose, RANK_TOLERANCE, Spectrum};
 pub use laws::{
