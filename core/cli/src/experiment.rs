@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use trocar_experiments::controllers;
+use trocar_experiments::{controllers, rcm, target_task};
 use trocar_kinematics::load_robot;
 
 use crate::error::{CliError, CliResult};
@@ -13,6 +13,72 @@ pub(crate) enum Command {
     /// §2.5: pinv, damped, filtered and task-priority controllers from the
     /// LWA3's singular start.
     Controllers(ControllersArgs),
+    /// §3.3: the RCM controller with N intermediate poses, N ∈ {0, 5, 10, 20, 50, 100}.
+    RcmInterpolation(InterpolationArgs),
+    /// §3.4: a conical helix with the same controller on two 7-DOF arms.
+    Helix(HelixArgs),
+    /// §3.5: a scripted surgeon through four targets around an obstacle.
+    TargetTask(TargetTaskArgs),
+}
+
+/// Arguments of `trocar experiment target-task`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct TargetTaskArgs {
+    #[command(flatten)]
+    out: Output,
+    /// Singularity evasion gain K_c (§3.5: 7); 0 switches it off.
+    #[arg(long, default_value_t = 7.0, value_name = "K_C")]
+    evasion: f64,
+    /// Controller gain K, 1/s (§3.5: 60).
+    #[arg(long, default_value_t = 60.0)]
+    gain: f64,
+    /// Control rate, Hz (not given by the thesis).
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Seed of the scripted tremor.
+    #[arg(long, default_value_t = 18)]
+    seed: u64,
+    /// Start configuration (default: see docs/experiments.md).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        value_name = "Q1,Q2,…"
+    )]
+    start: Option<Vec<f64>>,
+}
+
+/// Arguments of `trocar experiment rcm-interpolation`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct InterpolationArgs {
+    #[command(flatten)]
+    out: Output,
+    /// Robot file with the endoscope frame (default: LWA3 + Table 3.2).
+    #[arg(
+        long,
+        value_name = "FILE",
+        default_value = "workspaces/robots/schunk-lwa3-endoscope.toml"
+    )]
+    robot: PathBuf,
+    /// The N values, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0usize, 5, 10, 20, 50, 100])]
+    n: Vec<usize>,
+}
+
+/// Arguments of `trocar experiment helix`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct HelixArgs {
+    #[command(flatten)]
+    out: Output,
+    /// Controller gain K per iteration.
+    #[arg(long, default_value_t = 0.3)]
+    gain: f64,
+    /// Singularity evasion gain K_s (s = 1/κ, s_d = 1); 0 switches it off.
+    #[arg(long, default_value_t = 0.0, value_name = "K_S")]
+    evasion: f64,
+    /// Halt when σ_min(N) falls below this.
+    #[arg(long, default_value_t = 1e-3, value_name = "SIGMA")]
+    singularity_threshold: f64,
 }
 
 /// Output options every experiment shares.
@@ -65,6 +131,9 @@ pub(crate) struct ControllersArgs {
 pub(crate) fn run(cmd: &Command) -> CliResult {
     match cmd {
         Command::Controllers(a) => run_controllers(a),
+        Command::RcmInterpolation(a) => run_interpolation(a),
+        Command::Helix(a) => run_helix(a),
+        Command::TargetTask(a) => run_target_task(a),
     }
 }
 
@@ -159,6 +228,259 @@ fn run_controllers(a: &ControllersArgs) -> CliResult {
             r.final_error,
             r.error_metric
         );
+    }
+    for p in plots {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn print_json<T: serde::Serialize>(v: &T) -> CliResult {
+    println!(
+        "{}",
+        serde_json::to_string(v).map_err(|e| CliError(e.to_string()))?
+    );
+    Ok(())
+}
+
+fn run_interpolation(a: &InterpolationArgs) -> CliResult {
+    let chain = robot(&a.robot)?;
+    let q0 = rcm::LWA3_START;
+    if chain.dof() != q0.len() {
+        return Err(CliError(format!(
+            "{}: the §3.3 start has 7 joint values, the robot has {} joints",
+            a.robot.display(),
+            chain.dof()
+        )));
+    }
+    if !a.out.json {
+        eprintln!("running §3.3 on {} for N = {:?}…", chain.name(), a.n);
+    }
+    let outcome = rcm::interpolation(&chain, &q0, &a.n, 200_000)?;
+    let plots = match &a.out.plot {
+        Some(dir) => rcm::plot_interpolation(&outcome, dir)?,
+        None => Vec::new(),
+    };
+    if a.out.json {
+        return print_json(&outcome);
+    }
+    println!(
+        "§3.3 on {}: x_d = x_rcm r_x(0.0872) r_y(0.61) t_z(0.05), K = 0.3, step reached at e(k) < 0.001",
+        outcome.robot
+    );
+    println!(
+        "{:>5} {:>10} {:>14} {:>16} {:>16} {:>12}",
+        "N", "iterations", "max e(k) [ref]", "max e(k) [x_d]", "max RCM [mm]", "final e(k)"
+    );
+    for r in &outcome.rows {
+        println!(
+            "{:>5} {:>10} {:>14.4e} {:>16.4e} {:>16.4} {:>12.3e}{}",
+            r.n,
+            r.iterations,
+            r.max_error,
+            r.max_error_final,
+            r.max_rcm_error_mm,
+            r.final_error,
+            if r.converged { "" } else { "  (not converged)" }
+        );
+    }
+    for p in plots {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn run_helix(a: &HelixArgs) -> CliResult {
+    if !(a.gain.is_finite() && a.gain > 0.0) {
+        return Err(CliError(format!(
+            "--gain {}: must be a positive number",
+            a.gain
+        )));
+    }
+    if !(a.singularity_threshold.is_finite() && a.singularity_threshold >= 0.0) {
+        return Err(CliError(format!(
+            "--singularity-threshold {}: must be a number ≥ 0",
+            a.singularity_threshold
+        )));
+    }
+    if !(a.evasion.is_finite() && a.evasion >= 0.0) {
+        return Err(CliError(format!(
+            "--evasion {}: must be a number ≥ 0",
+            a.evasion
+        )));
+    }
+    let helix = rcm::Helix::default();
+    let arms: [(&str, &[f64]); 2] = [
+        (
+            "workspaces/robots/schunk-lwa3-endoscope.toml",
+            &rcm::LWA3_START,
+        ),
+        (
+            "workspaces/robots/franka-panda-endoscope.toml",
+            &rcm::PANDA_START,
+        ),
+    ];
+    let mut robots = Vec::new();
+    for (file, q0) in arms {
+        let chain = robot(Path::new(file))?;
+        if !a.out.json {
+            eprintln!(
+                "running §3.4 helix on {} ({} references)…",
+                chain.name(),
+                helix.len()
+            );
+        }
+        let evasion = (a.evasion > 0.0).then_some(trocar_control::Evasion {
+            measure: trocar_control::Measure::InverseKappa,
+            desired: 1.0,
+            gain: a.evasion,
+        });
+        let settings = rcm::HelixSettings {
+            gain: a.gain,
+            evasion,
+            singularity_threshold: a.singularity_threshold,
+        };
+        robots.push(rcm::helix_run(&chain, q0, &helix, &settings)?);
+    }
+    let outcome = rcm::HelixOutcome {
+        experiment: "helix",
+        helix,
+        gain: a.gain,
+        evasion_gain: a.evasion,
+        singularity_threshold: a.singularity_threshold,
+        robots,
+    };
+    let plots = match &a.out.plot {
+        Some(dir) => rcm::plot_helix(&outcome, dir)?,
+        None => Vec::new(),
+    };
+    if a.out.json {
+        return print_json(&outcome);
+    }
+    println!(
+        "§3.4 conical helix: insertion to {:.0} mm, then {} turns, radius 0 → {:.0} mm, depth {:.0} → {:.0} mm, K = {}, K_s = {}",
+        helix.depth_start * 1e3,
+        helix.turns,
+        helix.radius * 1e3,
+        helix.depth_start * 1e3,
+        helix.depth_end * 1e3,
+        a.gain,
+        a.evasion
+    );
+    println!(
+        "{:<26} {:>10} {:>14} {:>14} {:>14} {:>14} {:>10}",
+        "robot",
+        "iterations",
+        "max tip [mm]",
+        "RMS tip [mm]",
+        "max RCM [mm]",
+        "RMS RCM [mm]",
+        "min σ(N)"
+    );
+    for r in &outcome.robots {
+        println!(
+            "{:<26} {:>10} {:>14.4} {:>14.4} {:>14.6} {:>14.6} {:>10.3e}{}",
+            r.robot,
+            r.iterations,
+            r.max_tip_error_mm,
+            r.rms_tip_error_mm,
+            r.max_rcm_error_mm,
+            r.rms_rcm_error_mm,
+            r.min_sigma_min,
+            r.fault
+                .as_ref()
+                .map_or_else(String::new, |f| format!("  stopped: {f}"))
+        );
+    }
+    for p in plots {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn run_target_task(a: &TargetTaskArgs) -> CliResult {
+    for (flag, v, min) in [
+        ("--gain", a.gain, f64::MIN_POSITIVE),
+        ("--rate", a.rate, f64::MIN_POSITIVE),
+        ("--evasion", a.evasion, 0.0),
+    ] {
+        if !(v.is_finite() && v >= min) {
+            return Err(CliError(format!(
+                "{flag} {v}: must be a finite number ≥ {min}"
+            )));
+        }
+    }
+    let chain = robot(Path::new("workspaces/robots/schunk-lwa3-endoscope.toml"))?;
+    let setup = target_task::Setup {
+        gain: a.gain,
+        evasion_gain: a.evasion,
+        rate_hz: a.rate,
+        seed: a.seed,
+        ..target_task::Setup::default()
+    };
+    let start = a
+        .start
+        .clone()
+        .unwrap_or_else(|| target_task::START.to_vec());
+    chain
+        .check_within_limits(&start)
+        .map_err(|e| CliError(format!("--start: {e}")))?;
+    if !a.out.json {
+        eprintln!(
+            "running §3.5 scripted target task on {} at {} Hz (up to {} s)…",
+            chain.name(),
+            setup.rate_hz,
+            setup.max_time
+        );
+    }
+    let outcome = target_task::run(&chain, &start, &setup)?;
+    let plots = match &a.out.plot {
+        Some(dir) => target_task::plot(&outcome, dir)?,
+        None => Vec::new(),
+    };
+    if a.out.json {
+        return print_json(&outcome);
+    }
+    let row = |name: &str, v: String| println!("{name:<34} {v}");
+    row("robot", outcome.robot.clone());
+    row(
+        "completed",
+        if outcome.completed {
+            "yes".into()
+        } else {
+            "no".into()
+        },
+    );
+    row(
+        "completion time [s]",
+        outcome
+            .completion_time_s
+            .map_or_else(|| "—".into(), |t| format!("{t:.2}")),
+    );
+    row(
+        "targets reached at [s]",
+        format!("{:.2?}", outcome.target_times_s),
+    );
+    row(
+        "RCM error RMS / max [mm]",
+        format!(
+            "{:.4} / {:.4}",
+            outcome.rms_rcm_error_mm, outcome.max_rcm_error_mm
+        ),
+    );
+    row(
+        "tip tracking error RMS / max [mm]",
+        format!(
+            "{:.4} / {:.4}",
+            outcome.rms_tip_error_mm, outcome.max_tip_error_mm
+        ),
+    );
+    row(
+        "min shaft–obstacle distance [mm]",
+        format!("{:.2}", outcome.min_obstacle_distance_mm),
+    );
+    if let Some(f) = &outcome.fault {
+        row("stopped", f.clone());
     }
     for p in plots {
         println!("wrote {}", p.display());

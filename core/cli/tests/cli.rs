@@ -312,3 +312,49 @@ fn experiment_controllers_json_and_plots() {
     let e = error_line(&["experiment", "controllers", "--max-time", "-1"]);
     assert!(e.contains("--max-time"), "{e}");
 }
+
+#[test]
+fn rcm_experiments_json() {
+    let out = trocar(&["experiment", "rcm-interpolation", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["experiment"], "rcm-interpolation");
+    let rows = v["rows"].as_array().unwrap();
+    let ns: Vec<u64> = rows.iter().map(|r| r["n"].as_u64().unwrap()).collect();
+    assert_eq!(ns, [0, 5, 10, 20, 50, 100]);
+    for r in rows {
+        for k in [
+            "iterations",
+            "max_error",
+            "max_error_final",
+            "max_rcm_error_mm",
+            "final_error",
+        ] {
+            assert!(r[k].is_number(), "{k}");
+        }
+    }
+    let out = trocar(&["experiment", "helix", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    for r in v["robots"].as_array().unwrap() {
+        for k in [
+            "max_tip_error_mm",
+            "rms_tip_error_mm",
+            "max_rcm_error_mm",
+            "rms_rcm_error_mm",
+        ] {
+            assert!(r[k].is_number(), "{k}");
+        }
+    }
+    let out = trocar(&["experiment", "target-task", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["experiment"], "target-task");
+    assert!(v["completion_time_s"].is_number());
+    let e = error_line(&["experiment", "target-task", "--start", "0,0,0"]);
+    assert!(e.contains("--start") && e.contains("expected 7"), "{e}");
+}

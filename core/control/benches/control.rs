@@ -139,5 +139,81 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+fn bench_rcm(c: &mut Criterion) {
+    use trocar_control::rcm::{CameraCommand, ConstrainedPath, RcmConfig, RcmController};
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../workspaces/robots/schunk-lwa3-endoscope.toml");
+    let chain = load_robot(&p, None, None).unwrap();
+    let q0 = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
+    let cmd = CameraCommand {
+        u_alpha: 0.0872,
+        u_beta: 0.61,
+        u_gamma: 0.0,
+        u_z: 0.05,
+    };
+    for (name, evasion) in [
+        ("rcm step (interpolating, N = 5)", None),
+        (
+            "rcm step with singularity evasion",
+            Some(Evasion {
+                measure: Measure::InverseKappa,
+                desired: 1.0,
+                gain: 0.01,
+            }),
+        ),
+    ] {
+        let mut ctrl = RcmController::new(
+            chain.clone(),
+            &q0,
+            RcmConfig {
+                evasion,
+                ..RcmConfig::default()
+            },
+        )
+        .unwrap();
+        let mut q = q0;
+        let mut next = [0.0; 7];
+        let mut k = 0u32;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                ctrl.step(black_box(&q), black_box(&cmd), &mut next)
+                    .unwrap();
+                k += 1;
+                if k == 300 {
+                    k = 0;
+                    q = q0;
+                    ctrl.reset();
+                } else {
+                    q = next;
+                }
+            })
+        });
+    }
+    let ctrl = RcmController::new(chain.clone(), &q0, RcmConfig::default()).unwrap();
+    let x = chain.fkm(&[0.05, 0.7, 0.02, 0.8, 0.0, 1.45, 0.01]).unwrap();
+    let xd = ctrl.reference(&cmd);
+    c.bench_function("interpolation build N = 100", |b| {
+        b.iter(|| {
+            ConstrainedPath::new(
+                black_box(&ctrl.rcm_pose()),
+                black_box(&x),
+                black_box(&xd),
+                100,
+            )
+        })
+    });
+    c.bench_function("interpolation build + all 101 poses, N = 100", |b| {
+        b.iter(|| {
+            let p = ConstrainedPath::new(
+                black_box(&ctrl.rcm_pose()),
+                black_box(&x),
+                black_box(&xd),
+                100,
+            );
+            (0..=p.len()).map(|m| p.pose(m)).fold(0.0, |a, x| a + x.p.w)
+        })
+    });
+}
+
+criterion_group!(benches, bench, bench_rcm);
 criterion_main!(benches);

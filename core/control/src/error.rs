@@ -20,6 +20,22 @@ pub enum Error {
         /// Why it was refused.
         reason: String,
     },
+    /// A desired pose given directly does not keep the remote center of motion.
+    #[error(
+        "desired pose refused: its shaft passes {distance_mm:.3} mm from the trocar point (tolerance {tolerance_mm:.3} mm); it does not keep the RCM"
+    )]
+    OffRcm {
+        /// Distance from the trocar point to the pose's shaft line, mm.
+        distance_mm: f64,
+        /// The configured tolerance, mm.
+        tolerance_mm: f64,
+    },
+    /// A camera command is not usable (NaN, infinite).
+    #[error("camera command refused: {reason}")]
+    InvalidCommand {
+        /// Why.
+        reason: String,
+    },
     /// The joint configuration or an output buffer does not fit the robot.
     #[error(transparent)]
     Kinematics(#[from] trocar_kinematics::Error),

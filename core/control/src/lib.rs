@@ -6,6 +6,7 @@ mod error;
 mod inverse;
 mod laws;
 mod nullspace;
+pub mod rcm;
 
 pub use controller::{Controller, StepReport, integrate_limited, limit_scale};
 pub use error::{Error, Result};

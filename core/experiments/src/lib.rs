@@ -2,6 +2,8 @@
 
 pub mod controllers;
 pub mod plot;
+pub mod rcm;
+pub mod target_task;
 
 use std::path::PathBuf;
 
