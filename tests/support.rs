@@ -1,5 +1,6 @@
 //! Helpers shared by the integration tests: where the repository's files
 //! are, and how to ask a Python reference implementation for numbers.
+#![forbid(unsafe_code)]
 #![allow(
     clippy::missing_panics_doc,
     clippy::expect_used,

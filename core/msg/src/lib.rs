@@ -1,4 +1,5 @@
 #![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
 
 use std::fmt;
 
@@ -99,7 +100,9 @@ pub fn peek(bytes: &[u8]) -> Result<(u8, u8), DecodeError> {
     }
     let len = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]) as usize;
     if len > MAX_PAYLOAD {
-        return Err(DecodeError::BadLength(format!("{len} bytes is over the {MAX_PAYLOAD}-byte limit")));
+        return Err(DecodeError::BadLength(format!(
+            "{len} bytes is over the {MAX_PAYLOAD}-byte limit"
+        )));
     }
     if bytes.len() != HEADER_LEN + len {
         return Err(DecodeError::BadLength(format!(
@@ -187,10 +190,14 @@ pub struct Reader<'a> {
 
 impl Reader<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8], DecodeError> {
-        let end = self.pos.checked_add(n).filter(|e| *e <= self.bytes.len()).ok_or(DecodeError::TooShort {
-            need: HEADER_LEN + self.pos + n,
-            got: HEADER_LEN + self.bytes.len(),
-        })?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|e| *e <= self.bytes.len())
+            .ok_or(DecodeError::TooShort {
+                need: HEADER_LEN + self.pos + n,
+                got: HEADER_LEN + self.bytes.len(),
+            })?;
         let s = &self.bytes[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -239,7 +246,11 @@ impl Reader<'_> {
     /// When the payload ends or the number is NaN or infinite.
     pub fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
         let v = f64::from_bits(self.u64()?);
-        if v.is_finite() { Ok(v) } else { Err(DecodeError::NonFinite { field, value: v }) }
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(DecodeError::NonFinite { field, value: v })
+        }
     }
 
     /// A count (u32) of at most `max`, then that many finite `f64`s.
@@ -263,7 +274,10 @@ impl Reader<'_> {
     fn count(&mut self, field: &'static str, max: usize) -> Result<usize, DecodeError> {
         let n = self.u32()? as usize;
         if n > max {
-            return Err(DecodeError::InvalidValue { field, value: n as u64 });
+            return Err(DecodeError::InvalidValue {
+                field,
+                value: n as u64,
+            });
         }
         Ok(n)
     }

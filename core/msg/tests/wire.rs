@@ -1,5 +1,9 @@
 //! Round trips, and refusal of every kind of malformed input.
-#![allow(clippy::expect_used, clippy::unwrap_used, reason = "tests: a panic is a failed test")]
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
 
 use proptest::prelude::*;
 use trocar_msg::*;
@@ -46,20 +50,42 @@ proptest! {
 
 #[test]
 fn other_messages_round_trip() {
-    let c = JointCommand { time_ns: 5, mode: CommandMode::Velocity, values: vec![0.1, -0.2] };
+    let c = JointCommand {
+        time_ns: 5,
+        mode: CommandMode::Velocity,
+        values: vec![0.1, -0.2],
+    };
     assert_eq!(JointCommand::decode(&c.encode()).unwrap(), c);
-    let p = PoseMsg { time_ns: 9, vec8: [1.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3] };
+    let p = PoseMsg {
+        time_ns: 9,
+        vec8: [1.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3],
+    };
     assert_eq!(PoseMsg::decode(&p.encode()).unwrap(), p);
-    let e = Event { time_ns: 3, kind: EventKind::Fault, source: "camera_arm".into(), text: "σ_min < 1e-3".into() };
+    let e = Event {
+        time_ns: 3,
+        kind: EventKind::Fault,
+        source: "camera_arm".into(),
+        text: "σ_min < 1e-3".into(),
+    };
     assert_eq!(Event::decode(&e.encode()).unwrap(), e);
-    let m = Metrics { time_ns: 4, values: vec![("rcm_error_m".into(), 1e-4), ("sigma_min".into(), 0.05)] };
+    let m = Metrics {
+        time_ns: 4,
+        values: vec![("rcm_error_m".into(), 1e-4), ("sigma_min".into(), 0.05)],
+    };
     assert_eq!(Metrics::decode(&m.encode()).unwrap(), m);
 }
 
 #[test]
 fn the_documented_bytes() {
     // docs/wire-format.md shows this exact message.
-    let m = CameraCommandMsg { time_ns: 1_000_000, u_alpha: 0.0, u_beta: 0.5, u_gamma: 0.0, u_z: 0.01, buttons: 1 };
+    let m = CameraCommandMsg {
+        time_ns: 1_000_000,
+        u_alpha: 0.0,
+        u_beta: 0.5,
+        u_gamma: 0.0,
+        u_z: 0.01,
+        buttons: 1,
+    };
     let b = m.encode();
     assert_eq!(&b[..8], &[b'T', b'R', 4, 1, 44, 0, 0, 0]);
     assert_eq!(b.len(), 8 + 44);
@@ -70,27 +96,68 @@ fn the_documented_bytes() {
 
 #[test]
 fn bad_input_is_refused_with_a_reason() {
-    let good = JointCommand { time_ns: 1, mode: CommandMode::Position, values: vec![0.5; 7] }.encode();
+    let good = JointCommand {
+        time_ns: 1,
+        mode: CommandMode::Position,
+        values: vec![0.5; 7],
+    }
+    .encode();
     // Wrong type.
     let e = JointState::decode(&good).unwrap_err();
-    assert!(matches!(e, DecodeError::WrongType { expected: 1, got: 2 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            DecodeError::WrongType {
+                expected: 1,
+                got: 2
+            }
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("JointCommand"));
     // Wrong version.
     let mut v2 = good.clone();
     v2[3] = 2;
-    assert!(matches!(JointCommand::decode(&v2).unwrap_err(), DecodeError::UnsupportedVersion { got: 2, .. }));
+    assert!(matches!(
+        JointCommand::decode(&v2).unwrap_err(),
+        DecodeError::UnsupportedVersion { got: 2, .. }
+    ));
     // NaN inside.
-    let mut nan = JointCommand { time_ns: 1, mode: CommandMode::Position, values: vec![0.5; 7] };
+    let mut nan = JointCommand {
+        time_ns: 1,
+        mode: CommandMode::Position,
+        values: vec![0.5; 7],
+    };
     nan.values[3] = f64::NAN;
-    assert!(matches!(JointCommand::decode(&nan.encode()).unwrap_err(), DecodeError::NonFinite { field: "values", .. }));
+    assert!(matches!(
+        JointCommand::decode(&nan.encode()).unwrap_err(),
+        DecodeError::NonFinite {
+            field: "values",
+            ..
+        }
+    ));
     // Bad mode.
     let mut mode = good.clone();
     mode[16] = 9;
-    assert!(matches!(JointCommand::decode(&mode).unwrap_err(), DecodeError::InvalidValue { field: "mode", .. }));
+    assert!(matches!(
+        JointCommand::decode(&mode).unwrap_err(),
+        DecodeError::InvalidValue { field: "mode", .. }
+    ));
     // Bad magic, short header, absurd count.
-    assert!(matches!(JointCommand::decode(b"XXxxxxxx").unwrap_err(), DecodeError::BadMagic(_)));
-    assert!(matches!(JointCommand::decode(b"TR").unwrap_err(), DecodeError::TooShort { .. }));
-    let mut huge = JointState { time_ns: 0, position: vec![], velocity: vec![] }.encode();
+    assert!(matches!(
+        JointCommand::decode(b"XXxxxxxx").unwrap_err(),
+        DecodeError::BadMagic(_)
+    ));
+    assert!(matches!(
+        JointCommand::decode(b"TR").unwrap_err(),
+        DecodeError::TooShort { .. }
+    ));
+    let mut huge = JointState {
+        time_ns: 0,
+        position: vec![],
+        velocity: vec![],
+    }
+    .encode();
     huge[16..20].copy_from_slice(&1000u32.to_le_bytes());
     assert!(JointState::decode(&huge).is_err());
     assert_eq!(peek(&good).unwrap(), (2, 1));

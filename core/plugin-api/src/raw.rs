@@ -1,0 +1,152 @@
+//! The C ABI, exactly as `include/trocar_plugin.h` declares it.
+//!
+//! Only `#[repr(C)]` data and `extern "C"` function pointers cross the
+//! boundary. A plugin exports one static, [`DESCRIPTOR_SYMBOL`], of type
+//! [`PluginDescriptor`]. The host reads its first two fields (the ABI major
+//! and minor version) before anything else and refuses a different major
+//! version without calling any of the plugin's functions.
+
+use core::ffi::{c_char, c_void};
+
+/// The ABI major version: a plugin built against another major is refused.
+pub const ABI_MAJOR: u16 = 1;
+/// The ABI minor version: additions that keep older plugins working.
+pub const ABI_MINOR: u16 = 0;
+
+/// The name of the exported descriptor symbol (NUL-terminated).
+pub const DESCRIPTOR_SYMBOL: &[u8] = b"trocar_plugin_descriptor\0";
+
+/// Port direction: the plugin reads it.
+pub const PORT_INPUT: u8 = 0;
+/// Port direction: the plugin writes it.
+pub const PORT_OUTPUT: u8 = 1;
+
+/// Plugin kinds.
+pub const KIND_INPUT: u8 = 0;
+/// A controller: commands in, joint commands out.
+pub const KIND_CONTROLLER: u8 = 1;
+/// A robot driver: joint commands in, joint states out.
+pub const KIND_DRIVER: u8 = 2;
+/// A sink: logs, trackers, monitors.
+pub const KIND_SINK: u8 = 3;
+
+/// `read`: a message arrived since the last step.
+pub const READ_NEW: i32 = 1;
+/// `read`: the latest message is the one already seen.
+pub const READ_SAME: i32 = 0;
+/// `read`: nothing has arrived on this port yet.
+pub const READ_NONE: i32 = -1;
+/// `read`/`write`: no such port, or the wrong direction.
+pub const ERR_BAD_PORT: i32 = -2;
+/// `write`: the bytes are not a valid message of the port's type.
+pub const ERR_BAD_MESSAGE: i32 = -3;
+
+/// `step` succeeded.
+pub const STEP_OK: i32 = 0;
+/// `step` failed; the plugin logged why. The instance is faulted.
+pub const STEP_FAULT: i32 = -1;
+/// `step` panicked (caught in the plugin). The instance is faulted.
+pub const STEP_PANIC: i32 = -2;
+
+/// Log levels.
+pub const LOG_ERROR: u8 = 1;
+/// Warnings.
+pub const LOG_WARN: u8 = 2;
+/// Information.
+pub const LOG_INFO: u8 = 3;
+/// Debugging.
+pub const LOG_DEBUG: u8 = 4;
+
+/// One port of a plugin.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct PortDesc {
+    /// NUL-terminated port name.
+    pub name: *const c_char,
+    /// [`PORT_INPUT`] or [`PORT_OUTPUT`].
+    pub direction: u8,
+    /// The message type id (`trocar_msg::Message::TYPE_ID`).
+    pub msg_type: u8,
+    /// Zero.
+    pub reserved: [u8; 6],
+}
+
+/// Callbacks the host gives a plugin instance. Valid for the duration of
+/// the call they are passed to.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct HostApi {
+    /// Opaque; passed back to every callback.
+    pub ctx: *mut c_void,
+    /// Latest message on input port `port`: sets `*data`, `*len` (valid
+    /// until the step returns) and returns [`READ_NEW`], [`READ_SAME`],
+    /// [`READ_NONE`] or [`ERR_BAD_PORT`].
+    pub read: unsafe extern "C" fn(
+        ctx: *mut c_void,
+        port: u32,
+        data: *mut *const u8,
+        len: *mut usize,
+    ) -> i32,
+    /// Publishes an encoded message on output port `port`; 0 or an error.
+    pub write:
+        unsafe extern "C" fn(ctx: *mut c_void, port: u32, data: *const u8, len: usize) -> i32,
+    /// Logs `len` bytes of UTF-8 at a level.
+    pub log: unsafe extern "C" fn(ctx: *mut c_void, level: u8, msg: *const u8, len: usize),
+    /// The run's clock, ns (simulated or wall).
+    pub now_ns: unsafe extern "C" fn(ctx: *mut c_void) -> u64,
+}
+
+/// The plugin's exported description.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct PluginDescriptor {
+    /// [`ABI_MAJOR`] the plugin was built with. Must be the first field.
+    pub abi_major: u16,
+    /// [`ABI_MINOR`] the plugin was built with.
+    pub abi_minor: u16,
+    /// `sizeof(PluginDescriptor)` as the plugin knows it.
+    pub descriptor_size: u32,
+    /// NUL-terminated plugin name (e.g. `driver-sim`).
+    pub name: *const c_char,
+    /// NUL-terminated plugin version.
+    pub version: *const c_char,
+    /// One of the `KIND_*` constants.
+    pub kind: u8,
+    /// Zero.
+    pub reserved: [u8; 7],
+    /// The ports, `port_count` of them.
+    pub ports: *const PortDesc,
+    /// Number of ports.
+    pub port_count: u32,
+    /// Zero.
+    pub reserved2: u32,
+    /// Creates an instance from its configuration (TOML text, not
+    /// NUL-terminated). On failure returns null and writes a NUL-terminated
+    /// reason of at most `err_cap` bytes into `err`.
+    pub create: unsafe extern "C" fn(
+        host: *const HostApi,
+        config: *const u8,
+        config_len: usize,
+        err: *mut u8,
+        err_cap: usize,
+    ) -> *mut c_void,
+    /// Runs one cycle; [`STEP_OK`], or a negative fault code.
+    pub step: unsafe extern "C" fn(instance: *mut c_void, host: *const HostApi) -> i32,
+    /// Destroys an instance. Called exactly once per created instance.
+    pub destroy: unsafe extern "C" fn(instance: *mut c_void),
+}
+
+/// The exported static: a descriptor whose pointers all point to `'static`
+/// data of the plugin's own image.
+#[repr(transparent)]
+#[derive(Debug)]
+pub struct ExportedDescriptor(pub PluginDescriptor);
+
+// SAFETY: the descriptor is immutable and every pointer in it refers to
+// 'static, immutable data (string literals, a const port table) or to
+// functions, so sharing it between threads cannot race.
+#[allow(
+    unsafe_code,
+    reason = "a static of raw pointers needs Sync; see SAFETY"
+)]
+unsafe impl Sync for ExportedDescriptor {}

@@ -1,0 +1,186 @@
+//! The C header and the Rust ABI agree: every constant, size and offset.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
+
+use std::mem::{offset_of, size_of};
+use std::path::PathBuf;
+use std::process::Command;
+
+use trocar_plugin_api::raw::*;
+
+#[test]
+fn c_header_matches_rust_layout() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("trocar-header-{}", std::process::id()));
+    let src = out.with_extension("c");
+    std::fs::write(
+        &src,
+        r#"#include <stdio.h>
+#include <stddef.h>
+#include "trocar_plugin.h"
+#define P(x) printf(#x " %lld\n", (long long)(x))
+int main(void) {
+  P(TROCAR_ABI_MAJOR); P(TROCAR_ABI_MINOR);
+  P(TROCAR_PORT_INPUT); P(TROCAR_PORT_OUTPUT);
+  P(TROCAR_KIND_INPUT); P(TROCAR_KIND_CONTROLLER); P(TROCAR_KIND_DRIVER); P(TROCAR_KIND_SINK);
+  P(TROCAR_READ_NEW); P(TROCAR_READ_SAME); P(TROCAR_READ_NONE); P(TROCAR_ERR_BAD_PORT); P(TROCAR_ERR_BAD_MESSAGE);
+  P(TROCAR_STEP_OK); P(TROCAR_STEP_FAULT); P(TROCAR_STEP_PANIC);
+  P(TROCAR_LOG_ERROR); P(TROCAR_LOG_DEBUG);
+  P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
+  P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS);
+  P(sizeof(TrocarPortDesc)); P(offsetof(TrocarPortDesc, direction)); P(offsetof(TrocarPortDesc, msg_type));
+  P(sizeof(TrocarHostApi)); P(offsetof(TrocarHostApi, read)); P(offsetof(TrocarHostApi, write));
+  P(offsetof(TrocarHostApi, log)); P(offsetof(TrocarHostApi, now_ns));
+  P(sizeof(TrocarPluginDescriptor)); P(offsetof(TrocarPluginDescriptor, abi_minor));
+  P(offsetof(TrocarPluginDescriptor, descriptor_size)); P(offsetof(TrocarPluginDescriptor, name));
+  P(offsetof(TrocarPluginDescriptor, version)); P(offsetof(TrocarPluginDescriptor, kind));
+  P(offsetof(TrocarPluginDescriptor, ports)); P(offsetof(TrocarPluginDescriptor, port_count));
+  P(offsetof(TrocarPluginDescriptor, create)); P(offsetof(TrocarPluginDescriptor, step));
+  P(offsetof(TrocarPluginDescriptor, destroy));
+  return 0;
+}
+"#,
+    )
+    .unwrap();
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let status = Command::new(&cc)
+        .arg("-std=c99")
+        .arg("-Wall")
+        .arg("-Werror")
+        .arg("-I")
+        .arg(dir.join("include"))
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .expect("a C compiler (cc) is installed");
+    assert!(status.success(), "the header compiles");
+    let printed = String::from_utf8(Command::new(&out).output().unwrap().stdout).unwrap();
+    let get = |k: &str| -> i64 {
+        printed
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("{k} ")))
+            .unwrap_or_else(|| panic!("{k} not printed"))
+            .parse()
+            .unwrap()
+    };
+    let expect: &[(&str, i64)] = &[
+        ("TROCAR_ABI_MAJOR", i64::from(ABI_MAJOR)),
+        ("TROCAR_ABI_MINOR", i64::from(ABI_MINOR)),
+        ("TROCAR_PORT_INPUT", i64::from(PORT_INPUT)),
+        ("TROCAR_PORT_OUTPUT", i64::from(PORT_OUTPUT)),
+        ("TROCAR_KIND_INPUT", i64::from(KIND_INPUT)),
+        ("TROCAR_KIND_CONTROLLER", i64::from(KIND_CONTROLLER)),
+        ("TROCAR_KIND_DRIVER", i64::from(KIND_DRIVER)),
+        ("TROCAR_KIND_SINK", i64::from(KIND_SINK)),
+        ("TROCAR_READ_NEW", i64::from(READ_NEW)),
+        ("TROCAR_READ_SAME", i64::from(READ_SAME)),
+        ("TROCAR_READ_NONE", i64::from(READ_NONE)),
+        ("TROCAR_ERR_BAD_PORT", i64::from(ERR_BAD_PORT)),
+        ("TROCAR_ERR_BAD_MESSAGE", i64::from(ERR_BAD_MESSAGE)),
+        ("TROCAR_STEP_OK", i64::from(STEP_OK)),
+        ("TROCAR_STEP_FAULT", i64::from(STEP_FAULT)),
+        ("TROCAR_STEP_PANIC", i64::from(STEP_PANIC)),
+        ("TROCAR_LOG_ERROR", i64::from(LOG_ERROR)),
+        ("TROCAR_LOG_DEBUG", i64::from(LOG_DEBUG)),
+        ("TROCAR_MSG_JOINT_STATE", 1),
+        ("TROCAR_MSG_JOINT_COMMAND", 2),
+        ("TROCAR_MSG_POSE", 3),
+        ("TROCAR_MSG_CAMERA_COMMAND", 4),
+        ("TROCAR_MSG_EVENT", 5),
+        ("TROCAR_MSG_METRICS", 6),
+        ("sizeof(TrocarPortDesc)", size_of::<PortDesc>() as i64),
+        (
+            "offsetof(TrocarPortDesc, direction)",
+            offset_of!(PortDesc, direction) as i64,
+        ),
+        (
+            "offsetof(TrocarPortDesc, msg_type)",
+            offset_of!(PortDesc, msg_type) as i64,
+        ),
+        ("sizeof(TrocarHostApi)", size_of::<HostApi>() as i64),
+        (
+            "offsetof(TrocarHostApi, read)",
+            offset_of!(HostApi, read) as i64,
+        ),
+        (
+            "offsetof(TrocarHostApi, write)",
+            offset_of!(HostApi, write) as i64,
+        ),
+        (
+            "offsetof(TrocarHostApi, log)",
+            offset_of!(HostApi, log) as i64,
+        ),
+        (
+            "offsetof(TrocarHostApi, now_ns)",
+            offset_of!(HostApi, now_ns) as i64,
+        ),
+        (
+            "sizeof(TrocarPluginDescriptor)",
+            size_of::<PluginDescriptor>() as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, abi_minor)",
+            offset_of!(PluginDescriptor, abi_minor) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, descriptor_size)",
+            offset_of!(PluginDescriptor, descriptor_size) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, name)",
+            offset_of!(PluginDescriptor, name) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, version)",
+            offset_of!(PluginDescriptor, version) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, kind)",
+            offset_of!(PluginDescriptor, kind) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, ports)",
+            offset_of!(PluginDescriptor, ports) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, port_count)",
+            offset_of!(PluginDescriptor, port_count) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, create)",
+            offset_of!(PluginDescriptor, create) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, step)",
+            offset_of!(PluginDescriptor, step) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, destroy)",
+            offset_of!(PluginDescriptor, destroy) as i64,
+        ),
+    ];
+    for (k, v) in expect {
+        assert_eq!(get(k), *v, "{k}: C and Rust disagree");
+    }
+    // The message ids of the header are trocar-msg's.
+    use trocar_plugin_api::msg::{
+        CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
+    };
+    assert_eq!(
+        [
+            JointState::TYPE_ID,
+            JointCommand::TYPE_ID,
+            PoseMsg::TYPE_ID,
+            CameraCommandMsg::TYPE_ID,
+            Event::TYPE_ID,
+            Metrics::TYPE_ID
+        ],
+        [1, 2, 3, 4, 5, 6]
+    );
+    let _ = std::fs::remove_file(&src);
+    let _ = std::fs::remove_file(&out);
+}
