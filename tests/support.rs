@@ -7,6 +7,9 @@
     reason = "test support: a panic is a failed test"
 )]
 
+#[path = "plugins_support.rs"]
+pub mod plugins;
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};

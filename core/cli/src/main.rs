@@ -4,6 +4,7 @@
 mod error;
 mod experiment;
 mod kinematics;
+mod runtime;
 
 use std::process::ExitCode;
 
@@ -21,6 +22,12 @@ struct Cli {
 enum Command {
     /// Effector pose and pose Jacobian of a robot at one configuration.
     Kinematics(kinematics::Args),
+    /// Run a workspace: load its robots and plugins, wire them, run the loop.
+    Run(runtime::RunArgs),
+    /// Check a workspace file: robots, plugins, bindings; every problem with its line.
+    Check(runtime::CheckArgs),
+    /// List the plugins found, with versions and ports.
+    Plugins(runtime::PluginsArgs),
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
@@ -28,14 +35,27 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let filter = tracing_subscriber::EnvFilter::try_from_env("TROCAR_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
     let result = match cli.command {
         Command::Kinematics(args) => kinematics::run(&args),
         Command::Experiment(cmd) => experiment::run(&cmd),
+        Command::Run(a) => runtime::run_run(&a),
+        Command::Check(a) => runtime::run_check(&a),
+        Command::Plugins(a) => runtime::run_plugins(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            // One line per problem, each one grep-able on its own.
+            for line in e.to_string().lines() {
+                eprintln!("error: {line}");
+            }
             ExitCode::FAILURE
         }
     }

@@ -358,3 +358,118 @@ fn rcm_experiments_json() {
     let e = error_line(&["experiment", "target-task", "--start", "0,0,0"]);
     assert!(e.contains("--start") && e.contains("expected 7"), "{e}");
 }
+
+/// Bad workspace files: `trocar check` and `trocar run` name the file and
+/// line and exit non-zero before anything runs.
+#[test]
+fn bad_workspaces_are_refused_with_their_location() {
+    let cases = [
+        ("syntax-error", "syntax-error.toml:3:", "invalid float"),
+        (
+            "unknown-plugin",
+            "unknown-plugin.toml:15:",
+            "plugin `driver-teleport` not found",
+        ),
+        (
+            "unbound-input",
+            "unbound-input.toml:13:",
+            "input driver/joint_command (JointCommand) is not bound",
+        ),
+        (
+            "type-mismatch",
+            "type-mismatch.toml:26:",
+            "carries CameraCommand but ctrl/joint_state takes JointState",
+        ),
+        (
+            "missing-robot",
+            "missing-robot.toml:4:",
+            "no-such-robot.toml",
+        ),
+        ("bound-twice", "bound-twice.toml:32:", "bound twice"),
+    ];
+    let runs = std::env::temp_dir().join(format!("trocar-bad-runs-{}", std::process::id()));
+    for (name, at, what) in cases {
+        let file = format!("tests/fixtures/workspaces/{name}.toml");
+        let e = error_line(&["check", &file]);
+        assert!(e.contains(at) && e.contains(what), "check {name}: {e}");
+        let e = error_line(&["run", &file, "--runs-dir", runs.to_str().unwrap()]);
+        assert!(e.contains(at) && e.contains(what), "run {name}: {e}");
+        assert!(!runs.exists(), "{name}: nothing ran, no run directory");
+    }
+    let out = trocar(&["check", "tests/fixtures/workspaces/good.toml"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn main_workspace_runs_and_reports() {
+    let runs = std::env::temp_dir().join(format!("trocar-main-runs-{}", std::process::id()));
+    let out = trocar(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("rcm_error_max") && stdout.contains("0.130"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("logs: "), "{stdout}");
+    let dirs: Vec<_> = std::fs::read_dir(&runs).unwrap().collect();
+    assert_eq!(dirs.len(), 1);
+    let _ = std::fs::remove_dir_all(&runs);
+    // The plugins listing shows the shipped ones with their ports.
+    let out = trocar(&["plugins"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    for p in [
+        "input-script",
+        "controller-camera-rcm",
+        "driver-sim",
+        "sink-tracker",
+        "sink-logger",
+    ] {
+        assert!(stdout.contains(p), "{p} listed: {stdout}");
+    }
+}
+
+#[test]
+fn a_faulting_run_exits_non_zero() {
+    let dir = std::env::temp_dir().join(format!("trocar-fault-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("tests/fixtures/workspaces/good.toml"))
+        .unwrap()
+        .replace(
+            "../../../workspaces/robots",
+            &repo().join("workspaces/robots").display().to_string(),
+        )
+        .replace(
+            "plugin = \"controller-camera-rcm\"",
+            "plugin = \"test-panic-in-step\"\n[instances.config]\npanic_at_cycle = 5",
+        );
+    let ws = dir.join("ws.toml");
+    std::fs::write(&ws, text).unwrap();
+    let out = trocar(&[
+        "run",
+        ws.to_str().unwrap(),
+        "--duration",
+        "0.2",
+        "--runs-dir",
+        dir.join("runs").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("ctrl at t = 0.040 s") && stderr.contains("deliberate panic"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -113,6 +113,28 @@ pub fn peek(bytes: &[u8]) -> Result<(u8, u8), DecodeError> {
     Ok((bytes[2], bytes[3]))
 }
 
+/// Fully decodes `bytes` as whatever type its header names and returns
+/// that type id: the check a host applies to every message it forwards.
+///
+/// # Errors
+/// Any [`DecodeError`], including [`DecodeError::WrongType`] (with
+/// `expected: 0`) for an unknown type id.
+pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
+    let (t, _) = peek(bytes)?;
+    match t {
+        JointState::TYPE_ID => JointState::decode(bytes).map(|_| t),
+        JointCommand::TYPE_ID => JointCommand::decode(bytes).map(|_| t),
+        PoseMsg::TYPE_ID => PoseMsg::decode(bytes).map(|_| t),
+        CameraCommandMsg::TYPE_ID => CameraCommandMsg::decode(bytes).map(|_| t),
+        Event::TYPE_ID => Event::decode(bytes).map(|_| t),
+        Metrics::TYPE_ID => Metrics::decode(bytes).map(|_| t),
+        other => Err(DecodeError::WrongType {
+            expected: 0,
+            got: other,
+        }),
+    }
+}
+
 /// A message with a wire encoding.
 pub trait Message: Sized + Clone + fmt::Debug {
     /// The type id in the header.

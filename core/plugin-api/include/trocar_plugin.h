@@ -47,7 +47,8 @@ extern "C" {
 #define TROCAR_LOG_INFO 3
 #define TROCAR_LOG_DEBUG 4
 
-/* Message type ids (docs/wire-format.md). */
+/* Message type ids (docs/wire-format.md); ANY: a port that takes every type. */
+#define TROCAR_MSG_ANY 0
 #define TROCAR_MSG_JOINT_STATE 1
 #define TROCAR_MSG_JOINT_COMMAND 2
 #define TROCAR_MSG_POSE 3

@@ -127,7 +127,7 @@ pub unsafe extern "C" fn destroy<P: Plugin>(instance: *mut c_void) {
 }
 
 /// The host side of [`Context::read`]: the bytes of the latest message.
-pub(crate) fn host_read<'a>(host: &'a HostApi, port: u32) -> (i32, &'a [u8]) {
+pub(crate) fn host_read(host: &HostApi, port: u32) -> (i32, &[u8]) {
     let mut data: *const u8 = core::ptr::null();
     let mut len: usize = 0;
     // SAFETY: the callbacks are the host's, valid for the current call; the

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod config;
 #[expect(
     unsafe_code,
     reason = "the extern \"C\" shims of the ABI; every block has a SAFETY line"
@@ -115,6 +116,23 @@ impl<'a> Context<'a> {
         }
     }
 
+    /// The raw bytes of the latest message on an input port of any type
+    /// (ports declared with `msg_type` [`raw::MSG_ANY`]); `None` before the
+    /// first message, and whether it is new.
+    ///
+    /// # Errors
+    /// A bad port.
+    pub fn read_bytes(&self, port: u32) -> Result<Option<(&'a [u8], bool)>, String> {
+        let (code, bytes) = glue::host_read(self.host, port);
+        match code {
+            raw::READ_NONE => Ok(None),
+            raw::READ_NEW | raw::READ_SAME => Ok(Some((bytes, code == raw::READ_NEW))),
+            c => Err(format!(
+                "input port {port}: the host refused the read (code {c})"
+            )),
+        }
+    }
+
     /// Publishes `m` on output port `port`.
     ///
     /// # Errors
@@ -188,14 +206,14 @@ macro_rules! export_plugin {
         plugin: $ty:ty,
         name: $name:literal,
         kind: $kind:ident,
-        ports: [ $( $dir:ident $pname:literal : $msg:ty ),* $(,)? ] $(,)?
+        ports: [ $( $dir:ident $pname:literal : $msg:ident ),* $(,)? ] $(,)?
     ) => {
         const _: () = {
             const PORTS: &[$crate::raw::PortDesc] = &[
                 $( $crate::raw::PortDesc {
                     name: concat!($pname, "\0").as_ptr().cast(),
                     direction: $crate::__port_direction!($dir),
-                    msg_type: <$msg as $crate::msg::Message>::TYPE_ID,
+                    msg_type: $crate::__msg_type!($msg),
                     reserved: [0; 6],
                 } ),*
             ];
@@ -219,6 +237,18 @@ macro_rules! export_plugin {
                     destroy: $crate::glue::destroy::<$ty>,
                 });
         };
+    };
+}
+
+/// Internal: a message type → its id; `Any` → [`raw::MSG_ANY`].
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __msg_type {
+    (Any) => {
+        $crate::raw::MSG_ANY
+    };
+    ($msg:ty) => {
+        <$msg as $crate::msg::Message>::TYPE_ID
     };
 }
 

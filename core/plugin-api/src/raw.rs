@@ -21,6 +21,10 @@ pub const PORT_INPUT: u8 = 0;
 /// Port direction: the plugin writes it.
 pub const PORT_OUTPUT: u8 = 1;
 
+/// A port's `msg_type` that accepts every message type (loggers, monitors):
+/// the plugin peeks the header to tell them apart.
+pub const MSG_ANY: u8 = 0;
+
 /// Plugin kinds.
 pub const KIND_INPUT: u8 = 0;
 /// A controller: commands in, joint commands out.
@@ -65,7 +69,7 @@ pub struct PortDesc {
     pub name: *const c_char,
     /// [`PORT_INPUT`] or [`PORT_OUTPUT`].
     pub direction: u8,
-    /// The message type id (`trocar_msg::Message::TYPE_ID`).
+    /// The message type id (`trocar_msg::Message::TYPE_ID`), or [`MSG_ANY`].
     pub msg_type: u8,
     /// Zero.
     pub reserved: [u8; 6],

@@ -29,7 +29,7 @@ int main(void) {
   P(TROCAR_READ_NEW); P(TROCAR_READ_SAME); P(TROCAR_READ_NONE); P(TROCAR_ERR_BAD_PORT); P(TROCAR_ERR_BAD_MESSAGE);
   P(TROCAR_STEP_OK); P(TROCAR_STEP_FAULT); P(TROCAR_STEP_PANIC);
   P(TROCAR_LOG_ERROR); P(TROCAR_LOG_DEBUG);
-  P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
+  P(TROCAR_MSG_ANY); P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
   P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS);
   P(sizeof(TrocarPortDesc)); P(offsetof(TrocarPortDesc, direction)); P(offsetof(TrocarPortDesc, msg_type));
   P(sizeof(TrocarHostApi)); P(offsetof(TrocarHostApi, read)); P(offsetof(TrocarHostApi, write));
@@ -86,6 +86,7 @@ int main(void) {
         ("TROCAR_STEP_PANIC", i64::from(STEP_PANIC)),
         ("TROCAR_LOG_ERROR", i64::from(LOG_ERROR)),
         ("TROCAR_LOG_DEBUG", i64::from(LOG_DEBUG)),
+        ("TROCAR_MSG_ANY", i64::from(MSG_ANY)),
         ("TROCAR_MSG_JOINT_STATE", 1),
         ("TROCAR_MSG_JOINT_COMMAND", 2),
         ("TROCAR_MSG_POSE", 3),

@@ -1,0 +1,224 @@
+//! `trocar run`, `trocar check`, `trocar plugins`.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use trocar_runtime::{RunOptions, Workspace, check, discover, plugin_search_path, prepare};
+
+use crate::error::{CliError, CliResult};
+
+/// Arguments of `trocar run`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// The workspace file.
+    file: PathBuf,
+    /// Run length in seconds (default: the workspace's duration_s, else 10).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Run on the wall clock at the workspace's rate.
+    #[arg(long)]
+    realtime: bool,
+    /// Where run directories go.
+    #[arg(long, value_name = "DIR", default_value = "runs")]
+    runs_dir: PathBuf,
+    /// No progress line.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+/// Arguments of `trocar check`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct CheckArgs {
+    /// The workspace file.
+    file: PathBuf,
+}
+
+/// Arguments of `trocar plugins`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct PluginsArgs {
+    /// Also search this directory.
+    #[arg(long, value_name = "DIR")]
+    dir: Vec<PathBuf>,
+}
+
+fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
+    let ws = Workspace::load(file).map_err(|p| CliError(p.to_string()))?;
+    check(ws).map_err(|p| CliError(p.to_string()))
+}
+
+pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
+    let c = load_checked(&a.file)?;
+    let ws = &c.workspace;
+    println!(
+        "{}: workspace `{}` is valid: {} robots, {} instances, {} bindings, {:?} clock at {} Hz",
+        a.file.display(),
+        ws.name,
+        ws.robots.len(),
+        ws.instances.len(),
+        ws.bindings.len(),
+        ws.clock,
+        ws.rate_hz
+    );
+    for (inst, lib) in ws.instances.iter().zip(&c.libraries) {
+        let info = lib.info();
+        println!(
+            "  {:<20} {} {} ({})",
+            inst.name,
+            info.name,
+            info.version,
+            info.path.display()
+        );
+    }
+    Ok(())
+}
+
+pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
+    let dirs = plugin_search_path(&a.dir);
+    println!(
+        "search path: {}",
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(":")
+    );
+    let found = discover(&dirs);
+    if found.is_empty() {
+        println!("no plugins found; build them with: cargo build --release --workspace");
+    }
+    for f in found {
+        match f {
+            Ok(info) => {
+                let kind = trocar_plugin_api::Kind::from_raw(info.kind)
+                    .map_or("?", trocar_plugin_api::Kind::name);
+                println!(
+                    "{} {} ({kind}, ABI {}.{}) — {}",
+                    info.name,
+                    info.version,
+                    info.abi.0,
+                    info.abi.1,
+                    info.path.display()
+                );
+                for p in &info.ports {
+                    let t = if p.msg_type == trocar_plugin_api::raw::MSG_ANY {
+                        "any"
+                    } else {
+                        trocar_msg::type_name(p.msg_type)
+                    };
+                    println!(
+                        "    {:<6} {:<18} {t}",
+                        if p.input { "input" } else { "output" },
+                        p.name
+                    );
+                }
+            }
+            Err(e) => println!("refused: {e}"),
+        }
+    }
+    Ok(())
+}
+
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    // UTC date and time from the Unix epoch (civil-from-days, no dependency).
+    let days = secs.div_euclid(86_400).cast_signed();
+    let rem = secs.rem_euclid(86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+pub(crate) fn run_run(a: &RunArgs) -> CliResult {
+    if let Some(d) = a.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(CliError(format!(
+            "--duration {d}: must be a positive number of seconds"
+        )));
+    }
+    let checked = load_checked(&a.file)?;
+    let name = checked.workspace.name.clone();
+    let mut run_dir = a.runs_dir.join(format!("{name}-{}", timestamp()));
+    let mut k = 1;
+    while run_dir.exists() {
+        run_dir = a.runs_dir.join(format!("{name}-{}-{k}", timestamp()));
+        k += 1;
+    }
+    let prepared = prepare(checked, &run_dir).map_err(|p| CliError(p.to_string()))?;
+    let opts = RunOptions {
+        duration_s: a.duration,
+        realtime: a.realtime,
+        run_dir: run_dir.clone(),
+    };
+    // A live progress line on a terminal; nothing in pipes and logs.
+    let live = !a.quiet && std::io::stderr().is_terminal();
+    let report = prepared.run(&opts, |p| {
+        if live {
+            #[allow(clippy::cast_precision_loss)]
+            let pct = 100.0 * p.cycle as f64 / p.total as f64;
+            eprint!("\r{name}: cycle {}/{} ({pct:.0}%)", p.cycle, p.total);
+            let _ = std::io::stderr().flush();
+        }
+    });
+    if live {
+        eprintln!();
+    }
+    println!(
+        "{name}: {} cycles, {:.3} s {}, wall {:.3} s{}",
+        report.cycles,
+        report.time_s,
+        if a.realtime {
+            "on the wall clock"
+        } else {
+            "simulated"
+        },
+        report.wall_s,
+        if a.realtime {
+            format!(", {} overruns", report.overruns)
+        } else {
+            String::new()
+        }
+    );
+    for (key, values) in &report.metrics {
+        println!("{key}:");
+        for (k, v) in values {
+            if let Some(base) = k.strip_suffix("_m") {
+                println!("    {:<24} {:>14.6} mm", base, v * 1e3);
+            } else {
+                println!("    {k:<24} {v:>14.6}");
+            }
+        }
+    }
+    for (inst, n) in &report.rejected {
+        println!("{inst}: {n} messages refused by the host");
+    }
+    println!("logs: {}", report.run_dir.display());
+    if report.faults.is_empty() {
+        Ok(())
+    } else {
+        let list: Vec<String> = report
+            .faults
+            .iter()
+            .map(|f| format!("{} at t = {:.3} s: {}", f.instance, f.time_s, f.reason))
+            .collect();
+        Err(CliError(format!(
+            "{} instance(s) faulted: {}",
+            list.len(),
+            list.join("; ")
+        )))
+    }
+}

@@ -1,0 +1,60 @@
+//! The tables the host adds to every instance's configuration (see
+//! `docs/workspace.md`): `[run]` always, `[robot]` when the instance works
+//! on a robot. Plugins read them with [`parse`].
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
+/// `[run]`: facts about the run.
+#[derive(Debug, Clone, Deserialize)]
+pub struct RunConfig {
+    /// Workspace name.
+    pub workspace: String,
+    /// This instance's name.
+    pub instance: String,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// The run's log directory.
+    pub dir: PathBuf,
+    /// The workspace file's directory (relative paths in a configuration
+    /// are relative to it).
+    pub workspace_dir: PathBuf,
+    /// Input port → the key it is bound to.
+    #[serde(default)]
+    pub inputs: BTreeMap<String, String>,
+}
+
+impl RunConfig {
+    /// The control period, s.
+    #[must_use]
+    pub fn period(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+}
+
+/// `[robot]`: the robot the instance works on.
+#[derive(Debug, Clone, Deserialize)]
+pub struct RobotConfig {
+    /// Robot name.
+    pub name: String,
+    /// Model file (absolute).
+    pub model: PathBuf,
+    /// URDF base link.
+    pub base_link: Option<String>,
+    /// URDF tip link.
+    pub tip_link: Option<String>,
+    /// Joint values at start.
+    pub initial_joints: Vec<f64>,
+}
+
+/// Parses an instance's configuration text into `T` (which typically has a
+/// `run: RunConfig` and maybe a `robot: RobotConfig` field, plus its own).
+///
+/// # Errors
+/// The TOML error, with the offending key where TOML names it.
+pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T, String> {
+    toml::from_str(text).map_err(|e| format!("configuration: {}", e.message()))
+}

@@ -1,0 +1,549 @@
+//! Checking a workspace against its plugins and robots, creating the
+//! instances, and running the control loop.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use trocar_msg::{Message, Metrics};
+use trocar_plugin_api::raw;
+
+use crate::bus::{Bus, Ports};
+use crate::ffi::{PluginInfo, PluginInstance, PluginLibrary};
+use crate::workspace::{ClockMode, Location, Workspace, instance_config};
+use crate::{Problem, Problems};
+
+/// The file name a plugin named `name` is looked up by:
+/// `libtrocar_plugin_<name, '-' → '_'>.so` (`.dylib` on macOS,
+/// `trocar_plugin_<…>.dll` on Windows).
+#[must_use]
+pub fn plugin_file_name(name: &str) -> String {
+    let stem = format!("trocar_plugin_{}", name.replace('-', "_"));
+    if cfg!(target_os = "windows") {
+        format!("{stem}.dll")
+    } else if cfg!(target_os = "macos") {
+        format!("lib{stem}.dylib")
+    } else {
+        format!("lib{stem}.so")
+    }
+}
+
+/// Where plugins are looked for, in order: the workspace's `plugin_dirs`,
+/// each entry of `$TROCAR_PLUGIN_PATH`, and the directory of the running
+/// `trocar` binary (a cargo build puts the shipped plugins there).
+#[must_use]
+pub fn plugin_search_path(extra: &[PathBuf]) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = extra.to_vec();
+    if let Some(p) = std::env::var_os("TROCAR_PLUGIN_PATH") {
+        dirs.extend(std::env::split_paths(&p));
+    }
+    if let Some(d) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        dirs.push(d.clone());
+        // Test binaries live in target/<profile>/deps.
+        if d.file_name().is_some_and(|n| n == "deps")
+            && let Some(p) = d.parent()
+        {
+            dirs.push(p.to_path_buf());
+        }
+    }
+    dirs
+}
+
+/// Finds the library of plugin `name`.
+#[must_use]
+pub fn find_plugin(name: &str, dirs: &[PathBuf]) -> Option<PathBuf> {
+    let file = plugin_file_name(name);
+    dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file())
+}
+
+/// Every plugin library found in `dirs` (by the naming convention), loaded
+/// to read its descriptor, with the error of any that fails.
+#[must_use]
+pub fn discover(dirs: &[PathBuf]) -> Vec<Result<PluginInfo, String>> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(d) else {
+            continue;
+        };
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                    (n.starts_with("libtrocar_plugin_") || n.starts_with("trocar_plugin_"))
+                        && (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
+                })
+            })
+            .collect();
+        files.sort();
+        for f in files {
+            let Some(name) = f.file_name().map(|n| n.to_os_string()) else {
+                continue;
+            };
+            if !seen.insert(name) {
+                continue;
+            }
+            out.push(
+                PluginLibrary::load(&f)
+                    .map(|l| l.info().clone())
+                    .map_err(|e| e.to_string()),
+            );
+        }
+    }
+    out
+}
+
+/// A workspace checked against its plugins and robots: everything loads,
+/// every binding type-checks, every typed input is bound.
+#[derive(Debug)]
+pub struct Checked {
+    /// The workspace.
+    pub workspace: Workspace,
+    /// Each instance's plugin library, in instance order.
+    pub libraries: Vec<Arc<PluginLibrary>>,
+    /// For each instance, input port name → the key it is bound to.
+    pub inputs: Vec<BTreeMap<String, String>>,
+    /// Robot name → number of joints.
+    pub robots: BTreeMap<String, usize>,
+}
+
+fn problem(ws: &Workspace, at: Location, message: String) -> Problem {
+    Problem {
+        file: ws.path.clone(),
+        at: Some(at),
+        message,
+    }
+}
+
+/// Checks `ws`: robots load and their initial joints fit; plugins are found
+/// and pass the ABI check; bindings name existing ports of matching types;
+/// no input is bound twice and every typed input is bound.
+///
+/// # Errors
+/// Every problem found, each with file and line.
+pub fn check(ws: Workspace) -> Result<Checked, Problems> {
+    let mut problems = Vec::new();
+    let mut robots = BTreeMap::new();
+    for r in &ws.robots {
+        match trocar_kinematics::load_robot(&r.model, r.base_link.as_deref(), r.tip_link.as_deref())
+        {
+            Ok(chain) => {
+                if let Err(e) = chain.check_within_limits(&r.initial_joints) {
+                    problems.push(problem(
+                        &ws,
+                        r.at,
+                        format!("robot `{}`: initial_joints: {e}", r.name),
+                    ));
+                }
+                robots.insert(r.name.clone(), chain.dof());
+            }
+            Err(e) => problems.push(problem(&ws, r.at, format!("robot `{}`: {e}", r.name))),
+        }
+    }
+    let dirs = plugin_search_path(&ws.plugin_dirs);
+    let mut libraries: Vec<Option<Arc<PluginLibrary>>> = Vec::new();
+    for inst in &ws.instances {
+        let lib = match find_plugin(&inst.plugin, &dirs) {
+            None => {
+                problems.push(problem(
+                    &ws,
+                    inst.plugin_at,
+                    format!(
+                        "instance `{}`: plugin `{}` not found (looked for {} in {}); build it (cargo build --release --workspace) or add its directory to plugin_dirs or TROCAR_PLUGIN_PATH",
+                        inst.name,
+                        inst.plugin,
+                        plugin_file_name(&inst.plugin),
+                        dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+                    ),
+                ));
+                None
+            }
+            Some(path) => match PluginLibrary::load(&path) {
+                Ok(lib) if lib.info().name != inst.plugin => {
+                    problems.push(problem(
+                        &ws,
+                        inst.plugin_at,
+                        format!(
+                            "instance `{}`: {} says it is plugin `{}`, not `{}`",
+                            inst.name,
+                            path.display(),
+                            lib.info().name,
+                            inst.plugin
+                        ),
+                    ));
+                    None
+                }
+                Ok(lib) => Some(lib),
+                Err(e) => {
+                    problems.push(problem(
+                        &ws,
+                        inst.plugin_at,
+                        format!("instance `{}`: {e}", inst.name),
+                    ));
+                    None
+                }
+            },
+        };
+        libraries.push(lib);
+    }
+    let port = |i: usize, name: &str| -> Option<crate::ffi::PortInfo> {
+        libraries[i]
+            .as_ref()
+            .and_then(|l| l.info().ports.iter().find(|p| p.name == name).cloned())
+    };
+    let index = |name: &str| ws.instances.iter().position(|i| i.name == name);
+    let mut inputs: Vec<BTreeMap<String, String>> = vec![BTreeMap::new(); ws.instances.len()];
+    for b in &ws.bindings {
+        let (Some(fi), Some(ti)) = (index(&b.from.0), index(&b.to.0)) else {
+            continue;
+        };
+        if libraries[fi].is_none() || libraries[ti].is_none() {
+            // Already reported (plugin not found); count the input as bound
+            // so that one mistake is not reported twice.
+            inputs[ti]
+                .entry(b.to.1.clone())
+                .or_insert_with(|| ws.key(&b.from.0, &b.from.1));
+            continue;
+        }
+        let from = port(fi, &b.from.1);
+        let to = port(ti, &b.to.1);
+        let names = |i: usize, input: bool| -> String {
+            libraries[i].as_ref().map_or_else(String::new, |l| {
+                l.info()
+                    .ports
+                    .iter()
+                    .filter(|p| p.input == input)
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            })
+        };
+        match (&from, &to) {
+            (None, _) | (Some(crate::ffi::PortInfo { input: true, .. }), _) => {
+                problems.push(problem(
+                    &ws,
+                    b.from_at,
+                    format!(
+                        "from = \"{}/{}\": `{}` has no output `{}` (outputs: {})",
+                        b.from.0,
+                        b.from.1,
+                        b.from.0,
+                        b.from.1,
+                        names(fi, false)
+                    ),
+                ))
+            }
+            (_, None) | (_, Some(crate::ffi::PortInfo { input: false, .. })) => {
+                problems.push(problem(
+                    &ws,
+                    b.to_at,
+                    format!(
+                        "to = \"{}/{}\": `{}` has no input `{}` (inputs: {})",
+                        b.to.0,
+                        b.to.1,
+                        b.to.0,
+                        b.to.1,
+                        names(ti, true)
+                    ),
+                ))
+            }
+            (Some(f), Some(t)) => {
+                if t.msg_type != raw::MSG_ANY && f.msg_type != t.msg_type {
+                    problems.push(problem(
+                        &ws,
+                        b.to_at,
+                        format!(
+                            "type mismatch: {}/{} carries {} but {}/{} takes {}",
+                            b.from.0,
+                            b.from.1,
+                            trocar_msg::type_name(f.msg_type),
+                            b.to.0,
+                            b.to.1,
+                            trocar_msg::type_name(t.msg_type)
+                        ),
+                    ));
+                    inputs[ti]
+                        .entry(b.to.1.clone())
+                        .or_insert_with(|| ws.key(&b.from.0, &b.from.1));
+                } else if inputs[ti].contains_key(&b.to.1) {
+                    problems.push(problem(
+                        &ws,
+                        b.to_at,
+                        format!(
+                            "input {}/{} is bound twice (already to {}); an input takes one source",
+                            b.to.0, b.to.1, inputs[ti][&b.to.1]
+                        ),
+                    ));
+                } else {
+                    inputs[ti].insert(b.to.1.clone(), ws.key(&b.from.0, &b.from.1));
+                }
+            }
+        }
+    }
+    for (i, inst) in ws.instances.iter().enumerate() {
+        let Some(lib) = &libraries[i] else { continue };
+        for p in lib
+            .info()
+            .ports
+            .iter()
+            .filter(|p| p.input && p.msg_type != raw::MSG_ANY)
+        {
+            if !inputs[i].contains_key(&p.name) {
+                problems.push(problem(
+                    &ws,
+                    inst.at,
+                    format!(
+                        "input {}/{} ({}) is not bound: add [[bindings]] with to = \"{}/{}\"",
+                        inst.name,
+                        p.name,
+                        trocar_msg::type_name(p.msg_type),
+                        inst.name,
+                        p.name
+                    ),
+                ));
+            }
+        }
+    }
+    if !problems.is_empty() {
+        return Err(Problems(problems));
+    }
+    Ok(Checked {
+        libraries: libraries.into_iter().flatten().collect(),
+        workspace: ws,
+        inputs,
+        robots,
+    })
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Run length, s (default: the workspace's `duration_s`, else 10 s).
+    pub duration_s: Option<f64>,
+    /// Force the wall clock (the workspace's mode otherwise).
+    pub realtime: bool,
+    /// Directory for the logs; created.
+    pub run_dir: PathBuf,
+}
+
+/// A fault of one instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceFault {
+    /// The instance.
+    pub instance: String,
+    /// Simulated time of the fault, s.
+    pub time_s: f64,
+    /// Why (the plugin's last error message, or its code).
+    pub reason: String,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RunReport {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Simulated (or wall) time covered, s.
+    pub time_s: f64,
+    /// Wall time the run took, s.
+    pub wall_s: f64,
+    /// Instances that faulted.
+    pub faults: Vec<InstanceFault>,
+    /// The last Metrics message of every Metrics output, by key.
+    pub metrics: BTreeMap<String, Vec<(String, f64)>>,
+    /// Messages published per key.
+    pub published: Vec<(String, u64)>,
+    /// Writes refused by the host (wrong type, malformed), per instance.
+    pub rejected: Vec<(String, u64)>,
+    /// Wall clock only: cycles that started late.
+    pub overruns: u64,
+    /// The run directory.
+    pub run_dir: PathBuf,
+}
+
+/// Progress of a run, for the terminal.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    /// Cycles done.
+    pub cycle: u64,
+    /// Cycles in all.
+    pub total: u64,
+}
+
+/// A workspace ready to run: every instance created.
+#[derive(Debug)]
+pub struct Prepared {
+    workspace: Workspace,
+    bus: Bus,
+    instances: Vec<(String, PluginInstance)>,
+    metrics_keys: Vec<(String, usize)>,
+    run_dir: PathBuf,
+}
+
+/// Creates every instance of a checked workspace (in order), writing the
+/// logs' directory. Nothing runs yet.
+///
+/// # Errors
+/// The reason of the first instance whose `create` fails, with its line;
+/// instances already created are destroyed.
+pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
+    let ws = checked.workspace;
+    std::fs::create_dir_all(run_dir).map_err(|e| {
+        Problems::one(Problem {
+            file: run_dir.to_path_buf(),
+            at: None,
+            message: format!("cannot create the run directory: {e}"),
+        })
+    })?;
+    let _ = std::fs::copy(&ws.path, run_dir.join("workspace.toml"));
+    let mut bus = Bus::default();
+    let mut instances = Vec::new();
+    let mut metrics_keys = Vec::new();
+    for ((inst, lib), inputs) in ws
+        .instances
+        .iter()
+        .zip(&checked.libraries)
+        .zip(&checked.inputs)
+    {
+        let mut ports = Ports::default();
+        for p in &lib.info().ports {
+            if p.input {
+                let slot = inputs.get(&p.name).map(|k| bus.slot(k));
+                ports.add_input(slot);
+            } else {
+                let key = ws.key(&inst.name, &p.name);
+                let slot = bus.slot(&key);
+                if p.msg_type == Metrics::TYPE_ID {
+                    metrics_keys.push((key, slot));
+                }
+                ports.add_output(slot, p.msg_type);
+            }
+        }
+        let config = instance_config(&ws, inst, run_dir, inputs);
+        match PluginInstance::create(lib, ports, &inst.name, &config) {
+            Ok(i) => instances.push((inst.name.clone(), i)),
+            Err(reason) => {
+                return Err(Problems::one(Problem {
+                    file: ws.path.clone(),
+                    at: Some(inst.at),
+                    message: format!("instance `{}` ({}): {reason}", inst.name, inst.plugin),
+                }));
+            }
+        }
+    }
+    Ok(Prepared {
+        workspace: ws,
+        bus,
+        instances,
+        metrics_keys,
+        run_dir: run_dir.to_path_buf(),
+    })
+}
+
+impl Prepared {
+    /// The workspace.
+    #[must_use]
+    pub fn workspace(&self) -> &Workspace {
+        &self.workspace
+    }
+
+    /// Runs the loop: each cycle every live instance, in file order, gets
+    /// its bound inputs and is stepped; what it wrote is published before the
+    /// next instance runs. A faulting instance is not stepped again (what it
+    /// wrote in the faulting step is dropped); the others go on.
+    pub fn run(mut self, opts: &RunOptions, mut progress: impl FnMut(Progress)) -> RunReport {
+        let ws = &self.workspace;
+        let rate = ws.rate_hz;
+        let duration = opts.duration_s.or(ws.duration_s).unwrap_or(10.0);
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let total = (duration * rate).round().max(1.0) as u64;
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let dt_ns = (1e9 / rate).round() as u64;
+        let wall = opts.realtime || ws.clock == ClockMode::Wall;
+        let start = Instant::now();
+        let mut events = String::from("time_s,instance,event,reason\n");
+        let mut faulted = vec![false; self.instances.len()];
+        let mut report = RunReport {
+            run_dir: self.run_dir.clone(),
+            ..RunReport::default()
+        };
+        let step_every = (total / 100).max(1);
+        for cycle in 0..total {
+            let now = cycle * dt_ns;
+            for (k, (name, inst)) in self.instances.iter_mut().enumerate() {
+                if faulted[k] {
+                    continue;
+                }
+                inst.ports_mut().pull(&self.bus);
+                let code = inst.step(now);
+                let log = inst.take_log();
+                if code == raw::STEP_OK {
+                    inst.ports_mut().push(&mut self.bus);
+                } else {
+                    inst.ports_mut().discard();
+                    faulted[k] = true;
+                    let reason = log
+                        .iter()
+                        .rev()
+                        .find(|(l, _)| *l == raw::LOG_ERROR)
+                        .map_or_else(|| format!("step returned {code}"), |(_, t)| t.clone());
+                    #[allow(clippy::cast_precision_loss)]
+                    let t = now as f64 * 1e-9;
+                    events.push_str(&format!(
+                        "{t},{name},fault,\"{}\"\n",
+                        reason.replace('"', "'")
+                    ));
+                    report.faults.push(InstanceFault {
+                        instance: name.clone(),
+                        time_s: t,
+                        reason,
+                    });
+                }
+            }
+            if wall {
+                let deadline = start + Duration::from_nanos((cycle + 1) * dt_ns);
+                let now = Instant::now();
+                if now > deadline {
+                    report.overruns += 1;
+                } else {
+                    std::thread::sleep(deadline - now);
+                }
+            }
+            if cycle % step_every == 0 || cycle + 1 == total {
+                progress(Progress {
+                    cycle: cycle + 1,
+                    total,
+                });
+            }
+        }
+        report.cycles = total;
+        #[allow(clippy::cast_precision_loss)]
+        {
+            report.time_s = (total * dt_ns) as f64 * 1e-9;
+        }
+        report.wall_s = start.elapsed().as_secs_f64();
+        for (key, slot) in &self.metrics_keys {
+            let (bytes, seq) = self.bus.latest(*slot);
+            if seq > 0
+                && let Ok(m) = Metrics::decode(bytes)
+            {
+                report.metrics.insert(key.clone(), m.values);
+            }
+        }
+        report.published = self.bus.counts();
+        for (name, inst) in &mut self.instances {
+            let r = inst.ports_mut().rejected;
+            if r > 0 {
+                report.rejected.push((name.clone(), r));
+            }
+        }
+        let _ = std::fs::write(self.run_dir.join("events.csv"), events);
+        // Instances are destroyed here, in order, each exactly once.
+        drop(self.instances);
+        report
+    }
+}

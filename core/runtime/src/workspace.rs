@@ -1,0 +1,447 @@
+//! Workspace files: one TOML file describing an operating room (see
+//! `docs/workspace.md`).
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::{Problem, Problems};
+
+/// How time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// Stepped as fast as possible, deterministic.
+    #[default]
+    Simulated,
+    /// Wall clock at the fixed rate, overruns counted.
+    Wall,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClockSpec {
+    #[serde(default)]
+    mode: ClockMode,
+    rate_hz: Spanned<f64>,
+    duration_s: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotSpec {
+    name: Spanned<String>,
+    model: Spanned<String>,
+    base_link: Option<String>,
+    tip_link: Option<String>,
+    initial_joints: Spanned<Vec<f64>>,
+    base: Option<toml::Table>,
+    trocar: Option<toml::Table>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InstanceSpec {
+    name: Spanned<String>,
+    plugin: Spanned<String>,
+    robot: Option<Spanned<String>>,
+    node: Option<String>,
+    #[serde(default)]
+    config: toml::Table,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BindingSpec {
+    from: Spanned<String>,
+    to: Spanned<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WorkspaceSpec {
+    name: Spanned<String>,
+    description: Option<String>,
+    #[serde(default)]
+    plugin_dirs: Vec<String>,
+    clock: Spanned<ClockSpec>,
+    #[serde(default)]
+    robots: Vec<Spanned<RobotSpec>>,
+    #[serde(default)]
+    instances: Vec<Spanned<InstanceSpec>>,
+    #[serde(default)]
+    bindings: Vec<Spanned<BindingSpec>>,
+}
+
+/// A place in the workspace file, for messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Location {
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+}
+
+/// A robot of the workspace.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    /// Its name (what instances refer to).
+    pub name: String,
+    /// The model file, resolved against the workspace file's directory.
+    pub model: PathBuf,
+    /// URDF base link.
+    pub base_link: Option<String>,
+    /// URDF tip link.
+    pub tip_link: Option<String>,
+    /// Joint values at start.
+    pub initial_joints: Vec<f64>,
+    /// Its base in the room (passed to plugins as is).
+    pub base: Option<toml::Table>,
+    /// Its trocar (passed to plugins as is).
+    pub trocar: Option<toml::Table>,
+    /// Where it is declared.
+    pub at: Location,
+}
+
+/// A plugin instance of the workspace.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    /// Its name, unique in the workspace; its ports' keys start with it.
+    pub name: String,
+    /// The plugin's name.
+    pub plugin: String,
+    /// The robot it works on.
+    pub robot: Option<String>,
+    /// The node it runs on (multi-machine runs).
+    pub node: Option<String>,
+    /// Its configuration table.
+    pub config: toml::Table,
+    /// Where it is declared.
+    pub at: Location,
+    /// Where its `plugin` field is.
+    pub plugin_at: Location,
+    /// Where its `robot` field is.
+    pub robot_at: Location,
+}
+
+/// One binding `from` (an output) → `to` (an input).
+#[derive(Debug, Clone)]
+pub struct Binding {
+    /// `(instance, port)` of the output.
+    pub from: (String, String),
+    /// `(instance, port)` of the input.
+    pub to: (String, String),
+    /// Where `from` is.
+    pub from_at: Location,
+    /// Where `to` is.
+    pub to_at: Location,
+}
+
+/// A parsed workspace file (not yet checked against plugins and robots).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    /// The file.
+    pub path: PathBuf,
+    /// The workspace name (the second segment of every key).
+    pub name: String,
+    /// Free text.
+    pub description: Option<String>,
+    /// Extra plugin directories, resolved.
+    pub plugin_dirs: Vec<PathBuf>,
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// Default run length, s.
+    pub duration_s: Option<f64>,
+    /// The robots.
+    pub robots: Vec<Robot>,
+    /// The plugin instances, in stepping order.
+    pub instances: Vec<Instance>,
+    /// The bindings.
+    pub bindings: Vec<Binding>,
+}
+
+pub(crate) fn line_col(src: &str, offset: usize) -> Location {
+    let upto = &src[..offset.min(src.len())];
+    let line = upto.matches('\n').count() + 1;
+    let column = upto.rfind('\n').map_or(upto.len(), |p| upto.len() - p - 1) + 1;
+    Location { line, column }
+}
+
+fn valid_name(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
+/// `instance/port`, both valid names.
+fn split_endpoint(s: &str) -> Option<(String, String)> {
+    let (a, b) = s.split_once('/')?;
+    (valid_name(a) && valid_name(b)).then(|| (a.to_string(), b.to_string()))
+}
+
+impl Workspace {
+    /// Reads and parses a workspace file. Every problem found is returned,
+    /// each with its line.
+    ///
+    /// # Errors
+    /// [`Problems`] when the file cannot be read or is not a valid workspace.
+    pub fn load(path: &Path) -> Result<Self, Problems> {
+        let src = std::fs::read_to_string(path).map_err(|e| {
+            Problems::one(Problem {
+                file: path.to_path_buf(),
+                at: None,
+                message: format!("cannot read the workspace file: {e}"),
+            })
+        })?;
+        Self::parse(path, &src)
+    }
+
+    /// Parses workspace text; `path` names it and anchors relative paths.
+    ///
+    /// # Errors
+    /// [`Problems`], each with file, line and column.
+    pub fn parse(path: &Path, src: &str) -> Result<Self, Problems> {
+        let file = path.to_path_buf();
+        let at = |span: Range<usize>| line_col(src, span.start);
+        let problem = |span: Range<usize>, message: String| Problem {
+            file: file.clone(),
+            at: Some(at(span)),
+            message,
+        };
+        let spec: WorkspaceSpec = toml::from_str(src).map_err(|e| {
+            Problems::one(problem(e.span().unwrap_or(0..0), e.message().to_string()))
+        })?;
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let mut problems = Vec::new();
+
+        let name = spec.name.get_ref().clone();
+        if !valid_name(&name) {
+            problems.push(problem(
+                spec.name.span(),
+                format!("workspace name `{name}`: use letters, digits, `_` and `-` only (it becomes part of every key)"),
+            ));
+        }
+        let clock = spec.clock.get_ref();
+        let rate = *clock.rate_hz.get_ref();
+        if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
+            problems.push(problem(
+                clock.rate_hz.span(),
+                format!("rate_hz = {rate}: must be in (0, 100000]"),
+            ));
+        }
+        let duration = clock.duration_s.as_ref().map(|d| (*d.get_ref(), d.span()));
+        if let Some((d, span)) = &duration
+            && !(d.is_finite() && *d > 0.0)
+        {
+            problems.push(problem(
+                span.clone(),
+                format!("duration_s = {d}: must be a positive number of seconds"),
+            ));
+        }
+
+        let mut robots: Vec<Robot> = Vec::new();
+        for r in &spec.robots {
+            let rs = r.get_ref();
+            let rname = rs.name.get_ref().clone();
+            if !valid_name(&rname) {
+                problems.push(problem(
+                    rs.name.span(),
+                    format!("robot name `{rname}`: letters, digits, `_`, `-` only"),
+                ));
+            }
+            if robots.iter().any(|o| o.name == rname) {
+                problems.push(problem(
+                    rs.name.span(),
+                    format!("a second robot named `{rname}`"),
+                ));
+            }
+            robots.push(Robot {
+                name: rname,
+                model: dir.join(rs.model.get_ref()),
+                base_link: rs.base_link.clone(),
+                tip_link: rs.tip_link.clone(),
+                initial_joints: rs.initial_joints.get_ref().clone(),
+                base: rs.base.clone(),
+                trocar: rs.trocar.clone(),
+                at: at(r.span()),
+            });
+        }
+
+        let mut instances: Vec<Instance> = Vec::new();
+        for i in &spec.instances {
+            let is = i.get_ref();
+            let iname = is.name.get_ref().clone();
+            if !valid_name(&iname) {
+                problems.push(problem(
+                    is.name.span(),
+                    format!("instance name `{iname}`: letters, digits, `_`, `-` only (it becomes part of its keys)"),
+                ));
+            }
+            if instances.iter().any(|o| o.name == iname) {
+                problems.push(problem(
+                    is.name.span(),
+                    format!("a second instance named `{iname}`"),
+                ));
+            }
+            if let Some(r) = &is.robot
+                && !robots.iter().any(|x| &x.name == r.get_ref())
+            {
+                problems.push(problem(
+                    r.span(),
+                    format!(
+                        "instance `{iname}`: no robot named `{}` (robots: {})",
+                        r.get_ref(),
+                        robots
+                            .iter()
+                            .map(|x| x.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
+            instances.push(Instance {
+                name: iname,
+                plugin: is.plugin.get_ref().clone(),
+                robot: is.robot.as_ref().map(|r| r.get_ref().clone()),
+                node: is.node.clone(),
+                config: is.config.clone(),
+                at: at(i.span()),
+                plugin_at: at(is.plugin.span()),
+                robot_at: is
+                    .robot
+                    .as_ref()
+                    .map_or_else(|| at(i.span()), |r| at(r.span())),
+            });
+        }
+
+        let mut bindings = Vec::new();
+        for b in &spec.bindings {
+            let bs = b.get_ref();
+            let ends = [(&bs.from, "from", "an output"), (&bs.to, "to", "an input")];
+            let mut parsed = Vec::new();
+            for (end, field, what) in ends {
+                match split_endpoint(end.get_ref()) {
+                    Some(e) => {
+                        if !instances.iter().any(|i| i.name == e.0) {
+                            problems.push(problem(
+                                end.span(),
+                                format!(
+                                    "{field} = \"{}\": no instance named `{}`",
+                                    end.get_ref(),
+                                    e.0
+                                ),
+                            ));
+                        }
+                        parsed.push(e);
+                    }
+                    None => problems.push(problem(
+                        end.span(),
+                        format!(
+                            "{field} = \"{}\": write \"instance/port\" naming {what}",
+                            end.get_ref()
+                        ),
+                    )),
+                }
+            }
+            if let [from, to] = parsed.as_slice() {
+                bindings.push(Binding {
+                    from: from.clone(),
+                    to: to.clone(),
+                    from_at: at(bs.from.span()),
+                    to_at: at(bs.to.span()),
+                });
+            }
+        }
+        let plugin_dirs = spec.plugin_dirs.iter().map(|d| dir.join(d)).collect();
+        if !problems.is_empty() {
+            return Err(Problems(problems));
+        }
+        Ok(Self {
+            path: file,
+            name,
+            description: spec.description.clone(),
+            plugin_dirs,
+            clock: clock.mode,
+            rate_hz: rate,
+            duration_s: duration.map(|d| d.0),
+            robots,
+            instances,
+            bindings,
+        })
+    }
+
+    /// The key of an instance's port: `trocar/<workspace>/<instance>/<port>`.
+    #[must_use]
+    pub fn key(&self, instance: &str, port: &str) -> String {
+        format!("trocar/{}/{instance}/{port}", self.name)
+    }
+
+    /// The robot named `name`.
+    #[must_use]
+    pub fn robot(&self, name: &str) -> Option<&Robot> {
+        self.robots.iter().find(|r| r.name == name)
+    }
+}
+
+/// The configuration text an instance's `create` receives: its own table,
+/// plus `[robot]` (name, model, links, initial joints, base, trocar) when it
+/// has a robot, and `[run]` (workspace, instance, rate, directory, and the
+/// key each input is bound to).
+#[must_use]
+pub fn instance_config(
+    ws: &Workspace,
+    inst: &Instance,
+    run_dir: &Path,
+    inputs: &BTreeMap<String, String>,
+) -> String {
+    let mut t = inst.config.clone();
+    if let Some(r) = inst.robot.as_deref().and_then(|n| ws.robot(n)) {
+        let mut rt = toml::Table::new();
+        rt.insert("name".into(), r.name.clone().into());
+        rt.insert("model".into(), r.model.display().to_string().into());
+        if let Some(b) = &r.base_link {
+            rt.insert("base_link".into(), b.clone().into());
+        }
+        if let Some(b) = &r.tip_link {
+            rt.insert("tip_link".into(), b.clone().into());
+        }
+        rt.insert(
+            "initial_joints".into(),
+            toml::Value::Array(
+                r.initial_joints
+                    .iter()
+                    .map(|v| toml::Value::Float(*v))
+                    .collect(),
+            ),
+        );
+        if let Some(b) = &r.base {
+            rt.insert("base".into(), toml::Value::Table(b.clone()));
+        }
+        if let Some(b) = &r.trocar {
+            rt.insert("trocar".into(), toml::Value::Table(b.clone()));
+        }
+        t.insert("robot".into(), toml::Value::Table(rt));
+    }
+    let mut run = toml::Table::new();
+    run.insert("workspace".into(), ws.name.clone().into());
+    run.insert("instance".into(), inst.name.clone().into());
+    run.insert("rate_hz".into(), ws.rate_hz.into());
+    run.insert("dir".into(), run_dir.display().to_string().into());
+    let ws_dir = ws
+        .path
+        .parent()
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    run.insert("workspace_dir".into(), ws_dir.display().to_string().into());
+    let mut ins = toml::Table::new();
+    for (port, key) in inputs {
+        ins.insert(port.clone(), key.clone().into());
+    }
+    run.insert("inputs".into(), toml::Value::Table(ins));
+    t.insert("run".into(), toml::Value::Table(run));
+    toml::to_string(&t).unwrap_or_default()
+}

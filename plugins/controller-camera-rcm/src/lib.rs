@@ -1,0 +1,166 @@
+//! `controller-camera-rcm`: the RCM camera controller of thesis §3.2
+//! (`trocar_control::rcm`) as a plugin. A thin adapter: camera commands and
+//! the robot's joint state in, joint position commands out.
+//!
+//! The RCM pose is the effector pose at the first joint state received
+//! (`x_rcm = x(0)`). Configuration (defaults in brackets): `gain` (K per
+//! second [30]: 0.3 per iteration at 100 Hz), `interpolation_points` [5],
+//! `interpolation_threshold` [0.01], `step_tolerance` [0.001],
+//! `singularity_threshold` [0.001], `evasion_gain` [0: off], and the robot
+//! from `[robot]`. Outputs: `joint_command`, and `metrics` (e(k), σ_min(N),
+//! path position, fault).
+
+use serde::Deserialize;
+use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController};
+use trocar_control::{Evasion, Measure};
+use trocar_kinematics::SerialChain;
+use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
+use trocar_plugin_api::msg::{CameraCommandMsg, CommandMode, JointCommand, JointState, Metrics};
+use trocar_plugin_api::{Context, Plugin, export_plugin};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Config {
+    run: RunConfig,
+    robot: Option<RobotConfig>,
+    gain: Option<f64>,
+    interpolation_points: Option<usize>,
+    interpolation_threshold: Option<f64>,
+    step_tolerance: Option<f64>,
+    singularity_threshold: Option<f64>,
+    evasion_gain: Option<f64>,
+}
+
+/// The plugin.
+#[derive(Debug)]
+pub struct CameraRcm {
+    chain: SerialChain,
+    config: RcmConfig,
+    ctrl: Option<RcmController>,
+    next: Vec<f64>,
+    reported_fault: bool,
+}
+
+impl Plugin for CameraRcm {
+    fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
+        let c: Config = parse(config)?;
+        let robot = c.robot.ok_or(
+            "controller-camera-rcm needs a robot: set `robot = \"<name>\"` on the instance",
+        )?;
+        let chain = trocar_kinematics::load_robot(
+            &robot.model,
+            robot.base_link.as_deref(),
+            robot.tip_link.as_deref(),
+        )
+        .map_err(|e| e.to_string())?;
+        let d = RcmConfig::default();
+        let period = c.run.period();
+        let config = RcmConfig {
+            gain: c.gain.unwrap_or(0.3 / period),
+            period,
+            interpolation_points: c.interpolation_points.unwrap_or(d.interpolation_points),
+            interpolation_threshold: c
+                .interpolation_threshold
+                .unwrap_or(d.interpolation_threshold),
+            step_tolerance: c.step_tolerance.unwrap_or(d.step_tolerance),
+            singularity_threshold: c.singularity_threshold.unwrap_or(d.singularity_threshold),
+            evasion: c.evasion_gain.filter(|g| *g > 0.0).map(|gain| Evasion {
+                measure: Measure::InverseKappa,
+                desired: 1.0,
+                gain,
+            }),
+            rcm_tolerance: d.rcm_tolerance,
+        };
+        // Validate the parameters now, at the initial joints, so that a bad
+        // configuration fails at create, before anything moves.
+        RcmController::new(chain.clone(), &robot.initial_joints, config)
+            .map_err(|e| e.to_string())?;
+        Ok(Self {
+            next: vec![0.0; chain.dof()],
+            chain,
+            config,
+            ctrl: None,
+            reported_fault: false,
+        })
+    }
+
+    fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let Some(state) = ctx.read::<JointState>(1)?.latest() else {
+            return Ok(()); // No robot yet: nothing to command.
+        };
+        if state.position.len() != self.chain.dof() {
+            return Err(format!(
+                "joint state with {} joints for a {}-joint robot",
+                state.position.len(),
+                self.chain.dof()
+            ));
+        }
+        let ctrl = match &mut self.ctrl {
+            Some(c) => c,
+            None => self.ctrl.insert(
+                RcmController::new(self.chain.clone(), &state.position, self.config)
+                    .map_err(|e| e.to_string())?,
+            ),
+        };
+        let Some(cmd) = ctx.read::<CameraCommandMsg>(0)?.latest() else {
+            return Ok(()); // No surgeon input yet: hold.
+        };
+        let u = CameraCommand {
+            u_alpha: cmd.u_alpha,
+            u_beta: cmd.u_beta,
+            u_gamma: cmd.u_gamma,
+            u_z: cmd.u_z,
+        };
+        let step = ctrl
+            .step(&state.position, &u, &mut self.next)
+            .map_err(|e| e.to_string())?;
+        let now = ctx.now_ns();
+        if let Some(f) = &step.fault {
+            if !self.reported_fault {
+                ctx.warn(&format!("holding: {f}"));
+                self.reported_fault = true;
+            }
+        } else {
+            self.reported_fault = false;
+        }
+        ctx.write(
+            2,
+            &JointCommand {
+                time_ns: now,
+                mode: CommandMode::Position,
+                values: self.next.clone(),
+            },
+        )?;
+        let (m, of) = step.path_position.unwrap_or((0, 0));
+        #[allow(clippy::cast_precision_loss)]
+        ctx.write(
+            3,
+            &Metrics {
+                time_ns: now,
+                values: vec![
+                    ("error".into(), step.report.error_norm),
+                    ("error_to_commanded".into(), step.error_to_commanded),
+                    ("sigma_min_n".into(), step.report.sigma_min),
+                    ("path_position".into(), m as f64),
+                    ("path_length".into(), of as f64),
+                    (
+                        "halted".into(),
+                        if step.fault.is_some() { 1.0 } else { 0.0 },
+                    ),
+                ],
+            },
+        )
+    }
+}
+
+export_plugin! {
+    plugin: CameraRcm,
+    name: "controller-camera-rcm",
+    kind: Controller,
+    ports: [
+        input "camera_command": CameraCommandMsg,
+        input "joint_state": JointState,
+        output "joint_command": JointCommand,
+        output "metrics": Metrics,
+    ],
+}

@@ -1,0 +1,127 @@
+//! `input-script`: camera commands from a script — steps and ramps between
+//! keyframes — for demos, tests and the thesis' §3.3 step.
+//!
+//! Configuration: `keys = [{ t = 0.0, u = [u_α, u_β, u_γ, u_z], ramp = false }, …]`
+//! inline, or `script = "file.toml"` (relative to the workspace file) holding
+//! the same `keys`. Before the first key the command is 0. A key with
+//! `ramp = true` is reached linearly from the previous key; otherwise the
+//! command jumps to it at its time. Output `camera_command` every cycle.
+
+use serde::Deserialize;
+use trocar_plugin_api::config::{RunConfig, parse};
+use trocar_plugin_api::msg::CameraCommandMsg;
+use trocar_plugin_api::{Context, Plugin, export_plugin};
+
+/// One keyframe.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Key {
+    /// Time, s.
+    pub t: f64,
+    /// `[u_α, u_β, u_γ, u_z]`.
+    pub u: [f64; 4],
+    /// Reach it linearly from the previous key.
+    #[serde(default)]
+    pub ramp: bool,
+}
+
+#[derive(Debug, Deserialize)]
+struct Config {
+    run: RunConfig,
+    keys: Option<Vec<Key>>,
+    script: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScriptFile {
+    keys: Vec<Key>,
+}
+
+/// The script plugin.
+#[derive(Debug)]
+pub struct Script {
+    keys: Vec<Key>,
+}
+
+impl Script {
+    /// A script from keys (checked: finite, times increasing).
+    ///
+    /// # Errors
+    /// A reason naming the key at fault.
+    pub fn new(keys: Vec<Key>) -> Result<Self, String> {
+        for (i, k) in keys.iter().enumerate() {
+            if !k.t.is_finite() || k.u.iter().any(|v| !v.is_finite()) {
+                return Err(format!("keys[{i}]: t and u must be finite numbers"));
+            }
+            if i > 0 && k.t < keys[i - 1].t {
+                return Err(format!(
+                    "keys[{i}]: t = {} comes before the previous key's {}",
+                    k.t,
+                    keys[i - 1].t
+                ));
+            }
+        }
+        Ok(Self { keys })
+    }
+
+    /// The command at time `t`.
+    #[must_use]
+    pub fn at(&self, t: f64) -> [f64; 4] {
+        let mut prev: (f64, [f64; 4]) = (0.0, [0.0; 4]);
+        for k in &self.keys {
+            if t < k.t {
+                if k.ramp && k.t > prev.0 {
+                    let s = (t - prev.0) / (k.t - prev.0);
+                    return std::array::from_fn(|i| prev.1[i] + s * (k.u[i] - prev.1[i]));
+                }
+                return prev.1;
+            }
+            prev = (k.t, k.u);
+        }
+        prev.1
+    }
+}
+
+impl Plugin for Script {
+    fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
+        let c: Config = parse(config)?;
+        let keys = match (c.keys, c.script) {
+            (Some(k), None) => k,
+            (None, Some(file)) => {
+                let path = c.run.workspace_dir.join(&file);
+                let text = std::fs::read_to_string(&path).map_err(|e| format!("script {}: {e}", path.display()))?;
+                toml::from_str::<ScriptFile>(&text)
+                    .map_err(|e| format!("script {}: {}", path.display(), e.message()))?
+                    .keys
+            }
+            (Some(_), Some(_)) => return Err("give either `keys` or `script`, not both".into()),
+            (None, None) => return Err("no commands: add `keys = [{ t = 0.0, u = [0, 0, 0, 0] }]` or `script = \"file.toml\"`".into()),
+        };
+        Self::new(keys)
+    }
+
+    fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let now = ctx.now_ns();
+        #[allow(clippy::cast_precision_loss)]
+        let u = self.at(now as f64 * 1e-9);
+        ctx.write(
+            0,
+            &CameraCommandMsg {
+                time_ns: now,
+                u_alpha: u[0],
+                u_beta: u[1],
+                u_gamma: u[2],
+                u_z: u[3],
+                buttons: 0,
+            },
+        )
+    }
+}
+
+export_plugin! {
+    plugin: Script,
+    name: "input-script",
+    kind: Input,
+    ports: [output "camera_command": CameraCommandMsg],
+}

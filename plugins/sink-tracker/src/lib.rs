@@ -1,0 +1,154 @@
+//! `sink-tracker`: measures what matters in a laparoscopic run from the
+//! robot's joint state and the surgeon's commands, and publishes it as
+//! Metrics every cycle, with running maxima and RMS values that `trocar run`
+//! prints at the end.
+//!
+//! The RCM is the effector pose at the first joint state. Measured: the RCM
+//! error (trocar point to shaft line), the tip tracking error (the shaft
+//! point of the actual pose vs the commanded pose `x_rcm r_x r_y r_z t_z`),
+//! the smallest joint-limit margin, and σ_min of the frame-invariant
+//! Jacobian N toward the commanded pose.
+
+use serde::Deserialize;
+use trocar_control::MoorePenrose;
+use trocar_control::decomposition::{PoseTask, invariant_factor};
+use trocar_control::rcm::{CameraCommand, rcm_error, tip_error};
+use trocar_dq::UnitDualQuaternion;
+use trocar_kinematics::{Matrix6xX, SerialChain};
+use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
+use trocar_plugin_api::msg::{CameraCommandMsg, JointState, Metrics};
+use trocar_plugin_api::{Context, Plugin, export_plugin};
+
+#[derive(Debug, Deserialize)]
+struct Config {
+    #[allow(dead_code, reason = "part of every configuration; not needed here")]
+    run: RunConfig,
+    robot: Option<RobotConfig>,
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Stat {
+    max: f64,
+    sum_sq: f64,
+    n: u64,
+}
+
+impl Stat {
+    fn add(&mut self, v: f64) {
+        self.max = self.max.max(v);
+        self.sum_sq += v * v;
+        self.n += 1;
+    }
+    #[allow(clippy::cast_precision_loss)]
+    fn rms(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.sum_sq / self.n as f64).sqrt()
+        }
+    }
+}
+
+/// The tracker.
+#[derive(Debug)]
+pub struct Tracker {
+    chain: SerialChain,
+    x_rcm: Option<UnitDualQuaternion>,
+    w: Matrix6xX,
+    rcm: Stat,
+    tip: Stat,
+    min_margin: f64,
+    min_sigma: f64,
+}
+
+impl Plugin for Tracker {
+    fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
+        let c: Config = parse(config)?;
+        let robot = c
+            .robot
+            .ok_or("sink-tracker needs a robot: set `robot = \"<name>\"` on the instance")?;
+        let chain = trocar_kinematics::load_robot(
+            &robot.model,
+            robot.base_link.as_deref(),
+            robot.tip_link.as_deref(),
+        )
+        .map_err(|e| e.to_string())?;
+        Ok(Self {
+            w: Matrix6xX::zeros(chain.dof()),
+            chain,
+            x_rcm: None,
+            rcm: Stat::default(),
+            tip: Stat::default(),
+            min_margin: f64::INFINITY,
+            min_sigma: f64::INFINITY,
+        })
+    }
+
+    fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let Some(state) = ctx.read::<JointState>(0)?.fresh() else {
+            return Ok(());
+        };
+        let q = &state.position;
+        self.chain
+            .check_configuration(q)
+            .map_err(|e| e.to_string())?;
+        let x = self
+            .chain
+            .twist_jacobian_into(q, &mut self.w)
+            .map_err(|e| e.to_string())?;
+        let x_rcm = *self.x_rcm.get_or_insert(x);
+        let rcm = rcm_error(&x, x_rcm.translation());
+        self.rcm.add(rcm);
+        let margin = self
+            .chain
+            .joints()
+            .iter()
+            .zip(q)
+            .map(|(j, v)| (j.limits.upper - v).min(v - j.limits.lower))
+            .fold(f64::INFINITY, f64::min);
+        self.min_margin = self.min_margin.min(margin);
+        let mut values = vec![("rcm_error_m".to_string(), rcm)];
+        if let Some(cmd) = ctx.read::<CameraCommandMsg>(1)?.latest() {
+            let u = CameraCommand {
+                u_alpha: cmd.u_alpha,
+                u_beta: cmd.u_beta,
+                u_gamma: cmd.u_gamma,
+                u_z: cmd.u_z,
+            };
+            let xd = (x_rcm * u.motion()).renormalize();
+            let te = tip_error(&x, &xd, 0.0);
+            self.tip.add(te);
+            values.push(("tip_error_m".into(), te));
+            if let Some(task) = PoseTask::new(&invariant_factor(&x, &xd), &self.w, &MoorePenrose) {
+                let s = task.spectrum().sigma_min;
+                self.min_sigma = self.min_sigma.min(s);
+                values.push(("sigma_min_n".into(), s));
+            }
+        }
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        values.extend([
+            ("rcm_error_max_m".into(), self.rcm.max),
+            ("rcm_error_rms_m".into(), self.rcm.rms()),
+            ("tip_error_max_m".into(), self.tip.max),
+            ("tip_error_rms_m".into(), self.tip.rms()),
+            ("joint_margin_min".into(), finite(self.min_margin)),
+            ("sigma_min_n_min".into(), finite(self.min_sigma)),
+        ]);
+        #[allow(clippy::cast_precision_loss)]
+        values.push(("samples".into(), self.rcm.n as f64));
+        ctx.write(
+            2,
+            &Metrics {
+                time_ns: state.time_ns,
+                values,
+            },
+        )
+    }
+}
+
+export_plugin! {
+    plugin: Tracker,
+    name: "sink-tracker",
+    kind: Sink,
+    ports: [input "joint_state": JointState, input "camera_command": CameraCommandMsg, output "metrics": Metrics],
+}
