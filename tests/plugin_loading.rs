@@ -351,3 +351,79 @@ fn a_panicking_plugin_faults_alone_and_the_robot_holds() {
             .contains("ctrl,fault")
     );
 }
+
+#[test]
+fn the_rust_template_plugin_homes_the_arm() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("template");
+    let ws = write_workspace(
+        &dir,
+        "ws.toml",
+        r#"name = "homing"
+[clock]
+rate_hz = 100.0
+duration_s = 5.0
+[[robots]]
+name = "arm"
+model = "@ROBOTS@/kuka-lwr4.toml"
+initial_joints = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+[[instances]]
+name = "homing"
+plugin = "template"
+[instances.config]
+target = [0.1, 0.5, -0.2, 1.0, 0.0, 0.7, 0.3]
+speed = 0.4
+[[instances]]
+name = "driver"
+plugin = "driver-sim"
+robot = "arm"
+[[instances]]
+name = "logger"
+plugin = "sink-logger"
+[[bindings]]
+from = "driver/joint_state"
+to = "homing/joint_state"
+[[bindings]]
+from = "homing/joint_command"
+to = "driver/joint_command"
+[[bindings]]
+from = "driver/joint_state"
+to = "logger/in0"
+"#,
+    );
+    let run = dir.join("run");
+    let prepared = prepare(
+        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
+        &run,
+    )
+    .unwrap();
+    let report = prepared.run(
+        &RunOptions {
+            duration_s: None,
+            realtime: false,
+            run_dir: run.clone(),
+        },
+        |_| {},
+    );
+    assert!(report.faults.is_empty(), "{:?}", report.faults);
+    let csv = std::fs::read_to_string(run.join("driver.joint_state.csv")).unwrap();
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let target = [0.1, 0.5, -0.2, 1.0, 0.0, 0.7, 0.3];
+    for (q, t) in last[1..8].iter().zip(target) {
+        assert!((q - t).abs() < 1e-12, "homed: {q} vs {t}");
+    }
+    // Never faster than the configured 0.4 rad/s.
+    let speeds = csv.lines().skip(1).map(|l| {
+        l.split(',')
+            .skip(8)
+            .map(|v| v.parse::<f64>().unwrap().abs())
+            .fold(0.0, f64::max)
+    });
+    assert!(speeds.fold(0.0, f64::max) <= 0.4 + 1e-9);
+}

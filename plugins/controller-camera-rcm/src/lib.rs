@@ -3,10 +3,10 @@
 //! the robot's joint state in, joint position commands out.
 //!
 //! The RCM pose is the effector pose at the first joint state received
-//! (`x_rcm = x(0)`). Configuration (defaults in brackets): `gain` (K per
-//! second [30]: 0.3 per iteration at 100 Hz), `interpolation_points` [5],
-//! `interpolation_threshold` [0.01], `step_tolerance` [0.001],
-//! `singularity_threshold` [0.001], `evasion_gain` [0: off], and the robot
+//! (`x_rcm = x(0)`). Configuration, with defaults: `gain` (K per second;
+//! default 0.3 per iteration, i.e. 0.3 × rate), `interpolation_points` (5),
+//! `interpolation_threshold` (0.01), `step_tolerance` (0.001),
+//! `singularity_threshold` (0.001), `evasion_gain` (0: off), and the robot
 //! from `[robot]`. Outputs: `joint_command`, and `metrics` (e(k), σ_min(N),
 //! path position, fault).
 
