@@ -9,6 +9,9 @@ mod laws;
 mod nullspace;
 pub mod rcm;
 
+/// The linear algebra crate the decompositions use, for their warm-start bases.
+pub use nalgebra;
+
 pub use controller::{Controller, StepReport, integrate_limited, limit_scale};
 pub use error::{Error, Result};
 pub use inverse::{Damped, Filtered, Inverse, MoorePenrose, RANK_TOLERANCE, Spectrum};

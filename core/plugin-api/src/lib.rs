@@ -138,8 +138,16 @@ impl<'a> Context<'a> {
     /// # Errors
     /// When the host refuses it (no such output, wrong type).
     pub fn write<M: Message>(&self, port: u32, m: &M) -> Result<(), String> {
-        let bytes = m.encode();
-        match glue::host_write(self.host, port, &bytes) {
+        thread_local! {
+            static BUF: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        // Encode into a reused buffer: no allocation per message once warm.
+        let code = BUF.with(|b| {
+            let mut b = b.borrow_mut();
+            m.encode_into(&mut b);
+            glue::host_write(self.host, port, &b)
+        });
+        match code {
             0 => Ok(()),
             c => Err(format!(
                 "output port {port}: the host refused the {} message (code {c})",

@@ -89,7 +89,10 @@ enum PortSlot {
 #[derive(Debug, Clone, Default)]
 pub struct Ports {
     slots: Vec<PortSlot>,
+    /// Messages written this step: `(bus slot, bytes)`, the first
+    /// `pending_len` in use; the buffers are reused from step to step.
     pending: Vec<(usize, Vec<u8>)>,
+    pending_len: usize,
     /// Writes refused (wrong type, malformed, NaN), counted.
     pub rejected: u64,
     /// Why the last write was refused.
@@ -138,14 +141,15 @@ impl Ports {
 
     /// Publishes what the last step wrote, in the order written.
     pub fn push(&mut self, bus: &mut Bus) {
-        for (b, bytes) in self.pending.drain(..) {
-            bus.publish(b, &bytes);
+        for (b, bytes) in &self.pending[..self.pending_len] {
+            bus.publish(*b, bytes);
         }
+        self.pending_len = 0;
     }
 
     /// Forgets what a failed step wrote.
     pub fn discard(&mut self) {
-        self.pending.clear();
+        self.pending_len = 0;
     }
 
     /// The `read` callback: a code and the bytes.
@@ -175,7 +179,15 @@ impl Ports {
         };
         match trocar_msg::validate(bytes) {
             Ok(t) if *msg_type == raw::MSG_ANY || t == *msg_type => {
-                self.pending.push((*bus, bytes.to_vec()));
+                let bus = *bus;
+                if self.pending_len == self.pending.len() {
+                    self.pending.push((bus, Vec::with_capacity(bytes.len())));
+                }
+                let (b, buf) = &mut self.pending[self.pending_len];
+                *b = bus;
+                buf.clear();
+                buf.extend_from_slice(bytes);
+                self.pending_len += 1;
                 0
             }
             Ok(t) => {

@@ -303,7 +303,7 @@ unsafe extern "C" fn cb_now(ctx: *mut c_void) -> u64 {
 /// A live plugin instance. Dropping it calls `destroy` exactly once, then
 /// releases its hold on the library.
 #[derive(Debug)]
-pub(crate) struct PluginInstance {
+pub struct PluginInstance {
     handle: *mut c_void,
     ctx: Box<HostCtx>,
     lib: Arc<PluginLibrary>,
@@ -370,8 +370,31 @@ impl PluginInstance {
         })
     }
 
-    /// Runs one step at time `now_ns`; returns the plugin's code.
-    pub(crate) fn step(&mut self, now_ns: u64) -> i32 {
+    /// An instance outside any workspace (for benchmarks and tools): its
+    /// inputs unbound, its outputs published on a private bus slot each.
+    ///
+    /// # Errors
+    /// The plugin's reason when `create` fails.
+    pub fn create_unbound(
+        lib: &Arc<PluginLibrary>,
+        name: &str,
+        config: &str,
+    ) -> Result<Self, String> {
+        let mut ports = Ports::default();
+        for (i, p) in lib.info().ports.iter().enumerate() {
+            if p.input {
+                ports.add_input(None);
+            } else {
+                ports.add_output(i, p.msg_type);
+            }
+        }
+        Self::create(lib, ports, name, config)
+    }
+
+    /// Runs one step at time `now_ns`; returns the plugin's code
+    /// (`raw::STEP_OK` or a negative fault code). Writes of the step are
+    /// kept for the host to publish.
+    pub fn step(&mut self, now_ns: u64) -> i32 {
         self.ctx.now_ns = now_ns;
         let api = Self::host_api(&mut self.ctx);
         // SAFETY: a live handle from this library's create; api/ctx outlive the call.

@@ -12,7 +12,7 @@ pub mod workspace;
 use std::fmt;
 use std::path::PathBuf;
 
-pub use ffi::{LoadError, PluginInfo, PluginLibrary, PortInfo};
+pub use ffi::{LoadError, PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use host::{
     Checked, InstanceFault, Prepared, Progress, RunOptions, RunReport, check, discover,
     find_plugin, plugin_file_name, plugin_search_path, prepare,

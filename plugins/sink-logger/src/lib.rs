@@ -4,7 +4,8 @@
 //! and pandas read directly (`time_s,q1,…`). Sixteen inputs `in0`…`in15`
 //! take any message type; unbound ones are ignored. Numbers are written in
 //! Rust's shortest round-trip form, so two identical runs give identical
-//! files.
+//! files. Numbers are written by ryu in the shortest form that reads
+//! back to the same bits.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -39,6 +40,8 @@ pub struct Logger {
     dir: PathBuf,
     keys: BTreeMap<u32, String>,
     files: BTreeMap<u32, Port>,
+    header: Line,
+    row: Line,
 }
 
 fn secs(ns: u64) -> f64 {
@@ -47,85 +50,146 @@ fn secs(ns: u64) -> f64 {
     s
 }
 
-fn row(values: impl IntoIterator<Item = String>) -> String {
-    let mut s = values.into_iter().collect::<Vec<_>>().join(",");
-    s.push('\n');
-    s
+/// A CSV line being built: numbers in the shortest form that reads back to
+/// the same bits (ryu), no allocation once the buffer has grown.
+#[derive(Default)]
+struct Line {
+    buf: String,
+    ryu: ryu::Buffer,
 }
 
-fn numbered(prefix: &str, n: usize) -> impl Iterator<Item = String> + '_ {
-    (1..=n).map(move |i| format!("{prefix}{i}"))
+impl std::fmt::Debug for Line {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Line")
+            .field("buf", &self.buf)
+            .finish_non_exhaustive()
+    }
 }
 
-/// Header and row of one message.
-fn csv(bytes: &[u8]) -> Result<(String, String), String> {
+impl Line {
+    fn start(&mut self) {
+        self.buf.clear();
+    }
+    fn sep(&mut self) {
+        if !self.buf.is_empty() {
+            self.buf.push(',');
+        }
+    }
+    fn num(&mut self, v: f64) {
+        self.sep();
+        // Decoded messages hold finite numbers only.
+        self.buf.push_str(self.ryu.format_finite(v));
+    }
+    fn nums(&mut self, v: &[f64]) {
+        for x in v {
+            self.num(*x);
+        }
+    }
+    fn text(&mut self, s: &str) {
+        self.sep();
+        self.buf.push_str(s);
+    }
+    fn names(&mut self, prefix: &str, n: usize) {
+        for i in 1..=n {
+            self.sep();
+            self.buf.push_str(prefix);
+            self.buf.push_str(&i.to_string());
+        }
+    }
+    fn end(&mut self) {
+        self.buf.push('\n');
+    }
+}
+
+/// Writes the header (when `header` is set) and the row of one message.
+fn csv(bytes: &[u8], header: Option<&mut Line>, row: &mut Line) -> Result<(), String> {
     let (t, _) = msg::peek(bytes).map_err(|e| e.to_string())?;
-    let f = |v: &f64| format!("{v}");
     let err = |e: msg::DecodeError| e.to_string();
-    Ok(match t {
+    let mut h = header;
+    // The header: `time_s`, then what `f` adds.
+    let mut head = |f: &dyn Fn(&mut Line)| {
+        if let Some(h) = h.as_deref_mut() {
+            h.start();
+            h.text("time_s");
+            f(h);
+            h.end();
+        }
+    };
+    row.start();
+    match t {
         JointState::TYPE_ID => {
             let m = JointState::decode(bytes).map_err(err)?;
             let n = m.position.len();
-            (
-                row(std::iter::once("time_s".into())
-                    .chain(numbered("q", n))
-                    .chain(numbered("qd", n))),
-                row(std::iter::once(f(&secs(m.time_ns)))
-                    .chain(m.position.iter().map(f))
-                    .chain(m.velocity.iter().map(f))),
-            )
+            head(&|h: &mut Line| {
+                h.names("q", n);
+                h.names("qd", n);
+            });
+            row.num(secs(m.time_ns));
+            row.nums(&m.position);
+            row.nums(&m.velocity);
         }
         JointCommand::TYPE_ID => {
             let m = JointCommand::decode(bytes).map_err(err)?;
-            (
-                row(["time_s".to_string(), "mode".into()]
-                    .into_iter()
-                    .chain(numbered("v", m.values.len()))),
-                row([f(&secs(m.time_ns)), (m.mode as u8).to_string()]
-                    .into_iter()
-                    .chain(m.values.iter().map(f))),
-            )
+            head(&|h: &mut Line| {
+                h.text("mode");
+                h.names("v", m.values.len());
+            });
+            row.num(secs(m.time_ns));
+            row.text(if m.mode == msg::CommandMode::Position {
+                "0"
+            } else {
+                "1"
+            });
+            row.nums(&m.values);
         }
         CameraCommandMsg::TYPE_ID => {
             let m = CameraCommandMsg::decode(bytes).map_err(err)?;
-            (
-                "time_s,u_alpha,u_beta,u_gamma,u_z,buttons\n".into(),
-                row([secs(m.time_ns), m.u_alpha, m.u_beta, m.u_gamma, m.u_z]
-                    .iter()
-                    .map(f)
-                    .chain([m.buttons.to_string()])),
-            )
+            head(&|h: &mut Line| {
+                for k in ["u_alpha", "u_beta", "u_gamma", "u_z", "buttons"] {
+                    h.text(k);
+                }
+            });
+            row.nums(&[secs(m.time_ns), m.u_alpha, m.u_beta, m.u_gamma, m.u_z]);
+            row.text(&m.buttons.to_string());
         }
         PoseMsg::TYPE_ID => {
             let m = PoseMsg::decode(bytes).map_err(err)?;
-            (
-                "time_s,p_w,p_x,p_y,p_z,d_w,d_x,d_y,d_z\n".into(),
-                row(std::iter::once(f(&secs(m.time_ns))).chain(m.vec8.iter().map(f))),
-            )
+            head(&|h: &mut Line| {
+                for k in ["p_w", "p_x", "p_y", "p_z", "d_w", "d_x", "d_y", "d_z"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.nums(&m.vec8);
         }
         Metrics::TYPE_ID => {
             let m = Metrics::decode(bytes).map_err(err)?;
-            (
-                row(std::iter::once("time_s".to_string())
-                    .chain(m.values.iter().map(|(k, _)| k.clone()))),
-                row(std::iter::once(f(&secs(m.time_ns))).chain(m.values.iter().map(|(_, v)| f(v)))),
-            )
+            head(&|h: &mut Line| {
+                for (k, _) in &m.values {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            for (_, v) in &m.values {
+                row.num(*v);
+            }
         }
         Event::TYPE_ID => {
             let m = Event::decode(bytes).map_err(err)?;
-            (
-                "time_s,kind,source,text\n".into(),
-                format!(
-                    "{},{},{},\"{}\"\n",
-                    secs(m.time_ns),
-                    m.kind as u8,
-                    m.source,
-                    m.text.replace('"', "'")
-                ),
-            )
+            head(&|h: &mut Line| {
+                for k in ["kind", "source", "text"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.text(&(m.kind as u8).to_string());
+            row.text(&m.source);
+            row.text(&format!("\"{}\"", m.text.replace('"', "'")));
         }
         other => return Err(format!("unknown message type {other}")),
-    })
+    }
+    row.end();
+    Ok(())
 }
 
 impl Plugin for Logger {
@@ -147,6 +211,8 @@ impl Plugin for Logger {
             dir,
             keys,
             files: BTreeMap::new(),
+            header: Line::default(),
+            row: Line::default(),
         })
     }
 
@@ -155,7 +221,9 @@ impl Plugin for Logger {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
                 continue;
             };
-            let (header, line) = csv(bytes).map_err(|e| format!("{key}: {e}"))?;
+            let needs_header = !self.files.get(port).is_some_and(|p| p.header);
+            let header = needs_header.then_some(&mut self.header);
+            csv(bytes, header, &mut self.row).map_err(|e| format!("{key}: {e}"))?;
             let p = match self.files.get_mut(port) {
                 Some(p) => p,
                 None => {
@@ -172,12 +240,12 @@ impl Plugin for Logger {
             };
             if !p.header {
                 p.file
-                    .write_all(header.as_bytes())
+                    .write_all(self.header.buf.as_bytes())
                     .map_err(|e| e.to_string())?;
                 p.header = true;
             }
             p.file
-                .write_all(line.as_bytes())
+                .write_all(self.row.buf.as_bytes())
                 .map_err(|e| e.to_string())?;
         }
         Ok(())

@@ -59,6 +59,7 @@ pub struct Tracker {
     tip: Stat,
     min_margin: f64,
     min_sigma: f64,
+    warm: trocar_control::nalgebra::Matrix6<f64>,
 }
 
 impl Plugin for Tracker {
@@ -81,6 +82,7 @@ impl Plugin for Tracker {
             tip: Stat::default(),
             min_margin: f64::INFINITY,
             min_sigma: f64::INFINITY,
+            warm: trocar_control::nalgebra::Matrix6::identity(),
         })
     }
 
@@ -119,7 +121,12 @@ impl Plugin for Tracker {
             let te = tip_error(&x, &xd, 0.0);
             self.tip.add(te);
             values.push(("tip_error_m".into(), te));
-            if let Some(task) = PoseTask::new(&invariant_factor(&x, &xd), &self.w, &MoorePenrose) {
+            if let Some(task) = PoseTask::new_warm(
+                &invariant_factor(&x, &xd),
+                &self.w,
+                &MoorePenrose,
+                &mut self.warm,
+            ) {
                 let s = task.spectrum().sigma_min;
                 self.min_sigma = self.min_sigma.min(s);
                 values.push(("sigma_min_n".into(), s));
