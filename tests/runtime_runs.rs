@@ -79,3 +79,118 @@ fn two_simulated_runs_write_identical_logs() {
         assert!(x == y, "{f:?} differs between two runs");
     }
 }
+
+fn driver_workspace(driver_config: &str, clock: &str) -> String {
+    format!(
+        r#"name = "drv"
+[clock]
+{clock}
+[[robots]]
+name = "arm"
+model = "@ROBOTS@/kuka-lwr4.toml"
+initial_joints = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+[[instances]]
+name = "homing"
+plugin = "template"
+[instances.config]
+target = [0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+speed = 1.0
+[[instances]]
+name = "driver"
+plugin = "driver-sim"
+robot = "arm"
+[instances.config]
+{driver_config}
+[[instances]]
+name = "logger"
+plugin = "sink-logger"
+[[bindings]]
+from = "driver/joint_state"
+to = "homing/joint_state"
+[[bindings]]
+from = "homing/joint_command"
+to = "driver/joint_command"
+[[bindings]]
+from = "driver/joint_state"
+to = "logger/in0"
+"#
+    )
+}
+
+fn first_joint(dir: &Path, driver_config: &str) -> Vec<f64> {
+    let ws = trocar_integration_tests::plugins::write_workspace(
+        dir,
+        "ws.toml",
+        &driver_workspace(driver_config, "rate_hz = 100.0\nduration_s = 0.3"),
+    );
+    let run = dir.join("run");
+    let p = prepare(
+        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
+        &run,
+    )
+    .unwrap();
+    let r = p.run(
+        &RunOptions {
+            duration_s: None,
+            realtime: false,
+            run_dir: run.clone(),
+        },
+        |_| {},
+    );
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let csv = std::fs::read_to_string(run.join("driver.joint_state.csv")).unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn driver_latency_and_quantization() {
+    let _ = built_plugins_dir();
+    let plain = first_joint(&temp_dir("drv-plain"), "");
+    let late = first_joint(&temp_dir("drv-late"), "latency_cycles = 3");
+    let coarse = first_joint(&temp_dir("drv-quant"), "quantization = 0.004");
+    // 1 rad/s at 100 Hz: 0.01 rad per cycle, starting the cycle after the
+    // first state (the controller runs before the driver each cycle).
+    assert!(
+        (plain[1] - 0.01).abs() < 1e-12 && (plain[5] - 0.05).abs() < 1e-12,
+        "{plain:?}"
+    );
+    // Three cycles of command latency: the arm starts moving three samples later.
+    let first_move = |v: &[f64]| v.iter().position(|x| *x != 0.0).unwrap();
+    assert_eq!(first_move(&plain), 1);
+    assert_eq!(first_move(&late), 4, "{late:?}");
+    assert!((late[4] - 0.01).abs() < 1e-12);
+    // Encoders report multiples of the resolution.
+    for v in &coarse {
+        let steps = v / 0.004;
+        assert!((steps - steps.round()).abs() < 1e-9, "{v}");
+    }
+    assert!(coarse.iter().any(|v| *v > 0.0));
+}
+
+#[test]
+fn the_wall_clock_paces_the_loop() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("wall");
+    let ws = trocar_integration_tests::plugins::write_workspace(
+        &dir,
+        "ws.toml",
+        &driver_workspace("", "mode = \"wall\"\nrate_hz = 100.0\nduration_s = 0.2"),
+    );
+    let run = dir.join("run");
+    let p = prepare(check(Workspace::load(&ws).unwrap()).unwrap(), &run).unwrap();
+    let r = p.run(
+        &RunOptions {
+            duration_s: None,
+            realtime: false,
+            run_dir: run,
+        },
+        |_| {},
+    );
+    assert_eq!(r.cycles, 20);
+    // Each cycle waits for its slot: the run cannot end before 0.2 s.
+    assert!(r.wall_s >= 0.2 - 1e-3, "wall {} s", r.wall_s);
+    assert!(r.overruns <= r.cycles);
+}

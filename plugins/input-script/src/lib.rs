@@ -125,3 +125,63 @@ export_plugin! {
     kind: Input,
     ports: [output "camera_command": CameraCommandMsg],
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Key, Script};
+
+    #[test]
+    fn steps_and_ramps() {
+        let s = Script::new(vec![
+            Key {
+                t: 1.0,
+                u: [0.1, 0.0, 0.0, 0.0],
+                ramp: false,
+            },
+            Key {
+                t: 3.0,
+                u: [0.3, 0.2, 0.0, 0.04],
+                ramp: true,
+            },
+            Key {
+                t: 4.0,
+                u: [0.0; 4],
+                ramp: false,
+            },
+        ])
+        .unwrap();
+        assert_eq!(s.at(0.5), [0.0; 4], "zero before the first key");
+        assert_eq!(s.at(1.0), [0.1, 0.0, 0.0, 0.0], "a step at its time");
+        let mid = s.at(2.0);
+        assert!(
+            (mid[0] - 0.2).abs() < 1e-15
+                && (mid[1] - 0.1).abs() < 1e-15
+                && (mid[3] - 0.02).abs() < 1e-15
+        );
+        assert_eq!(s.at(3.5), [0.3, 0.2, 0.0, 0.04]);
+        assert_eq!(s.at(10.0), [0.0; 4]);
+        assert!(
+            Script::new(vec![
+                Key {
+                    t: 2.0,
+                    u: [0.0; 4],
+                    ramp: false
+                },
+                Key {
+                    t: 1.0,
+                    u: [0.0; 4],
+                    ramp: false
+                }
+            ])
+            .is_err()
+        );
+        assert!(
+            Script::new(vec![Key {
+                t: 0.0,
+                u: [f64::NAN, 0.0, 0.0, 0.0],
+                ramp: false
+            }])
+            .is_err()
+        );
+    }
+}
