@@ -127,6 +127,7 @@ fn wrong_abi_major_is_refused_before_any_call() {
             duration_s: Some(0.2),
             realtime: false,
             run_dir: ok_dir.join("run"),
+            stop: None,
         },
         |_| {},
     );
@@ -229,6 +230,7 @@ fn the_c_example_plugin_drives_the_arm() {
             duration_s: None,
             realtime: false,
             run_dir: dir.join("run"),
+            stop: None,
         },
         |_| {},
     );
@@ -319,6 +321,7 @@ fn a_panicking_plugin_faults_alone_and_the_robot_holds() {
             duration_s: None,
             realtime: false,
             run_dir: run.clone(),
+            stop: None,
         },
         |_| {},
     );
@@ -402,6 +405,7 @@ to = "logger/in0"
             duration_s: None,
             realtime: false,
             run_dir: run.clone(),
+            stop: None,
         },
         |_| {},
     );

@@ -23,6 +23,7 @@ fn run_main(dir: &Path) -> RunReport {
             duration_s: None,
             realtime: false,
             run_dir: dir.to_path_buf(),
+            stop: None,
         },
         |_| {},
     )
@@ -134,6 +135,7 @@ fn first_joint(dir: &Path, driver_config: &str) -> Vec<f64> {
             duration_s: None,
             realtime: false,
             run_dir: run.clone(),
+            stop: None,
         },
         |_| {},
     );
@@ -186,6 +188,7 @@ fn the_wall_clock_paces_the_loop() {
             duration_s: None,
             realtime: false,
             run_dir: run,
+            stop: None,
         },
         |_| {},
     );

@@ -28,6 +28,8 @@ enum Command {
     Check(runtime::CheckArgs),
     /// List the plugins found, with versions and ports.
     Plugins(runtime::PluginsArgs),
+    /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
+    Report(runtime::ReportArgs),
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => runtime::run_check(&a),
         Command::Plugins(a) => runtime::run_plugins(&a),
+        Command::Report(a) => runtime::run_report(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

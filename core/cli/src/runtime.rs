@@ -159,10 +159,18 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         k += 1;
     }
     let prepared = prepare(checked, &run_dir).map_err(|p| CliError(p.to_string()))?;
+    // SIGINT and SIGTERM end the run after the current cycle: the loop stops,
+    // drivers hold, and every sink closes its files (the MCAP gets its index).
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
+            .map_err(|e| CliError(format!("cannot install the signal handler: {e}")))?;
+    }
     let opts = RunOptions {
         duration_s: a.duration,
         realtime: a.realtime,
         run_dir: run_dir.clone(),
+        stop: Some(stop),
     };
     // A live progress line on a terminal; nothing in pipes and logs.
     let live = !a.quiet && std::io::stderr().is_terminal();
@@ -176,6 +184,12 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     });
     if live {
         eprintln!();
+    }
+    if report.stopped {
+        println!(
+            "{name}: stopped by a signal after {} cycles; robots held, logs closed",
+            report.cycles
+        );
     }
     println!(
         "{name}: {} cycles, {:.3} s {}, wall {:.3} s{}",
@@ -221,4 +235,30 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             list.join("; ")
         )))
     }
+}
+
+/// Arguments of `trocar report`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ReportArgs {
+    /// The run's MCAP log (runs/<name>-<timestamp>/run.mcap).
+    file: PathBuf,
+    /// Where the PNGs go.
+    #[arg(short, long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+pub(crate) fn run_report(a: &ReportArgs) -> CliResult {
+    let log = trocar_experiments::report::read_log(&a.file).map_err(|e| CliError(e.to_string()))?;
+    let files = trocar_experiments::report::write_report(&log, &a.out)?;
+    println!(
+        "{}: workspace `{}`, {} topics, {} messages",
+        a.file.display(),
+        log.metadata.get("workspace").map_or("?", String::as_str),
+        log.topics.len(),
+        log.topics.values().map(Vec::len).sum::<usize>()
+    );
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
 }

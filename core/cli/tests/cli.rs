@@ -473,3 +473,212 @@ fn a_faulting_run_exits_non_zero() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn python() -> String {
+    std::env::var("TROCAR_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+/// Runs tests/python/mcap_check.py (the PyPI `mcap` reader) on a file.
+fn mcap_check(file: &std::path::Path, mode: &str) -> serde_json::Value {
+    let out = Command::new(python())
+        .arg(repo().join("tests/python/mcap_check.py"))
+        .arg(file)
+        .arg(mode)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "mcap reader failed on {}: {}\n(install: python3 -m pip install -r tests/requirements.txt)",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+fn only_run_dir(runs: &std::path::Path) -> PathBuf {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(runs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].clone()
+}
+
+#[test]
+fn the_mcap_log_reads_back_with_the_reference_reader() {
+    let runs = std::env::temp_dir().join(format!("trocar-mcap-runs-{}", std::process::id()));
+    let out = trocar(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = mcap_check(&only_run_dir(&runs).join("run.mcap"), "valid");
+    let ch = &v["channels"];
+    let key = |i: &str, p: &str| format!("trocar/lwa3-camera/{i}/{p}");
+    // One message per cycle for 100 cycles; the controller starts one cycle
+    // late (it waits for the first joint state).
+    assert_eq!(ch[key("camera_arm_driver", "joint_state")], 100);
+    assert_eq!(ch[key("surgeon", "camera_command")], 100);
+    assert_eq!(ch[key("tracker", "metrics")], 100);
+    assert_eq!(ch[key("camera_controller", "joint_command")], 99);
+    assert_eq!(ch[key("camera_controller", "metrics")], 99);
+    assert_eq!(ch.as_object().unwrap().len(), 5);
+    assert_eq!(v["encodings"], serde_json::json!(["json"]));
+    assert_eq!(v["schema_encodings"], serde_json::json!(["jsonschema"]));
+    assert_eq!(
+        v["schemas"],
+        serde_json::json!([
+            "trocar.CameraCommand",
+            "trocar.JointCommand",
+            "trocar.JointState",
+            "trocar.Metrics"
+        ])
+    );
+    let att: Vec<String> = v["attachments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        att.iter().any(|a| a.ends_with("lwa3-camera.toml"))
+            && att
+                .iter()
+                .any(|a| a.ends_with("schunk-lwa3-endoscope.toml")),
+        "{att:?}"
+    );
+    assert_eq!(v["metadata"]["trocar.run"]["workspace"], "lwa3-camera");
+    // The stored summary is the run's: the §3.3 N = 5 maximum RCM error.
+    let rcm = v["last"][key("tracker", "metrics")]["values"]["rcm_error_max_m"]
+        .as_f64()
+        .unwrap();
+    assert!((rcm - 1.3099e-4).abs() < 1e-8, "{rcm}");
+    let _ = std::fs::remove_dir_all(&runs);
+}
+
+fn spawn_live(runs: &std::path::Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_trocar"))
+        .args([
+            "run",
+            "workspaces/lwa3-camera-live.toml",
+            "--duration",
+            "30",
+            "--runs-dir",
+        ])
+        .arg(runs)
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("trocar starts")
+}
+
+#[test]
+fn sigterm_closes_the_log_properly_and_sigkill_leaves_it_recoverable() {
+    for (signal, runs) in [("-TERM", "term"), ("-KILL", "kill")] {
+        let runs =
+            std::env::temp_dir().join(format!("trocar-signal-{runs}-{}", std::process::id()));
+        let child = spawn_live(&runs);
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let status = Command::new("kill")
+            .arg(signal)
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let out = child.wait_with_output().unwrap();
+        let file = only_run_dir(&runs).join("run.mcap");
+        if signal == "-TERM" {
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                out.status.success() && stdout.contains("stopped by a signal"),
+                "{stdout}"
+            );
+            let v = mcap_check(&file, "valid");
+            let n = v["channels"]["trocar/lwa3-camera-live/camera_arm_driver/joint_state"]
+                .as_u64()
+                .unwrap();
+            assert!((50..3000).contains(&n), "about 1.5 s at 100 Hz: {n}");
+        } else {
+            assert!(!out.status.success());
+            let v = mcap_check(&file, "recover");
+            assert!(v["recovered"].as_u64().unwrap() > 100, "{v}");
+        }
+        let _ = std::fs::remove_dir_all(&runs);
+    }
+}
+
+#[test]
+fn report_draws_a_run_and_refuses_what_is_not_one() {
+    let runs = std::env::temp_dir().join(format!("trocar-report-runs-{}", std::process::id()));
+    let out = trocar(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "-q",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let mcap = only_run_dir(&runs).join("run.mcap");
+    let plots = runs.join("report");
+    let out = trocar(&[
+        "report",
+        mcap.to_str().unwrap(),
+        "-o",
+        plots.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "rcm-and-tracking-error.png",
+        "tip-path.png",
+        "joints-camera_arm_driver.joint_state.png",
+    ] {
+        let b = std::fs::read(plots.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert_eq!(&b[..4], b"\x89PNG", "{f}");
+    }
+    // Not an MCAP, a truncated one, a foreign one, a future one.
+    let e = error_line(&["report", "Cargo.toml", "-o", plots.to_str().unwrap()]);
+    assert!(
+        e.contains("Cargo.toml") && e.contains("not a readable MCAP"),
+        "{e}"
+    );
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = runs.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+    let e = error_line(&[
+        "report",
+        cut.to_str().unwrap(),
+        "-o",
+        plots.to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains("cut.mcap") && e.contains("not a readable MCAP"),
+        "{e}"
+    );
+    for (kind, what) in [
+        ("foreign", "not a trocar log"),
+        ("future", "this build reads logs of trocar 0.x"),
+    ] {
+        let f = runs.join(format!("{kind}.mcap"));
+        let st = Command::new(python())
+            .arg(repo().join("tests/python/mcap_make.py"))
+            .arg(&f)
+            .arg(kind)
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let e = error_line(&["report", f.to_str().unwrap(), "-o", plots.to_str().unwrap()]);
+        assert!(e.contains(what), "{kind}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&runs);
+}

@@ -4,6 +4,7 @@
 pub mod controllers;
 pub mod plot;
 pub mod rcm;
+pub mod report;
 pub mod target_task;
 
 use std::path::PathBuf;

@@ -3,6 +3,9 @@
 
 use std::fmt;
 
+#[cfg(feature = "json")]
+pub mod json;
+
 /// The magic bytes that open every message.
 pub const MAGIC: [u8; 2] = *b"TR";
 /// The header length in bytes.

@@ -25,6 +25,12 @@ pub struct RunConfig {
     /// Input port → the key it is bound to.
     #[serde(default)]
     pub inputs: BTreeMap<String, String>,
+    /// The workspace file (absolute), for logs that describe their run.
+    #[serde(default)]
+    pub workspace_file: Option<PathBuf>,
+    /// Every robot model file of the workspace (absolute).
+    #[serde(default)]
+    pub robot_models: Vec<PathBuf>,
 }
 
 impl RunConfig {

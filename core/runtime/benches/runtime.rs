@@ -91,6 +91,7 @@ fn bench(c: &mut Criterion) {
                         duration_s: Some(1000.0),
                         realtime: false,
                         run_dir: dir.clone(),
+                        stop: None,
                     },
                     |_| {},
                 );

@@ -329,6 +329,10 @@ pub struct RunOptions {
     pub realtime: bool,
     /// Directory for the logs; created.
     pub run_dir: PathBuf,
+    /// Set from outside (a signal handler) to end the run after the current
+    /// cycle: the instances are then destroyed in order, so that sinks close
+    /// their files properly.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// A fault of one instance.
@@ -361,6 +365,8 @@ pub struct RunReport {
     pub rejected: Vec<(String, u64)>,
     /// Wall clock only: cycles that started late.
     pub overruns: u64,
+    /// The run was ended early by [`RunOptions::stop`].
+    pub stopped: bool,
     /// The run directory.
     pub run_dir: PathBuf,
 }
@@ -472,7 +478,17 @@ impl Prepared {
             ..RunReport::default()
         };
         let step_every = (total / 100).max(1);
+        let mut done = 0;
         for cycle in 0..total {
+            if opts
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+            {
+                report.stopped = true;
+                break;
+            }
+            done = cycle + 1;
             let now = cycle * dt_ns;
             for (k, (name, inst)) in self.instances.iter_mut().enumerate() {
                 if faulted[k] {
@@ -520,10 +536,10 @@ impl Prepared {
                 });
             }
         }
-        report.cycles = total;
+        report.cycles = done;
         #[allow(clippy::cast_precision_loss)]
         {
-            report.time_s = (total * dt_ns) as f64 * 1e-9;
+            report.time_s = (done * dt_ns) as f64 * 1e-9;
         }
         report.wall_s = start.elapsed().as_secs_f64();
         for (key, slot) in &self.metrics_keys {

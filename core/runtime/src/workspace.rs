@@ -437,6 +437,22 @@ pub fn instance_config(
         .parent()
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     run.insert("workspace_dir".into(), ws_dir.display().to_string().into());
+    let abs = |p: &Path| {
+        std::fs::canonicalize(p)
+            .unwrap_or_else(|_| p.to_path_buf())
+            .display()
+            .to_string()
+    };
+    run.insert("workspace_file".into(), abs(&ws.path).into());
+    run.insert(
+        "robot_models".into(),
+        toml::Value::Array(
+            ws.robots
+                .iter()
+                .map(|r| toml::Value::String(abs(&r.model)))
+                .collect(),
+        ),
+    );
     let mut ins = toml::Table::new();
     for (port, key) in inputs {
         ins.insert(port.clone(), key.clone().into());

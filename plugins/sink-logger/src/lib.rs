@@ -1,5 +1,7 @@
-//! `sink-logger`: writes every message on its bound inputs to CSV files in
-//! the run directory, one file per port, named after the key it is bound to
+//! `sink-logger`: writes every message on its bound inputs to an MCAP file
+//! (`run.mcap`: JSON messages with a JSON Schema per type, which Foxglove
+//! opens natively; the workspace file and robot models attached) and to CSV
+//! files, one per port, named after the key it is bound to
 //! (`trocar/ws/arm/joint_state` → `arm.joint_state.csv`), with headers MATLAB
 //! and pandas read directly (`time_s,q1,…`). Sixteen inputs `in0`…`in15`
 //! take any message type; unbound ones are ignored. Numbers are written in
@@ -20,10 +22,20 @@ use trocar_plugin_api::msg::{
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Config {
     run: RunConfig,
     dir: Option<String>,
+    /// Write `run.mcap` (default true).
+    mcap: Option<bool>,
+    /// Write CSV files (default true).
+    csv: Option<bool>,
+    /// Messages the MCAP queue holds before it drops (default 65536).
+    queue: Option<usize>,
 }
+
+mod mcap_writer;
+use mcap_writer::{McapSink, Record};
 
 /// The number of inputs.
 pub const INPUTS: u32 = 16;
@@ -42,6 +54,9 @@ pub struct Logger {
     files: BTreeMap<u32, Port>,
     header: Line,
     row: Line,
+    csv: bool,
+    mcap: Option<McapSink>,
+    topics: BTreeMap<u32, std::sync::Arc<str>>,
 }
 
 fn secs(ns: u64) -> f64 {
@@ -207,12 +222,38 @@ impl Plugin for Logger {
             };
             keys.insert(i, key.clone());
         }
+        let mcap = if c.mcap.unwrap_or(true) {
+            let mut meta = BTreeMap::new();
+            meta.insert("workspace".to_string(), c.run.workspace.clone());
+            meta.insert("rate_hz".to_string(), c.run.rate_hz.to_string());
+            meta.insert(
+                "trocar_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            );
+            let mut attach: Vec<PathBuf> = c.run.workspace_file.iter().cloned().collect();
+            attach.extend(c.run.robot_models.iter().cloned());
+            Some(McapSink::open(
+                &dir.join("run.mcap"),
+                c.queue.unwrap_or(65_536),
+                meta,
+                &attach,
+            )?)
+        } else {
+            None
+        };
+        let topics = keys
+            .iter()
+            .map(|(p, k)| (*p, std::sync::Arc::<str>::from(k.as_str())))
+            .collect();
         Ok(Self {
             dir,
             keys,
             files: BTreeMap::new(),
             header: Line::default(),
             row: Line::default(),
+            csv: c.csv.unwrap_or(true),
+            mcap,
+            topics,
         })
     }
 
@@ -221,6 +262,17 @@ impl Plugin for Logger {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
                 continue;
             };
+            if let Some(m) = &mut self.mcap {
+                let (_, time_ns) = msg_time(bytes);
+                m.send(Record {
+                    topic: self.topics[port].clone(),
+                    time_ns,
+                    bytes: bytes.to_vec(),
+                });
+            }
+            if !self.csv {
+                continue;
+            }
             let needs_header = !self.files.get(port).is_some_and(|p| p.header);
             let header = needs_header.then_some(&mut self.header);
             csv(bytes, header, &mut self.row).map_err(|e| format!("{key}: {e}"))?;
@@ -248,14 +300,55 @@ impl Plugin for Logger {
                 .write_all(self.row.buf.as_bytes())
                 .map_err(|e| e.to_string())?;
         }
+        if let Some(m) = &self.mcap {
+            #[allow(clippy::cast_precision_loss)]
+            let values = vec![
+                ("mcap_queued".to_string(), m.sent as f64),
+                (
+                    "mcap_written".to_string(),
+                    m.written.load(std::sync::atomic::Ordering::Relaxed) as f64,
+                ),
+                ("mcap_dropped".to_string(), m.dropped as f64),
+            ];
+            ctx.write(
+                INPUTS,
+                &Metrics {
+                    time_ns: ctx.now_ns(),
+                    values,
+                },
+            )?;
+        }
         Ok(())
     }
+}
+
+/// The type id and time of an encoded message (all types start their
+/// payload with the time).
+fn msg_time(bytes: &[u8]) -> (u8, u64) {
+    let t = bytes.get(2).copied().unwrap_or(0);
+    let time = bytes
+        .get(8..16)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map_or(0, u64::from_le_bytes);
+    (t, time)
 }
 
 impl Drop for Logger {
     fn drop(&mut self) {
         for p in self.files.values_mut() {
             let _ = p.file.flush();
+        }
+        if let Some(m) = &mut self.mcap {
+            // Drop cannot report: the summary goes to stderr for people.
+            match m.close() {
+                Ok(_) if m.dropped == 0 => {}
+                Ok(n) => eprintln!(
+                    "sink-logger: {} ({n} messages, {} DROPPED: the queue was full)",
+                    m.path.display(),
+                    m.dropped
+                ),
+                Err(e) => eprintln!("sink-logger: {}: {e}", m.path.display()),
+            }
         }
     }
 }
@@ -269,5 +362,6 @@ export_plugin! {
         input "in4": Any, input "in5": Any, input "in6": Any, input "in7": Any,
         input "in8": Any, input "in9": Any, input "in10": Any, input "in11": Any,
         input "in12": Any, input "in13": Any, input "in14": Any, input "in15": Any,
+        output "metrics": Metrics,
     ],
 }

@@ -7,7 +7,8 @@
 //! error (trocar point to shaft line), the tip tracking error (the shaft
 //! point of the actual pose vs the commanded pose `x_rcm r_x r_y r_z t_z`),
 //! the smallest joint-limit margin, and σ_min of the frame-invariant
-//! Jacobian N toward the commanded pose.
+//! Jacobian N toward the commanded pose; and the controlled shaft point
+//! ("tip") in the RCM frame, for path plots.
 
 use serde::Deserialize;
 use trocar_control::MoorePenrose;
@@ -109,7 +110,13 @@ impl Plugin for Tracker {
             .map(|(j, v)| (j.limits.upper - v).min(v - j.limits.lower))
             .fold(f64::INFINITY, f64::min);
         self.min_margin = self.min_margin.min(margin);
-        let mut values = vec![("rcm_error_m".to_string(), rcm)];
+        let tip = (x_rcm.conjugate() * x).translation();
+        let mut values = vec![
+            ("rcm_error_m".to_string(), rcm),
+            ("tip_x_m".to_string(), tip[0]),
+            ("tip_y_m".to_string(), tip[1]),
+            ("tip_z_m".to_string(), tip[2]),
+        ];
         if let Some(cmd) = ctx.read::<CameraCommandMsg>(1)?.latest() {
             let u = CameraCommand {
                 u_alpha: cmd.u_alpha,

@@ -1,0 +1,242 @@
+//! `trocar report RUN.mcap -o DIR`: PNG plots of a logged run — RCM error,
+//! tip tracking error, joint positions and velocities, the tip path — with
+//! the same plotting code as the experiments.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::plot::{Panel, Series, write_panels};
+use crate::{Result as ExpResult, ensure_dir};
+
+/// Why a file cannot be reported on.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// The file cannot be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not an MCAP file, or damaged.
+    #[error("{}: not a readable MCAP file ({message}); a run killed with SIGKILL can be recovered with `mcap recover`", path.display())]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// The reader's message.
+        message: String,
+    },
+    /// An MCAP that trocar did not write, or of a version this build does not read.
+    #[error("{}: {message}", path.display())]
+    Incompatible {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Writing the figures failed.
+    #[error(transparent)]
+    Plot(#[from] crate::Error),
+}
+
+/// The major version of the log format this build reads.
+pub const LOG_FORMAT_MAJOR: &str = "0";
+
+/// A logged run: every message, decoded, per topic.
+#[derive(Debug, Default)]
+pub struct Log {
+    /// Topic → (time s, JSON message).
+    pub topics: BTreeMap<String, Vec<(f64, Value)>>,
+    /// The run's metadata (`trocar.run`).
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// Reads a trocar MCAP log.
+///
+/// # Errors
+/// [`ReportError`]: unreadable, not MCAP or truncated, not trocar's, or of
+/// an incompatible version.
+pub fn read_log(path: &Path) -> Result<Log, ReportError> {
+    let bytes = std::fs::read(path).map_err(|source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let not_mcap = |m: String| ReportError::NotMcap {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    let mut log = Log::default();
+    let mut profile = None;
+    for r in mcap::read::LinearReader::new(&bytes).map_err(|e| not_mcap(e.to_string()))? {
+        match r.map_err(|e| not_mcap(e.to_string()))? {
+            mcap::records::Record::Header(h) => profile = Some(h.profile),
+            mcap::records::Record::Metadata(m) if m.name == "trocar.run" => {
+                log.metadata = m.metadata
+            }
+            _ => {}
+        }
+    }
+    if profile.as_deref() != Some("trocar") {
+        return Err(ReportError::Incompatible {
+            path: path.to_path_buf(),
+            message: format!(
+                "MCAP profile {profile:?}: not a trocar log (trocar writes profile \"trocar\")"
+            ),
+        });
+    }
+    let version = log
+        .metadata
+        .get("trocar_version")
+        .cloned()
+        .unwrap_or_default();
+    if version.split('.').next() != Some(LOG_FORMAT_MAJOR) {
+        return Err(ReportError::Incompatible {
+            path: path.to_path_buf(),
+            message: format!(
+                "written by trocar {version:?}; this build reads logs of trocar {LOG_FORMAT_MAJOR}.x"
+            ),
+        });
+    }
+    for m in mcap::MessageStream::new(&bytes).map_err(|e| not_mcap(e.to_string()))? {
+        let m = m.map_err(|e| not_mcap(e.to_string()))?;
+        let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
+            continue;
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let t = m.log_time as f64 * 1e-9;
+        log.topics
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((t, v));
+    }
+    Ok(log)
+}
+
+fn series_of(
+    points: &[(f64, Value)],
+    field: impl Fn(&Value) -> Option<f64>,
+    scale: f64,
+    label: &str,
+) -> Series {
+    Series {
+        label: label.to_string(),
+        points: points
+            .iter()
+            .filter_map(|(t, v)| field(v).map(|y| (*t, y * scale)))
+            .collect(),
+    }
+}
+
+fn metric(name: &'static str) -> impl Fn(&Value) -> Option<f64> {
+    move |v| v["values"][name].as_f64()
+}
+
+/// Writes the report's PNGs for `log` into `dir` and returns their paths.
+///
+/// # Errors
+/// When a figure cannot be written.
+pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
+    ensure_dir(dir)?;
+    let mut files = Vec::new();
+    let short = |topic: &str| topic.splitn(3, '/').nth(2).unwrap_or(topic).to_string();
+    let trackers: Vec<(&String, &Vec<(f64, Value)>)> = log
+        .topics
+        .iter()
+        .filter(|(_, v)| {
+            v.first()
+                .is_some_and(|(_, m)| m["values"]["rcm_error_m"].is_number())
+        })
+        .collect();
+    let panel = |title: &str, y: &str, series: Vec<Series>| Panel {
+        title: title.to_string(),
+        x_label: "time [s]".into(),
+        y_label: y.to_string(),
+        series,
+        markers: None,
+        guides: vec![],
+        log_y: false,
+    };
+    if !trackers.is_empty() {
+        let rcm = trackers
+            .iter()
+            .map(|(k, v)| series_of(v, metric("rcm_error_m"), 1e3, &short(k)))
+            .collect();
+        let tip = trackers
+            .iter()
+            .map(|(k, v)| series_of(v, metric("tip_error_m"), 1e3, &short(k)))
+            .collect();
+        let f = dir.join("rcm-and-tracking-error.png");
+        write_panels(
+            &f,
+            "RCM error and tip tracking error",
+            &[
+                panel("RCM error (trocar point to shaft)", "[mm]", rcm),
+                panel("tip tracking error", "[mm]", tip),
+            ],
+            1,
+            (1000, 360),
+        )?;
+        files.push(f);
+        let mut path_panels = Vec::new();
+        for (k, v) in &trackers {
+            for (a, b, name) in [("tip_x_m", "tip_y_m", "x–y"), ("tip_x_m", "tip_z_m", "x–z")] {
+                let pts = v
+                    .iter()
+                    .filter_map(|(_, m)| {
+                        Some((
+                            m["values"][a].as_f64()? * 1e3,
+                            m["values"][b].as_f64()? * 1e3,
+                        ))
+                    })
+                    .collect();
+                path_panels.push(Panel {
+                    title: format!("{}: tip path {name} (RCM frame)", short(k)),
+                    x_label: format!("{} [mm]", &a[4..5]),
+                    y_label: format!("{} [mm]", &b[4..5]),
+                    series: vec![Series {
+                        label: "tip".into(),
+                        points: pts,
+                    }],
+                    markers: None,
+                    guides: vec![],
+                    log_y: false,
+                });
+            }
+        }
+        let f = dir.join("tip-path.png");
+        write_panels(&f, "tip path", &path_panels, 2, (560, 440))?;
+        files.push(f);
+    }
+    for (k, v) in log
+        .topics
+        .iter()
+        .filter(|(_, v)| v.first().is_some_and(|(_, m)| m["position"].is_array()))
+    {
+        let n = v[0].1["position"].as_array().map_or(0, Vec::len);
+        let joint = |field: &'static str, i: usize| move |m: &Value| m[field][i].as_f64();
+        let pos = (0..n)
+            .map(|i| series_of(v, joint("position", i), 1.0, &format!("joint {}", i + 1)))
+            .collect();
+        let vel = (0..n)
+            .map(|i| series_of(v, joint("velocity", i), 1.0, &format!("joint {}", i + 1)))
+            .collect();
+        let name = short(k).replace('/', ".");
+        let f = dir.join(format!("joints-{name}.png"));
+        write_panels(
+            &f,
+            &format!("{}: joints", short(k)),
+            &[
+                panel("positions", "[rad]", pos),
+                panel("velocities", "[rad/s]", vel),
+            ],
+            1,
+            (1000, 360),
+        )?;
+        files.push(f);
+    }
+    Ok(files)
+}
