@@ -128,6 +128,8 @@ fn wrong_abi_major_is_refused_before_any_call() {
             realtime: false,
             run_dir: ok_dir.join("run"),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );
@@ -231,6 +233,8 @@ fn the_c_example_plugin_drives_the_arm() {
             realtime: false,
             run_dir: dir.join("run"),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );
@@ -322,6 +326,8 @@ fn a_panicking_plugin_faults_alone_and_the_robot_holds() {
             realtime: false,
             run_dir: run.clone(),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );
@@ -406,6 +412,8 @@ to = "logger/in0"
             realtime: false,
             run_dir: run.clone(),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );

@@ -24,6 +24,8 @@ fn run_main(dir: &Path) -> RunReport {
             realtime: false,
             run_dir: dir.to_path_buf(),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     )
@@ -136,6 +138,8 @@ fn first_joint(dir: &Path, driver_config: &str) -> Vec<f64> {
             realtime: false,
             run_dir: run.clone(),
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );
@@ -189,6 +193,8 @@ fn the_wall_clock_paces_the_loop() {
             realtime: false,
             run_dir: run,
             stop: None,
+            replay: Default::default(),
+            record: false,
         },
         |_| {},
     );

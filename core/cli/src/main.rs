@@ -4,6 +4,7 @@
 mod error;
 mod experiment;
 mod kinematics;
+mod replay;
 mod runtime;
 
 use std::process::ExitCode;
@@ -28,6 +29,8 @@ enum Command {
     Check(runtime::CheckArgs),
     /// List the plugins found, with versions and ports.
     Plugins(runtime::PluginsArgs),
+    /// Re-run a logged run with its logged inputs; compare the outputs.
+    Replay(replay::ReplayArgs),
     /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
     Report(runtime::ReportArgs),
     /// Rerun a thesis experiment with its own setup.
@@ -51,6 +54,7 @@ fn main() -> ExitCode {
         Command::Check(a) => runtime::run_check(&a),
         Command::Plugins(a) => runtime::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
+        Command::Replay(a) => replay::run_replay(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

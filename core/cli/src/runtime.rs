@@ -171,6 +171,8 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         realtime: a.realtime,
         run_dir: run_dir.clone(),
         stop: Some(stop),
+        replay: Default::default(),
+        record: false,
     };
     // A live progress line on a terminal; nothing in pipes and logs.
     let live = !a.quiet && std::io::stderr().is_terminal();

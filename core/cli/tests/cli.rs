@@ -682,3 +682,119 @@ fn report_draws_a_run_and_refuses_what_is_not_one() {
     }
     let _ = std::fs::remove_dir_all(&runs);
 }
+
+#[test]
+fn replay_reproduces_a_run_bit_for_bit_and_a_changed_controller_differs() {
+    let runs = std::env::temp_dir().join(format!("trocar-replay-runs-{}", std::process::id()));
+    let out = trocar(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "-q",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let mcap = only_run_dir(&runs).join("run.mcap");
+    let m = mcap.to_str().unwrap();
+    let out = trocar(&[
+        "replay",
+        m,
+        "--strict",
+        "--out",
+        runs.join("r1").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("398 messages compared, mismatches = 0"),
+        "{stdout}"
+    );
+    let out = trocar(&[
+        "replay",
+        m,
+        "--set",
+        "camera_controller.interpolation_points=0",
+        "--out",
+        runs.join("r2").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let n: usize = stdout
+        .rsplit("mismatches = ")
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        n > 100,
+        "a different controller gives different outputs: {stdout}"
+    );
+    let out = trocar(&[
+        "replay",
+        m,
+        "--strict",
+        "--set",
+        "camera_controller.gain=0.2",
+        "--out",
+        runs.join("r3").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "--strict fails on mismatches");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("differ from the log"));
+    let e = error_line(&["replay", "Cargo.toml"]);
+    assert!(e.contains("not a readable MCAP"), "{e}");
+    let _ = std::fs::remove_dir_all(&runs);
+}
+
+#[test]
+fn the_logger_keeps_up_with_a_1khz_loop() {
+    let dir = std::env::temp_dir().join(format!("trocar-1khz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("workspaces/lwa3-camera-live.toml"))
+        .unwrap()
+        .replace(
+            "model = \"robots/",
+            &format!("model = \"{}/", repo().join("workspaces/robots").display()),
+        )
+        .replace("rate_hz = 100.0", "rate_hz = 1000.0")
+        .replace("gain = 30.0", "gain = 300.0");
+    let ws = dir.join("ws.toml");
+    std::fs::write(&ws, text).unwrap();
+    let out = trocar(&[
+        "run",
+        ws.to_str().unwrap(),
+        "--duration",
+        "2",
+        "--runs-dir",
+        dir.join("runs").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // 2000 cycles × 5 bound ports, none dropped.
+    let v = mcap_check(&only_run_dir(&dir.join("runs")).join("run.mcap"), "valid");
+    let total: u64 = v["channels"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert!(total >= 9990, "{total} messages logged");
+    assert!(
+        stdout.contains("mcap_dropped")
+            && stdout.contains("mcap_dropped                   0.000000"),
+        "{stdout}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

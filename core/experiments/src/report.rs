@@ -53,6 +53,10 @@ pub struct Log {
     pub topics: BTreeMap<String, Vec<(f64, Value)>>,
     /// The run's metadata (`trocar.run`).
     pub metadata: BTreeMap<String, String>,
+    /// Topic → schema name (`trocar.JointState`, …).
+    pub schemas: BTreeMap<String, String>,
+    /// Attachments: name (the file's path when logged) → contents.
+    pub attachments: BTreeMap<String, Vec<u8>>,
 }
 
 /// Reads a trocar MCAP log.
@@ -76,6 +80,9 @@ pub fn read_log(path: &Path) -> Result<Log, ReportError> {
             mcap::records::Record::Header(h) => profile = Some(h.profile),
             mcap::records::Record::Metadata(m) if m.name == "trocar.run" => {
                 log.metadata = m.metadata
+            }
+            mcap::records::Record::Attachment { header, data, .. } => {
+                log.attachments.insert(header.name, data.into_owned());
             }
             _ => {}
         }
@@ -106,6 +113,11 @@ pub fn read_log(path: &Path) -> Result<Log, ReportError> {
         let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
             continue;
         };
+        if let Some(s) = &m.channel.schema {
+            log.schemas
+                .entry(m.channel.topic.clone())
+                .or_insert_with(|| s.name.clone());
+        }
         #[allow(clippy::cast_precision_loss)]
         let t = m.log_time as f64 * 1e-9;
         log.topics

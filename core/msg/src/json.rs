@@ -117,3 +117,138 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
         }
     })
 }
+
+fn field_f64(v: &Value, k: &'static str) -> Result<f64, DecodeError> {
+    v[k].as_f64()
+        .ok_or(DecodeError::InvalidValue { field: k, value: 0 })
+}
+
+fn field_u64(v: &Value, k: &'static str) -> Result<u64, DecodeError> {
+    v[k].as_u64()
+        .ok_or(DecodeError::InvalidValue { field: k, value: 0 })
+}
+
+fn field_f64s(v: &Value, k: &'static str) -> Result<Vec<f64>, DecodeError> {
+    v[k].as_array()
+        .ok_or(DecodeError::InvalidValue { field: k, value: 0 })?
+        .iter()
+        .map(|x| {
+            x.as_f64()
+                .ok_or(DecodeError::InvalidValue { field: k, value: 0 })
+        })
+        .collect()
+}
+
+fn field_str(v: &Value, k: &'static str) -> Result<String, DecodeError> {
+    v[k].as_str()
+        .map(str::to_string)
+        .ok_or(DecodeError::InvalidValue { field: k, value: 0 })
+}
+
+/// The encoded message of type `type_id` from its JSON (the inverse of
+/// [`to_json`]: encoding is deterministic and numbers round-trip, so the
+/// bytes are those that were logged).
+///
+/// # Errors
+/// A missing or mistyped field, or a value the message refuses.
+pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
+    let time_ns = field_u64(v, "time_ns")?;
+    let bytes = match type_id {
+        JointState::TYPE_ID => JointState {
+            time_ns,
+            position: field_f64s(v, "position")?,
+            velocity: field_f64s(v, "velocity")?,
+        }
+        .encode(),
+        JointCommand::TYPE_ID => {
+            let mode = match v["mode"].as_str() {
+                Some("position") => CommandMode::Position,
+                Some("velocity") => CommandMode::Velocity,
+                _ => {
+                    return Err(DecodeError::InvalidValue {
+                        field: "mode",
+                        value: 0,
+                    });
+                }
+            };
+            JointCommand {
+                time_ns,
+                mode,
+                values: field_f64s(v, "values")?,
+            }
+            .encode()
+        }
+        PoseMsg::TYPE_ID => {
+            let a = field_f64s(v, "vec8")?;
+            let vec8: [f64; 8] = a.try_into().map_err(|_| DecodeError::InvalidValue {
+                field: "vec8",
+                value: 0,
+            })?;
+            PoseMsg { time_ns, vec8 }.encode()
+        }
+        CameraCommandMsg::TYPE_ID => CameraCommandMsg {
+            time_ns,
+            u_alpha: field_f64(v, "u_alpha")?,
+            u_beta: field_f64(v, "u_beta")?,
+            u_gamma: field_f64(v, "u_gamma")?,
+            u_z: field_f64(v, "u_z")?,
+            buttons: u32::try_from(field_u64(v, "buttons")?).map_err(|_| {
+                DecodeError::InvalidValue {
+                    field: "buttons",
+                    value: 0,
+                }
+            })?,
+        }
+        .encode(),
+        Event::TYPE_ID => {
+            let kind = match v["kind"].as_str() {
+                Some("info") => EventKind::Info,
+                Some("hold") => EventKind::Hold,
+                Some("fault") => EventKind::Fault,
+                Some("watchdog") => EventKind::Watchdog,
+                Some("estop") => EventKind::EStop,
+                _ => {
+                    return Err(DecodeError::InvalidValue {
+                        field: "kind",
+                        value: 0,
+                    });
+                }
+            };
+            Event {
+                time_ns,
+                kind,
+                source: field_str(v, "source")?,
+                text: field_str(v, "text")?,
+            }
+            .encode()
+        }
+        Metrics::TYPE_ID => {
+            let obj = v["values"].as_object().ok_or(DecodeError::InvalidValue {
+                field: "values",
+                value: 0,
+            })?;
+            let values = obj
+                .iter()
+                .map(|(k, x)| {
+                    Ok((
+                        k.clone(),
+                        x.as_f64().ok_or(DecodeError::InvalidValue {
+                            field: "values",
+                            value: 0,
+                        })?,
+                    ))
+                })
+                .collect::<Result<_, DecodeError>>()?;
+            Metrics { time_ns, values }.encode()
+        }
+        other => {
+            return Err(DecodeError::WrongType {
+                expected: 0,
+                got: other,
+            });
+        }
+    };
+    // Refuse what the binary form refuses (NaN cannot be in JSON, but lengths can be wrong).
+    crate::validate(&bytes)?;
+    Ok(bytes)
+}

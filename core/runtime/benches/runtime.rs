@@ -92,6 +92,8 @@ fn bench(c: &mut Criterion) {
                         realtime: false,
                         run_dir: dir.clone(),
                         stop: None,
+                        replay: Default::default(),
+                        record: false,
                     },
                     |_| {},
                 );

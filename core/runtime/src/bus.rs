@@ -20,6 +20,9 @@ pub struct Bus {
     index: HashMap<String, usize>,
     keys: Vec<String>,
     slots: Vec<Slot>,
+    /// When recording: every publication `(slot, time, bytes)`, in order.
+    recording: Option<Vec<(usize, u64, Vec<u8>)>>,
+    now_ns: u64,
 }
 
 impl Bus {
@@ -35,8 +38,31 @@ impl Bus {
         i
     }
 
+    /// Starts keeping a copy of every publication (replay comparisons).
+    pub fn record(&mut self) {
+        self.recording = Some(Vec::new());
+    }
+
+    /// Takes what was recorded: `(key, time, bytes)` in publication order.
+    pub fn take_recording(&mut self) -> Vec<(String, u64, Vec<u8>)> {
+        self.recording
+            .take()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(i, t, b)| (self.keys[i].clone(), t, b))
+            .collect()
+    }
+
+    /// Sets the time stamped on recorded publications.
+    pub fn set_time(&mut self, now_ns: u64) {
+        self.now_ns = now_ns;
+    }
+
     /// Publishes `bytes` on slot `i`.
     pub fn publish(&mut self, i: usize, bytes: &[u8]) {
+        if let Some(r) = &mut self.recording {
+            r.push((i, self.now_ns, bytes.to_vec()));
+        }
         if let Some(s) = self.slots.get_mut(i) {
             s.bytes.clear();
             s.bytes.extend_from_slice(bytes);

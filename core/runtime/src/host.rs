@@ -333,6 +333,27 @@ pub struct RunOptions {
     /// cycle: the instances are then destroyed in order, so that sinks close
     /// their files properly.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Replay: instances that are not stepped; instead, at each cycle, the
+    /// messages given for them at that time are published on their output
+    /// ports. Instance → `(time ns, output port, encoded message)`.
+    pub replay: BTreeMap<String, Vec<(u64, String, Vec<u8>)>>,
+    /// Keep every publication in [`RunReport::recorded`].
+    pub record: bool,
+}
+
+impl RunOptions {
+    /// A plain run into `run_dir`: the workspace's duration and clock.
+    #[must_use]
+    pub fn new(run_dir: PathBuf) -> Self {
+        Self {
+            duration_s: None,
+            realtime: false,
+            run_dir,
+            stop: None,
+            replay: BTreeMap::new(),
+            record: false,
+        }
+    }
 }
 
 /// A fault of one instance.
@@ -367,6 +388,8 @@ pub struct RunReport {
     pub overruns: u64,
     /// The run was ended early by [`RunOptions::stop`].
     pub stopped: bool,
+    /// With [`RunOptions::record`]: every publication `(key, time ns, bytes)`.
+    pub recorded: Vec<(String, u64, Vec<u8>)>,
     /// The run directory.
     pub run_dir: PathBuf,
 }
@@ -380,12 +403,17 @@ pub struct Progress {
     pub total: u64,
 }
 
+/// Messages to publish for a replayed instance: `(time ns, bus slot, bytes)`.
+type ReplayQueue = std::collections::VecDeque<(u64, usize, Vec<u8>)>;
+
 /// A workspace ready to run: every instance created.
 #[derive(Debug)]
 pub struct Prepared {
     workspace: Workspace,
     bus: Bus,
     instances: Vec<(String, PluginInstance)>,
+    /// Per instance: output port name → bus slot.
+    outputs: Vec<BTreeMap<String, usize>>,
     metrics_keys: Vec<(String, usize)>,
     run_dir: PathBuf,
 }
@@ -408,6 +436,7 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
     let _ = std::fs::copy(&ws.path, run_dir.join("workspace.toml"));
     let mut bus = Bus::default();
     let mut instances = Vec::new();
+    let mut outputs = Vec::new();
     let mut metrics_keys = Vec::new();
     for ((inst, lib), inputs) in ws
         .instances
@@ -416,6 +445,7 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
         .zip(&checked.inputs)
     {
         let mut ports = Ports::default();
+        let mut outs = BTreeMap::new();
         for p in &lib.info().ports {
             if p.input {
                 let slot = inputs.get(&p.name).map(|k| bus.slot(k));
@@ -423,12 +453,14 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
             } else {
                 let key = ws.key(&inst.name, &p.name);
                 let slot = bus.slot(&key);
+                outs.insert(p.name.clone(), slot);
                 if p.msg_type == Metrics::TYPE_ID {
                     metrics_keys.push((key, slot));
                 }
                 ports.add_output(slot, p.msg_type);
             }
         }
+        outputs.push(outs);
         let config = instance_config(&ws, inst, run_dir, inputs);
         match PluginInstance::create(lib, ports, &inst.name, &config) {
             Ok(i) => instances.push((inst.name.clone(), i)),
@@ -445,6 +477,7 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
         workspace: ws,
         bus,
         instances,
+        outputs,
         metrics_keys,
         run_dir: run_dir.to_path_buf(),
     })
@@ -478,6 +511,24 @@ impl Prepared {
             ..RunReport::default()
         };
         let step_every = (total / 100).max(1);
+        if opts.record {
+            self.bus.record();
+        }
+        // Replayed instances: their messages by time, consumed in order.
+        let mut replay: Vec<Option<ReplayQueue>> = self
+            .instances
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| {
+                opts.replay.get(name).map(|msgs| {
+                    msgs.iter()
+                        .filter_map(|(t, port, b)| {
+                            self.outputs[k].get(port).map(|slot| (*t, *slot, b.clone()))
+                        })
+                        .collect()
+                })
+            })
+            .collect();
         let mut done = 0;
         for cycle in 0..total {
             if opts
@@ -490,7 +541,16 @@ impl Prepared {
             }
             done = cycle + 1;
             let now = cycle * dt_ns;
+            self.bus.set_time(now);
             for (k, (name, inst)) in self.instances.iter_mut().enumerate() {
+                if let Some(queue) = &mut replay[k] {
+                    while queue.front().is_some_and(|(t, _, _)| *t <= now) {
+                        if let Some((_, slot, bytes)) = queue.pop_front() {
+                            self.bus.publish(slot, &bytes);
+                        }
+                    }
+                    continue;
+                }
                 if faulted[k] {
                     continue;
                 }
@@ -551,6 +611,7 @@ impl Prepared {
             }
         }
         report.published = self.bus.counts();
+        report.recorded = self.bus.take_recording();
         for (name, inst) in &mut self.instances {
             let r = inst.ports_mut().rejected;
             if r > 0 {

@@ -225,6 +225,9 @@ impl Plugin for Logger {
         let mcap = if c.mcap.unwrap_or(true) {
             let mut meta = BTreeMap::new();
             meta.insert("workspace".to_string(), c.run.workspace.clone());
+            if let Some(w) = &c.run.workspace_file {
+                meta.insert("workspace_file".to_string(), w.display().to_string());
+            }
             meta.insert("rate_hz".to_string(), c.run.rate_hz.to_string());
             meta.insert(
                 "trocar_version".to_string(),
