@@ -528,17 +528,36 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
     assert_eq!(ch[key("tracker", "metrics")], 100);
     assert_eq!(ch[key("camera_controller", "joint_command")], 99);
     assert_eq!(ch[key("camera_controller", "metrics")], 99);
-    assert_eq!(ch.as_object().unwrap().len(), 5);
+    // The arm for Foxglove: one FrameTransforms per joint state.
+    assert_eq!(ch["/tf"], 100);
+    assert_eq!(ch.as_object().unwrap().len(), 6);
     assert_eq!(v["encodings"], serde_json::json!(["json"]));
     assert_eq!(v["schema_encodings"], serde_json::json!(["jsonschema"]));
     assert_eq!(
         v["schemas"],
         serde_json::json!([
+            "foxglove.FrameTransforms",
             "trocar.CameraCommand",
             "trocar.JointCommand",
             "trocar.JointState",
             "trocar.Metrics"
         ])
+    );
+    let tf = v["last"]["/tf"]["transforms"].as_array().unwrap();
+    let ids: Vec<&str> = tf
+        .iter()
+        .map(|t| t["child_frame_id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids.len(), 7 + 3, "base, 7 links, effector, rcm: {ids:?}");
+    assert!(ids.contains(&"camera_arm/rcm") && ids.contains(&"camera_arm/link7"));
+    // The RCM frame is the effector's at the start: the trocar point.
+    let rcm = tf
+        .iter()
+        .find(|t| t["child_frame_id"] == "camera_arm/rcm")
+        .unwrap();
+    assert!(
+        (rcm["translation"]["x"].as_f64().unwrap() - 0.552_912).abs() < 1e-5,
+        "{rcm}"
     );
     let att: Vec<String> = v["attachments"]
         .as_array()

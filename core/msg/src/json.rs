@@ -252,3 +252,98 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
     crate::validate(&bytes)?;
     Ok(bytes)
 }
+
+/// Appends the JSON of an encoded message to `out` without building a
+/// [`Value`] — the logger's hot path. Same text as `to_json(..).to_string()`.
+///
+/// # Errors
+/// When the bytes do not decode.
+pub fn write_json(bytes: &[u8], out: &mut String) -> Result<(), DecodeError> {
+    use std::fmt::Write as _;
+    let (t, _) = peek(bytes)?;
+    let mut ryu = ryu_like::Buffer::default();
+    let mut num = |out: &mut String, v: f64| out.push_str(ryu.format(v));
+    let nums = |out: &mut String, v: &[f64], num: &mut dyn FnMut(&mut String, f64)| {
+        out.push('[');
+        for (i, x) in v.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            num(out, *x);
+        }
+        out.push(']');
+    };
+    let string =
+        |out: &mut String, s: &str| out.push_str(&Value::String(s.to_string()).to_string());
+    match t {
+        JointState::TYPE_ID => {
+            let m = JointState::decode(bytes)?;
+            let _ = write!(out, "{{\"time_ns\":{},\"position\":", m.time_ns);
+            nums(out, &m.position, &mut num);
+            out.push_str(",\"velocity\":");
+            nums(out, &m.velocity, &mut num);
+            out.push('}');
+        }
+        JointCommand::TYPE_ID => {
+            let m = JointCommand::decode(bytes)?;
+            let mode = if m.mode == CommandMode::Position {
+                "position"
+            } else {
+                "velocity"
+            };
+            let _ = write!(
+                out,
+                "{{\"time_ns\":{},\"mode\":\"{mode}\",\"values\":",
+                m.time_ns
+            );
+            nums(out, &m.values, &mut num);
+            out.push('}');
+        }
+        CameraCommandMsg::TYPE_ID => {
+            let m = CameraCommandMsg::decode(bytes)?;
+            let _ = write!(out, "{{\"time_ns\":{},\"u_alpha\":", m.time_ns);
+            num(out, m.u_alpha);
+            out.push_str(",\"u_beta\":");
+            num(out, m.u_beta);
+            out.push_str(",\"u_gamma\":");
+            num(out, m.u_gamma);
+            out.push_str(",\"u_z\":");
+            num(out, m.u_z);
+            let _ = write!(out, ",\"buttons\":{}}}", m.buttons);
+        }
+        Metrics::TYPE_ID => {
+            let m = Metrics::decode(bytes)?;
+            // Keys sorted, as serde_json's map writes them.
+            let mut values = m.values;
+            values.sort_by(|a, b| a.0.cmp(&b.0));
+            values.dedup_by(|a, b| a.0 == b.0);
+            let _ = write!(out, "{{\"time_ns\":{},\"values\":{{", m.time_ns);
+            for (i, (k, v)) in values.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                string(out, k);
+                out.push(':');
+                num(out, *v);
+            }
+            out.push_str("}}");
+        }
+        _ => out.push_str(&to_json(bytes)?.to_string()),
+    }
+    Ok(())
+}
+
+/// Shortest round-trip float text, exactly as serde_json writes it (both
+/// use ryu's `format_finite`).
+mod ryu_like {
+    /// A reusable formatting buffer.
+    #[derive(Default)]
+    pub(super) struct Buffer(ryu::Buffer);
+
+    impl Buffer {
+        pub(super) fn format(&mut self, v: f64) -> &str {
+            // Decoded messages hold finite numbers only.
+            self.0.format_finite(v)
+        }
+    }
+}

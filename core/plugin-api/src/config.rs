@@ -31,6 +31,18 @@ pub struct RunConfig {
     /// Every robot model file of the workspace (absolute).
     #[serde(default)]
     pub robot_models: Vec<PathBuf>,
+    /// `"simulated"` or `"wall"`: a sink may wait for its writer on the
+    /// simulated clock (nothing real is waiting), never on the wall clock.
+    #[serde(default)]
+    pub clock: Option<String>,
+}
+
+impl RunConfig {
+    /// Whether the run is on the simulated clock.
+    #[must_use]
+    pub fn simulated(&self) -> bool {
+        self.clock.as_deref() != Some("wall")
+    }
 }
 
 impl RunConfig {

@@ -431,6 +431,15 @@ pub fn instance_config(
     run.insert("workspace".into(), ws.name.clone().into());
     run.insert("instance".into(), inst.name.clone().into());
     run.insert("rate_hz".into(), ws.rate_hz.into());
+    run.insert(
+        "clock".into(),
+        if ws.clock == ClockMode::Wall {
+            "wall"
+        } else {
+            "simulated"
+        }
+        .into(),
+    );
     run.insert("dir".into(), run_dir.display().to_string().into());
     let ws_dir = ws
         .path

@@ -32,10 +32,17 @@ struct Config {
     csv: Option<bool>,
     /// Messages the MCAP queue holds before it drops (default 65536).
     queue: Option<usize>,
+    /// Draw the robot in Foxglove: the input (e.g. "in0") that carries its
+    /// JointState; the robot comes from `[robot]`.
+    frames_from: Option<String>,
+    robot: Option<trocar_plugin_api::config::RobotConfig>,
 }
 
-mod mcap_writer;
-use mcap_writer::{McapSink, Record};
+#[doc(hidden)]
+pub mod frames;
+#[doc(hidden)]
+pub mod mcap_writer;
+use mcap_writer::{McapSink, Payload, Record};
 
 /// The number of inputs.
 pub const INPUTS: u32 = 16;
@@ -235,12 +242,34 @@ impl Plugin for Logger {
             );
             let mut attach: Vec<PathBuf> = c.run.workspace_file.iter().cloned().collect();
             attach.extend(c.run.robot_models.iter().cloned());
-            Some(McapSink::open(
+            let frames = match (&c.frames_from, &c.robot) {
+                (None, _) => None,
+                (Some(_), None) => {
+                    return Err("frames_from needs a robot: set `robot = \"<name>\"` on the logger instance".into());
+                }
+                (Some(port), Some(robot)) => {
+                    let key = port
+                        .strip_prefix("in")
+                        .and_then(|n| n.parse::<u32>().ok())
+                        .and_then(|p| keys.get(&p))
+                        .ok_or_else(|| {
+                            format!("frames_from = \"{port}\": not a bound input of this logger")
+                        })?;
+                    Some(frames::Frames::new(
+                        robot,
+                        std::sync::Arc::from(key.as_str()),
+                    )?)
+                }
+            };
+            let mut sink = McapSink::open(
                 &dir.join("run.mcap"),
                 c.queue.unwrap_or(65_536),
                 meta,
                 &attach,
-            )?)
+                frames,
+            )?;
+            sink.wait_when_full = c.run.simulated();
+            Some(sink)
         } else {
             None
         };
@@ -270,7 +299,7 @@ impl Plugin for Logger {
                 m.send(Record {
                     topic: self.topics[port].clone(),
                     time_ns,
-                    bytes: bytes.to_vec(),
+                    payload: Payload::Trocar(bytes.to_vec()),
                 });
             }
             if !self.csv {
@@ -303,7 +332,8 @@ impl Plugin for Logger {
                 .write_all(self.row.buf.as_bytes())
                 .map_err(|e| e.to_string())?;
         }
-        if let Some(m) = &self.mcap {
+        if let Some(m) = &mut self.mcap {
+            m.flush();
             #[allow(clippy::cast_precision_loss)]
             let values = vec![
                 ("mcap_queued".to_string(), m.sent as f64),

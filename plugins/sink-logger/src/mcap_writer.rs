@@ -6,88 +6,192 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 
 use trocar_msg::json;
 
 /// One message for the writer thread.
 #[derive(Debug)]
-pub(crate) struct Record {
+pub struct Record {
     /// The port's key (the MCAP topic).
-    pub(crate) topic: Arc<str>,
+    pub topic: Arc<str>,
     /// Time on the run's clock, ns (log and publish time).
-    pub(crate) time_ns: u64,
-    /// The encoded trocar message.
-    pub(crate) bytes: Vec<u8>,
+    pub time_ns: u64,
+    /// What to write.
+    pub payload: Payload,
+}
+
+/// A record's contents.
+#[derive(Debug)]
+pub enum Payload {
+    /// An encoded trocar message (written as its JSON).
+    Trocar(Vec<u8>),
+    /// Ready JSON under a named schema (e.g. `foxglove.FrameTransforms`).
+    Json {
+        /// Schema name.
+        schema: &'static str,
+        /// Its JSON Schema.
+        schema_json: &'static str,
+        /// The message.
+        text: String,
+    },
 }
 
 /// The writer: a thread that owns the file.
 #[derive(Debug)]
-pub(crate) struct McapSink {
-    tx: Option<SyncSender<Record>>,
+pub struct McapSink {
+    shared: Arc<Shared>,
+    batch: Vec<Record>,
+    capacity: usize,
+    in_flight: Arc<AtomicU64>,
     thread: Option<JoinHandle<Result<u64, String>>>,
-    pub(crate) dropped: u64,
-    pub(crate) sent: u64,
-    pub(crate) written: Arc<AtomicU64>,
-    pub(crate) path: PathBuf,
+    /// Messages dropped because the queue was full.
+    pub dropped: u64,
+    /// Messages queued.
+    pub sent: u64,
+    /// Messages written by the thread.
+    pub written: Arc<AtomicU64>,
+    /// The file.
+    pub path: PathBuf,
+    /// Wait for the writer instead of dropping (the simulated clock).
+    pub wait_when_full: bool,
 }
+
+/// What the loop and the writer thread share. The loop appends a step's
+/// batch under the lock (uncontended: the writer takes it all at once);
+/// the writer polls every millisecond, so the loop never wakes a thread.
+#[derive(Debug, Default)]
+struct Shared {
+    queue: Mutex<Vec<Record>>,
+    closed: AtomicBool,
+}
+
+/// How long the writer sleeps when there is nothing to write.
+const POLL: std::time::Duration = std::time::Duration::from_millis(1);
 
 /// MCAP chunks are written whole; a run killed with SIGKILL keeps every
 /// chunk completed before (64 KiB: a few hundred cycles of a camera arm).
 const CHUNK: u64 = 64 * 1024;
 
 fn write_loop(
-    mut w: mcap::Writer<File>,
-    rx: &Receiver<Record>,
+    mut w: mcap::Writer<std::io::BufWriter<File>>,
+    shared: &Shared,
     written: &AtomicU64,
+    in_flight: &AtomicU64,
+    mut frames: Option<crate::frames::Frames>,
 ) -> Result<u64, String> {
     let mut channels: BTreeMap<Arc<str>, u16> = BTreeMap::new();
-    let mut schemas: BTreeMap<u8, u16> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
     let mut seq = 0u32;
     let err = |e: mcap::McapError| e.to_string();
-    for r in rx {
-        let Ok((t, _)) = trocar_msg::peek(&r.bytes) else {
-            continue;
-        };
-        let Ok(value) = json::to_json(&r.bytes) else {
-            continue;
-        };
-        let channel = match channels.get(&r.topic) {
-            Some(c) => *c,
-            None => {
-                let schema = match schemas.get(&t) {
-                    Some(s) => *s,
-                    None => {
-                        let s = w
-                            .add_schema(
-                                &json::schema_name(t),
-                                "jsonschema",
-                                json::schema(t).to_string().as_bytes(),
-                            )
-                            .map_err(err)?;
-                        schemas.insert(t, s);
-                        s
-                    }
-                };
-                let c = w
-                    .add_channel(schema, &r.topic, "json", &BTreeMap::new())
-                    .map_err(err)?;
-                channels.insert(r.topic.clone(), c);
-                c
+    let mut batch = Vec::new();
+    loop {
+        {
+            let mut q = shared
+                .queue
+                .lock()
+                .map_err(|_| "the log queue's lock is poisoned".to_string())?;
+            std::mem::swap(&mut *q, &mut batch);
+        }
+        if batch.is_empty() {
+            if shared.closed.load(Ordering::Acquire) {
+                // Closed and drained (close() flushed before setting the flag).
+                let q = shared
+                    .queue
+                    .lock()
+                    .map_err(|_| "the log queue's lock is poisoned".to_string())?;
+                if q.is_empty() {
+                    break;
+                }
+                continue;
             }
-        };
-        seq = seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: seq,
-            log_time: r.time_ns,
-            publish_time: r.time_ns,
-        };
-        w.write_to_known_channel(&header, value.to_string().as_bytes())
-            .map_err(err)?;
-        written.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(POLL);
+            continue;
+        }
+        let n_batch = batch.len() as u64;
+        in_flight.fetch_sub(n_batch, Ordering::Relaxed);
+        // The robot's frames are derived here, off the control loop, each
+        // right after its joint state: the file's order is the loop's order
+        // whatever the batches were, so identical runs give identical files.
+        let mut records = Vec::with_capacity(batch.len() + 1);
+        for r in batch.drain(..) {
+            let tf = frames.as_mut().and_then(|f| match &r.payload {
+                Payload::Trocar(bytes) if r.topic == f.source => {
+                    f.transforms(bytes).map(|text| Record {
+                        topic: f.topic.clone(),
+                        time_ns: r.time_ns,
+                        payload: Payload::Json {
+                            schema: crate::frames::SCHEMA_NAME,
+                            schema_json: crate::frames::SCHEMA,
+                            text,
+                        },
+                    })
+                }
+                _ => None,
+            });
+            records.push(r);
+            records.extend(tf);
+        }
+        for r in records {
+            // The schema is only built for a channel's first message.
+            let (text, schema): (String, Box<dyn Fn() -> (String, String)>) = match r.payload {
+                Payload::Trocar(bytes) => {
+                    let Ok((t, _)) = trocar_msg::peek(&bytes) else {
+                        continue;
+                    };
+                    let mut text = String::with_capacity(256);
+                    if json::write_json(&bytes, &mut text).is_err() {
+                        continue;
+                    }
+                    (
+                        text,
+                        Box::new(move || (json::schema_name(t), json::schema(t).to_string())),
+                    )
+                }
+                Payload::Json {
+                    schema,
+                    schema_json,
+                    text,
+                } => (
+                    text,
+                    Box::new(move || (schema.to_string(), schema_json.to_string())),
+                ),
+            };
+            let channel = match channels.get(&r.topic) {
+                Some(c) => *c,
+                None => {
+                    let (schema_name, schema_text) = schema();
+                    let schema = match schemas.get(&schema_name) {
+                        Some(s) => *s,
+                        None => {
+                            let s = w
+                                .add_schema(&schema_name, "jsonschema", schema_text.as_bytes())
+                                .map_err(err)?;
+                            schemas.insert(schema_name.clone(), s);
+                            s
+                        }
+                    };
+                    let c = w
+                        .add_channel(schema, &r.topic, "json", &BTreeMap::new())
+                        .map_err(err)?;
+                    channels.insert(r.topic.clone(), c);
+                    c
+                }
+            };
+            seq = seq.wrapping_add(1);
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: seq,
+                log_time: r.time_ns,
+                publish_time: r.time_ns,
+            };
+            w.write_to_known_channel(&header, text.as_bytes())
+                .map_err(err)?;
+            written.fetch_add(1, Ordering::Relaxed);
+        }
     }
     w.finish().map_err(err)?;
     Ok(written.load(Ordering::Relaxed))
@@ -96,11 +200,16 @@ fn write_loop(
 impl McapSink {
     /// Opens `path`, writes the run's description (metadata and attachments:
     /// the workspace file and the robot models), and starts the thread.
-    pub(crate) fn open(
+    /// Opens `path` (see the module docs).
+    ///
+    /// # Errors
+    /// When the file cannot be created or an attachment read.
+    pub fn open(
         path: &Path,
         capacity: usize,
         metadata: BTreeMap<String, String>,
         attachments: &[PathBuf],
+        frames: Option<crate::frames::Frames>,
     ) -> Result<Self, String> {
         let file =
             File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
@@ -112,7 +221,7 @@ impl McapSink {
             ))
             .compression(None)
             .chunk_size(Some(CHUNK))
-            .create(file)
+            .create(std::io::BufWriter::with_capacity(256 * 1024, file))
             .map_err(|e| e.to_string())?;
         w.write_metadata(&mcap::records::Metadata {
             name: "trocar.run".into(),
@@ -136,15 +245,24 @@ impl McapSink {
             })
             .map_err(|e| e.to_string())?;
         }
-        let (tx, rx) = sync_channel::<Record>(capacity.max(1));
+        let shared = Arc::new(Shared::default());
         let written = Arc::new(AtomicU64::new(0));
-        let w2 = Arc::clone(&written);
+        let in_flight = Arc::new(AtomicU64::new(0));
+        let (s2, w2, f2) = (
+            Arc::clone(&shared),
+            Arc::clone(&written),
+            Arc::clone(&in_flight),
+        );
         let thread = std::thread::Builder::new()
             .name("trocar-mcap".into())
-            .spawn(move || write_loop(w, &rx, &w2))
+            .spawn(move || write_loop(w, &s2, &w2, &f2, frames))
             .map_err(|e| e.to_string())?;
         Ok(Self {
-            tx: Some(tx),
+            shared,
+            batch: Vec::new(),
+            capacity: capacity.max(1),
+            in_flight,
+            wait_when_full: false,
             thread: Some(thread),
             dropped: 0,
             sent: 0,
@@ -153,18 +271,51 @@ impl McapSink {
         })
     }
 
-    /// Queues a message; a full queue drops it (counted), never blocks.
-    pub(crate) fn send(&mut self, r: Record) {
-        let Some(tx) = &self.tx else { return };
-        match tx.try_send(r) {
-            Ok(()) => self.sent += 1,
-            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => self.dropped += 1,
+    /// Adds a message to this step's batch; when the writer is `capacity`
+    /// messages behind, the message is dropped (counted): never blocks.
+    pub fn send(&mut self, r: Record) {
+        let behind = |s: &Self| s.in_flight.load(Ordering::Relaxed) as usize + s.batch.len();
+        if behind(self) >= self.capacity {
+            if !self.wait_when_full {
+                self.dropped += 1;
+                return;
+            }
+            // Simulated time: nothing real waits, so the loop waits for the
+            // writer and the log stays complete.
+            self.flush();
+            while behind(self) >= self.capacity {
+                std::thread::sleep(POLL);
+            }
+        }
+        self.batch.push(r);
+    }
+
+    /// Hands the step's batch to the writer thread: one wake-up per step.
+    pub fn flush(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let n = self.batch.len() as u64;
+        match self.shared.queue.lock() {
+            Ok(mut q) => {
+                self.in_flight.fetch_add(n, Ordering::Relaxed);
+                q.append(&mut self.batch);
+                self.sent += n;
+            }
+            Err(_) => {
+                self.dropped += n;
+                self.batch.clear();
+            }
         }
     }
 
     /// Closes the queue, waits for the writer and finishes the file.
-    pub(crate) fn close(&mut self) -> Result<u64, String> {
-        drop(self.tx.take());
+    ///
+    /// # Errors
+    /// The writer's error, if any.
+    pub fn close(&mut self) -> Result<u64, String> {
+        self.flush();
+        self.shared.closed.store(true, Ordering::Release);
         match self.thread.take() {
             Some(t) => t
                 .join()
