@@ -203,3 +203,76 @@ fn the_wall_clock_paces_the_loop() {
     assert!(r.wall_s >= 0.2 - 1e-3, "wall {} s", r.wall_s);
     assert!(r.overruns <= r.cycles);
 }
+
+#[test]
+fn the_tracker_publishes_at_its_rate_and_times_the_wall_clock_loop() {
+    let _ = built_plugins_dir();
+    let text = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml"))
+        .unwrap()
+        .replace(
+            "model = \"robots/",
+            &format!(
+                "model = \"{}/",
+                repo_root().join("workspaces/robots").display()
+            ),
+        )
+        .replace(
+            "plugin = \"sink-tracker\"\nrobot = \"camera_arm\"",
+            "plugin = \"sink-tracker\"\nrobot = \"camera_arm\"\n[instances.config]\nrate_hz = 0.1",
+        );
+    let dir = temp_dir("tracker-rate");
+    let ws = trocar_integration_tests::plugins::write_workspace(&dir, "ws.toml", &text);
+    let p = prepare(
+        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
+        &dir.join("run"),
+    )
+    .unwrap();
+    let r = p.run(&RunOptions::new(dir.join("run")), |_| {});
+    let n = r
+        .published
+        .iter()
+        .find(|(k, _)| k.ends_with("tracker/metrics"))
+        .unwrap()
+        .1;
+    assert_eq!(n, 10, "100 cycles at 1 Hz, published at 0.1 Hz");
+    assert!(
+        !r.metrics["trocar/lwa3-camera/tracker/metrics"]
+            .iter()
+            .any(|(k, _)| k.starts_with("loop_")),
+        "no wall timing in simulated time"
+    );
+
+    let live = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera-live.toml"))
+        .unwrap()
+        .replace(
+            "model = \"robots/",
+            &format!(
+                "model = \"{}/",
+                repo_root().join("workspaces/robots").display()
+            ),
+        );
+    let dir = temp_dir("tracker-wall");
+    let ws = trocar_integration_tests::plugins::write_workspace(&dir, "ws.toml", &live);
+    let p = prepare(
+        check(Workspace::load(&ws).unwrap()).unwrap(),
+        &dir.join("run"),
+    )
+    .unwrap();
+    let mut opts = RunOptions::new(dir.join("run"));
+    opts.duration_s = Some(0.3);
+    let r = p.run(&opts, |_| {});
+    let m = &r.metrics["trocar/lwa3-camera-live/tracker/metrics"];
+    let get = |k: &str| {
+        m.iter()
+            .find(|(n, _)| n == k)
+            .unwrap_or_else(|| panic!("no {k}"))
+            .1
+    };
+    // The loop waits for each 10 ms slot: its mean period cannot be shorter.
+    assert!(
+        get("loop_period_mean_s") >= 0.0099,
+        "{}",
+        get("loop_period_mean_s")
+    );
+    assert!(get("loop_overruns") <= 30.0 && get("loop_jitter_rms_s") >= 0.0);
+}

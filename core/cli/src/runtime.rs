@@ -152,6 +152,7 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     }
     let checked = load_checked(&a.file)?;
     let name = checked.workspace.name.clone();
+    let wall = a.realtime || checked.workspace.clock == trocar_runtime::ClockMode::Wall;
     let mut run_dir = a.runs_dir.join(format!("{name}-{}", timestamp()));
     let mut k = 1;
     while run_dir.exists() {
@@ -197,13 +198,13 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         "{name}: {} cycles, {:.3} s {}, wall {:.3} s{}",
         report.cycles,
         report.time_s,
-        if a.realtime {
+        if wall {
             "on the wall clock"
         } else {
             "simulated"
         },
         report.wall_s,
-        if a.realtime {
+        if wall {
             format!(", {} overruns", report.overruns)
         } else {
             String::new()

@@ -6,9 +6,12 @@
 //! The RCM is the effector pose at the first joint state. Measured: the RCM
 //! error (trocar point to shaft line), the tip tracking error (the shaft
 //! point of the actual pose vs the commanded pose `x_rcm r_x r_y r_z t_z`),
-//! the smallest joint-limit margin, and σ_min of the frame-invariant
+//! the smallest joint-limit margin, and σ_min and κ of the frame-invariant
 //! Jacobian N toward the commanded pose; and the controlled shaft point
-//! ("tip") in the RCM frame, for path plots.
+//! ("tip") in the RCM frame, for path plots. On the wall clock it also
+//! times the loop from its own steps (period mean/max, jitter RMS/max,
+//! overruns: periods over 1.5× the nominal). `rate_hz` sets how often it
+//! publishes (default: every cycle); the statistics take every cycle.
 
 use serde::Deserialize;
 use trocar_control::MoorePenrose;
@@ -21,15 +24,30 @@ use trocar_plugin_api::msg::{CameraCommandMsg, JointState, Metrics};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Config {
-    #[allow(dead_code, reason = "part of every configuration; not needed here")]
     run: RunConfig,
     robot: Option<RobotConfig>,
+    /// How often to publish, Hz (default: every cycle). Statistics still
+    /// take every cycle.
+    rate_hz: Option<f64>,
+}
+
+/// Loop timing seen from the tracker's steps (one per cycle), on the wall
+/// clock only: on the simulated clock wall periods mean nothing.
+#[derive(Debug)]
+struct Timing {
+    nominal: f64,
+    last: Option<std::time::Instant>,
+    period: Stat,
+    jitter: Stat,
+    overruns: u64,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
 struct Stat {
     max: f64,
+    sum: f64,
     sum_sq: f64,
     n: u64,
 }
@@ -37,6 +55,7 @@ struct Stat {
 impl Stat {
     fn add(&mut self, v: f64) {
         self.max = self.max.max(v);
+        self.sum += v;
         self.sum_sq += v * v;
         self.n += 1;
     }
@@ -61,6 +80,9 @@ pub struct Tracker {
     min_margin: f64,
     min_sigma: f64,
     warm: trocar_control::nalgebra::Matrix6<f64>,
+    every: u64,
+    cycle: u64,
+    timing: Option<Timing>,
 }
 
 impl Plugin for Tracker {
@@ -75,7 +97,26 @@ impl Plugin for Tracker {
             robot.tip_link.as_deref(),
         )
         .map_err(|e| e.to_string())?;
+        let every = match c.rate_hz {
+            None => 1,
+            Some(r) if r.is_finite() && r > 0.0 => {
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                let k = (c.run.rate_hz / r).round().max(1.0) as u64;
+                k
+            }
+            Some(r) => return Err(format!("rate_hz = {r}: must be a positive number of Hz")),
+        };
+        let timing = (!c.run.simulated()).then(|| Timing {
+            nominal: c.run.period(),
+            last: None,
+            period: Stat::default(),
+            jitter: Stat::default(),
+            overruns: 0,
+        });
         Ok(Self {
+            every,
+            cycle: 0,
+            timing,
             w: Matrix6xX::zeros(chain.dof()),
             chain,
             x_rcm: None,
@@ -88,6 +129,20 @@ impl Plugin for Tracker {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        self.cycle += 1;
+        if let Some(t) = &mut self.timing {
+            let now = std::time::Instant::now();
+            if let Some(last) = t.last {
+                let p = (now - last).as_secs_f64();
+                t.period.add(p);
+                t.jitter.add((p - t.nominal).abs());
+                // A cycle more than half a period late missed its slot.
+                if p > 1.5 * t.nominal {
+                    t.overruns += 1;
+                }
+            }
+            t.last = Some(now);
+        }
         let Some(state) = ctx.read::<JointState>(0)?.fresh() else {
             return Ok(());
         };
@@ -134,7 +189,11 @@ impl Plugin for Tracker {
                 &MoorePenrose,
                 &mut self.warm,
             ) {
-                let s = task.spectrum().sigma_min;
+                let spectrum = task.spectrum();
+                let s = spectrum.sigma_min;
+                if spectrum.kappa().is_finite() {
+                    values.push(("kappa_n".into(), spectrum.kappa()));
+                }
                 self.min_sigma = self.min_sigma.min(s);
                 values.push(("sigma_min_n".into(), s));
             }
@@ -150,6 +209,25 @@ impl Plugin for Tracker {
         ]);
         #[allow(clippy::cast_precision_loss)]
         values.push(("samples".into(), self.rcm.n as f64));
+        if let Some(t) = &self.timing {
+            #[allow(clippy::cast_precision_loss)]
+            let mean = if t.period.n > 0 {
+                t.period.sum / t.period.n as f64
+            } else {
+                0.0
+            };
+            #[allow(clippy::cast_precision_loss)]
+            values.extend([
+                ("loop_period_mean_s".to_string(), mean),
+                ("loop_period_max_s".to_string(), t.period.max),
+                ("loop_jitter_rms_s".to_string(), t.jitter.rms()),
+                ("loop_jitter_max_s".to_string(), t.jitter.max),
+                ("loop_overruns".to_string(), t.overruns as f64),
+            ]);
+        }
+        if !self.cycle.is_multiple_of(self.every) {
+            return Ok(());
+        }
         ctx.write(
             2,
             &Metrics {
