@@ -148,6 +148,20 @@ pub(crate) fn check_io(chain: &SerialChain, q: &[f64], out: &[f64]) -> Result<()
     Ok(())
 }
 
+/// The checks every law starts with (configuration, output buffer, target),
+/// then the twist Jacobian `w` and pose at `q`.
+pub(crate) fn begin(
+    chain: &SerialChain,
+    w: &mut trocar_kinematics::Matrix6xX,
+    q: &[f64],
+    target: &UnitDualQuaternion,
+    qdot: &[f64],
+) -> Result<UnitDualQuaternion> {
+    check_io(chain, q, qdot)?;
+    check_target(target)?;
+    Ok(chain.twist_jacobian_into(q, w)?)
+}
+
 /// The largest absolute value.
 pub(crate) fn peak(v: &[f64]) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))

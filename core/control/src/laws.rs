@@ -4,7 +4,7 @@ use nalgebra::{Matrix4xX, Vector4};
 use trocar_dq::{DualQuaternion, Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{Matrix6xX, SerialChain};
 
-use crate::controller::{Controller, StepReport, check_io, check_target, peak};
+use crate::controller::{Controller, StepReport, begin, check_io, check_target, peak};
 use crate::decomposition::{PoseTask, SmallTask, Vector8, invariant_factor, pose_factor};
 use crate::error::positive;
 use crate::inverse::{Inverse, Spectrum};
@@ -272,9 +272,7 @@ impl Controller for PartialController {
         target: &UnitDualQuaternion,
         qdot: &mut [f64],
     ) -> Result<StepReport> {
-        check_io(&self.chain, q, qdot)?;
-        check_target(target)?;
-        let x = self.chain.twist_jacobian_into(q, &mut self.w)?;
+        let x = begin(&self.chain, &mut self.w, q, target, qdot)?;
         part_jacobian(self.part, &self.w, &x, &mut self.a);
         let e = part_error(self.part, &x, target);
         let task = SmallTask::new(&self.a, 3, self.inverse.as_ref())
@@ -352,9 +350,7 @@ impl Controller for TaskPriorityController {
         target: &UnitDualQuaternion,
         qdot: &mut [f64],
     ) -> Result<StepReport> {
-        check_io(&self.chain, q, qdot)?;
-        check_target(target)?;
-        let x = self.chain.twist_jacobian_into(q, &mut self.w)?;
+        let x = begin(&self.chain, &mut self.w, q, target, qdot)?;
         part_jacobian(Part::Translation, &self.w, &x, &mut self.jt);
         part_jacobian(Part::Rotation, &self.w, &x, &mut self.jr);
         let et = part_error(Part::Translation, &x, target);

@@ -5,7 +5,7 @@ use nalgebra::Matrix6;
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::{Matrix6xX, SerialChain};
 
-use crate::controller::{Controller, StepReport, check_io, check_target};
+use crate::controller::{Controller, StepReport, begin};
 use crate::decomposition::{PoseTask, Vector8, invariant_factor, pose_factor};
 use crate::error::{non_negative, positive};
 use crate::inverse::{Inverse, MoorePenrose, Spectrum};
@@ -223,9 +223,7 @@ impl Controller for NullspaceController {
         target: &UnitDualQuaternion,
         qdot: &mut [f64],
     ) -> Result<StepReport> {
-        check_io(&self.chain, q, qdot)?;
-        check_target(target)?;
-        let x = self.chain.twist_jacobian_into(q, &mut self.w)?;
+        let x = begin(&self.chain, &mut self.w, q, target, qdot)?;
         let xd = nearest_cover(&x, target);
         let e = Vector8::from_column_slice(&invariant_error(&x, &xd).to_array());
         let task = PoseTask::new_warm(
