@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+mod bench;
 mod error;
 mod experiment;
 mod kinematics;
@@ -33,6 +34,8 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
     Report(runtime::ReportArgs),
+    /// Measure trocar's figures (table, or JSON with --json).
+    Bench(bench::BenchArgs),
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Plugins(a) => runtime::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),
+        Command::Bench(a) => bench::run_bench(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

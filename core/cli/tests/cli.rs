@@ -817,3 +817,39 @@ fn the_logger_keeps_up_with_a_1khz_loop() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_json_has_every_figure() {
+    let out = trocar(&["bench", "--json", "--quick"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let names: Vec<&str> = v["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    for want in [
+        "dual quaternion product",
+        "FKM + pose Jacobian, 7-DOF DH (LWA3)",
+        "FKM + pose Jacobian, 7-DOF URDF (Panda)",
+        "RCM step with interpolation (N = 5)",
+        "plugin step through the C ABI (no-op step)",
+        "in-process bus hop (publish → deliver)",
+    ] {
+        assert!(names.contains(&want), "{want} missing: {names:?}");
+    }
+    for f in v["figures"].as_array().unwrap() {
+        let (m, p) = (
+            f["median_ns"].as_f64().unwrap(),
+            f["p99_ns"].as_f64().unwrap(),
+        );
+        assert!(m > 0.0 && p >= m, "{f}");
+    }
+    assert!(v["machine"]["cores"].as_u64().unwrap() >= 1);
+    assert!(v["main_workspace_cycles_per_s"].as_f64().unwrap() > 0.0);
+}

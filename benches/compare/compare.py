@@ -1,0 +1,113 @@
+"""Times DQ Robotics and Pinocchio on the same operations as `trocar bench`,
+in the same run, and prints the ratios.
+
+    python3 benches/compare/compare.py [--json OUT.json] [--quick]
+
+Needs: `pip install --pre -r tests/requirements.txt` and a built trocar
+(`cargo build --release --workspace`). Run from the repository root.
+"""
+import argparse
+from importlib import metadata
+import json
+import subprocess
+import sys
+import time
+from math import pi
+
+import numpy as np
+import pinocchio as pin
+from dqrobotics import DQ, E_, i_, j_, k_, haminus8, C8, vec8
+from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
+
+
+def timeit(f, n, repeats):
+    """Median and p99 of the per-call time over `repeats` batches of `n` calls, ns."""
+    for _ in range(min(n, 200)):
+        f()
+    per = []
+    for _ in range(repeats):
+        t = time.perf_counter_ns()
+        for _ in range(n):
+            f()
+        per.append((time.perf_counter_ns() - t) / n)
+    per.sort()
+    return {"median_ns": per[len(per) // 2], "p99_ns": per[min(len(per) - 1, int(round(0.99 * (len(per) - 1))))], "samples": n * repeats}
+
+
+def lwa3():
+    dh = np.array(
+        [
+            [0.0] * 7,
+            [0.3, 0.0, 0.328, 0.0, 0.2765, 0.0, 0.1793],
+            [0.0] * 7,
+            [-pi / 2, pi / 2, -pi / 2, pi / 2, -pi / 2, pi / 2, 0.0],
+            [0.0] * 7,
+        ]
+    )
+    return DQ_SerialManipulatorDH(dh)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    n, repeats = (2000, 20) if args.quick else (10000, 50)
+
+    robot = lwa3()
+    q = np.array([0.3, -0.5, 0.7, -1.2, 0.4, 1.1, -0.6])
+
+    def dq_fkm_jacobian():
+        robot.fkm(q)
+        robot.pose_jacobian(q)
+
+    xd = robot.fkm(np.array([0.2, 0.7, 0.0, 0.8, 0.0, 1.4, 0.2]))
+    q0 = np.array([0.1, 0.75, -0.1, 0.75, 0.1, 1.5, 0.1])
+
+    def dq_pinv_step():
+        x = robot.fkm(q0)
+        jac = robot.pose_jacobian(q0)
+        nmat = haminus8(xd) @ C8() @ jac
+        e = vec8(1 - x.conj() * xd)
+        return q0 + 0.01 * 30.0 * (np.linalg.pinv(nmat) @ e)
+
+    model = pin.buildModelFromUrdf("workspaces/robots/panda/panda.urdf")
+    data = model.createData()
+    frame = model.getFrameId("panda_hand")
+    qp = pin.neutral(model)
+    qp[:7] = q
+
+    def pin_fk_jacobian():
+        pin.forwardKinematics(model, data, qp)
+        pin.updateFramePlacements(model, data)
+        pin.computeFrameJacobian(model, data, qp, frame, pin.LOCAL_WORLD_ALIGNED)
+
+    theirs = {
+        "dqrobotics FKM + pose Jacobian, LWA3 (DH)": timeit(dq_fkm_jacobian, n, repeats),
+        "dqrobotics + numpy pinv pose step, LWA3": timeit(dq_pinv_step, n // 2, repeats),
+        "pinocchio FK + frame Jacobian, Panda (URDF)": timeit(pin_fk_jacobian, n, repeats),
+    }
+    cmd = ["target/release/trocar", "bench", "--json"] + (["--quick"] if args.quick else [])
+    ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    fig = {f["name"]: f for f in ours["figures"]}
+    pairs = [
+        ("FKM + pose Jacobian (7-DOF DH)", "FKM + pose Jacobian, 7-DOF DH (LWA3)", "dqrobotics FKM + pose Jacobian, LWA3 (DH)", 7.0),
+        ("pinv control step", "pinv pose step (FKM + J + N + Moore–Penrose + update)", "dqrobotics + numpy pinv pose step, LWA3", 15.0),
+        ("FKM + frame Jacobian (Panda URDF)", "FKM + pose Jacobian, 7-DOF URDF (Panda)", "pinocchio FK + frame Jacobian, Panda (URDF)", None),
+    ]
+    ratios = []
+    for label, a, b, goal in pairs:
+        r = theirs[b]["median_ns"] / fig[a]["median_ns"]
+        ratios.append({"comparison": label, "trocar_ns": fig[a]["median_ns"], "other": b, "other_ns": theirs[b]["median_ns"], "ratio": r, "goal": goal})
+    out = {"machine": ours["machine"], "trocar": ours, "others": theirs, "ratios": ratios,
+           "versions": {"dqrobotics": metadata.version("dqrobotics"), "pinocchio": pin.__version__, "numpy": np.__version__}}
+    for r in ratios:
+        goal = f" (goal ≥ {r['goal']:.0f}×)" if r["goal"] else " (stretch anchor)"
+        print(f"{r['comparison']:<36} trocar {r['trocar_ns']:9.1f} ns   {r['other']}: {r['other_ns']:9.1f} ns   → {r['ratio']:.1f}× faster{goal}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,357 @@
+//! `trocar bench [--json] [--quick]`: trocar's figures measured one way, in
+//! one run, with the machine described — for `BENCHMARKS.md` and for
+//! comparing with DQ Robotics and Pinocchio (`benches/compare/`).
+
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController};
+use trocar_control::{
+    Controller, Evasion, Measure, MoorePenrose, NullspaceController, PoseController, PoseError,
+};
+use trocar_dq::{Quaternion, UnitDualQuaternion};
+use trocar_kinematics::{Matrix8xX, load_robot};
+use trocar_runtime::{
+    PluginInstance, PluginLibrary, RunOptions, Workspace, check, plugin_search_path, prepare,
+};
+
+use crate::error::{CliError, CliResult};
+
+/// Arguments of `trocar bench`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchArgs {
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Fewer samples (seconds instead of tens of seconds).
+    #[arg(long)]
+    quick: bool,
+}
+
+/// One measured figure.
+#[derive(Debug, Serialize)]
+struct Figure {
+    name: String,
+    /// Median time per operation, ns.
+    median_ns: f64,
+    /// 99th percentile of the per-batch mean, ns.
+    p99_ns: f64,
+    /// Operations timed.
+    samples: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Machine {
+    cores: usize,
+    cpu: String,
+    os: String,
+}
+
+#[derive(Debug, Serialize)]
+struct Output {
+    tool: &'static str,
+    version: &'static str,
+    machine: Machine,
+    figures: Vec<Figure>,
+    /// Simulated cycles per second of the main workspace, and the factor over
+    /// real time at 100 Hz.
+    main_workspace_cycles_per_s: f64,
+    main_workspace_real_time_factor_at_100hz: f64,
+}
+
+fn machine() -> Machine {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    Machine {
+        cores: std::thread::available_parallelism().map_or(1, usize::from),
+        cpu,
+        os: std::env::consts::OS.to_string(),
+    }
+}
+
+/// Times `f` in batches of `batch` calls, `batches` times: the median and the
+/// 99th percentile of the per-call mean of each batch.
+fn measure(name: &str, batches: usize, batch: u64, mut f: impl FnMut()) -> Figure {
+    for _ in 0..batch.min(1000) {
+        f();
+    }
+    let mut per_call: Vec<f64> = (0..batches)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..batch {
+                f();
+            }
+            #[allow(clippy::cast_precision_loss)]
+            let ns = t.elapsed().as_nanos() as f64 / batch as f64;
+            ns
+        })
+        .collect();
+    per_call.sort_by(f64::total_cmp);
+    let pick = |q: f64| {
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            clippy::cast_precision_loss
+        )]
+        let i = ((per_call.len() - 1) as f64 * q).round() as usize;
+        per_call[i]
+    };
+    Figure {
+        name: name.to_string(),
+        median_ns: pick(0.5),
+        p99_ns: pick(0.99),
+        samples: batch * batches as u64,
+    }
+}
+
+fn repo_file(p: &str) -> PathBuf {
+    PathBuf::from(p)
+}
+
+pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
+    let (batches, scale) = if a.quick { (50, 1) } else { (200, 4) };
+    let fail = |e: String| {
+        CliError(format!(
+            "{e} (run from the repository root after cargo build --release --workspace)"
+        ))
+    };
+    let lwa3 = load_robot(&repo_file("workspaces/robots/schunk-lwa3.toml"), None, None)
+        .map_err(|e| fail(e.to_string()))?;
+    let endo = load_robot(
+        &repo_file("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        None,
+        None,
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    let panda = load_robot(
+        &repo_file("workspaces/robots/panda/panda.urdf"),
+        Some("panda_link0"),
+        Some("panda_hand"),
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    let q = [0.3, -0.5, 0.7, -1.2, 0.4, 1.1, -0.6];
+    let mut figures = Vec::new();
+
+    let x1 = UnitDualQuaternion::from_rotation_translation(
+        Quaternion::from_axis_angle([0.3, -0.2, 0.9], 0.7),
+        [0.1, -0.4, 0.25],
+    );
+    let x2 = UnitDualQuaternion::from_rotation_translation(
+        Quaternion::from_axis_angle([-0.5, 0.1, 0.2], -1.3),
+        [0.3, 0.2, -0.1],
+    );
+    figures.push(measure(
+        "dual quaternion product",
+        batches,
+        100_000 * scale,
+        || {
+            black_box(black_box(x1) * black_box(x2));
+        },
+    ));
+    let mut jac = Matrix8xX::zeros(7);
+    figures.push(measure(
+        "FKM + pose Jacobian, 7-DOF DH (LWA3)",
+        batches,
+        20_000 * scale,
+        || {
+            black_box(lwa3.pose_jacobian_into(black_box(&q), &mut jac).ok());
+        },
+    ));
+    figures.push(measure(
+        "FKM + pose Jacobian, 7-DOF URDF (Panda)",
+        batches,
+        20_000 * scale,
+        || {
+            black_box(panda.pose_jacobian_into(black_box(&q), &mut jac).ok());
+        },
+    ));
+
+    let target = lwa3
+        .fkm(&[0.2, 0.7, 0.0, 0.8, 0.0, 1.4, 0.2])
+        .map_err(|e| fail(e.to_string()))?;
+    let q0 = [0.1, 0.75, -0.1, 0.75, 0.1, 1.5, 0.1];
+    let mut next = [0.0; 7];
+    let mut pinv = PoseController::new(
+        lwa3.clone(),
+        PoseError::Invariant,
+        0.3,
+        Box::new(MoorePenrose),
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    figures.push(measure(
+        "pinv pose step (FKM + J + N + Moore–Penrose + update)",
+        batches,
+        5_000 * scale,
+        || {
+            black_box(pinv.step(black_box(&q0), &target, 0.01, &mut next).ok());
+        },
+    ));
+    let mut ns = NullspaceController::new(
+        lwa3.clone(),
+        0.3,
+        Box::new(MoorePenrose),
+        Box::new(trocar_control::Damped::new(1e-4).map_err(|e| fail(e.to_string()))?),
+        Evasion {
+            measure: Measure::InverseKappa,
+            desired: 1.0,
+            gain: 0.1,
+        },
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    figures.push(measure(
+        "nullspace singularity-evasion step (n+1 κ)",
+        batches,
+        500 * scale,
+        || {
+            black_box(ns.step(black_box(&q0), &target, 0.01, &mut next).ok());
+        },
+    ));
+    let start = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
+    let mut rcm = RcmController::new(endo.clone(), &start, RcmConfig::default())
+        .map_err(|e| fail(e.to_string()))?;
+    let cmd = CameraCommand {
+        u_alpha: 0.0872,
+        u_beta: 0.61,
+        u_gamma: 0.0,
+        u_z: 0.05,
+    };
+    let mut qr = start;
+    let mut k = 0;
+    figures.push(measure(
+        "RCM step with interpolation (N = 5)",
+        batches,
+        2_000 * scale,
+        || {
+            if rcm.step(&qr, &cmd, &mut next).is_ok() {
+                qr = next;
+            }
+            k += 1;
+            if k % 300 == 0 {
+                qr = start;
+                rcm.reset();
+            }
+        },
+    ));
+
+    // The plugin boundary and the bus.
+    let dirs = plugin_search_path(&[]);
+    let lib = trocar_runtime::find_plugin("template", &dirs)
+        .ok_or_else(|| fail("the template plugin is not built".into()))
+        .and_then(|p| PluginLibrary::load(&p).map_err(|e| fail(e.to_string())))?;
+    let run_cfg = "target = [0.0]\nspeed = 1.0\n[run]\nworkspace = \"b\"\ninstance = \"b\"\nrate_hz = 100.0\ndir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n";
+    let mut noop = PluginInstance::create_unbound(&lib, "noop", run_cfg).map_err(fail)?;
+    figures.push(measure(
+        "plugin step through the C ABI (no-op step)",
+        batches,
+        100_000 * scale,
+        || {
+            black_box(noop.step(black_box(0)));
+        },
+    ));
+    #[inline(never)]
+    fn direct(x: u64) -> i32 {
+        i32::from(x == u64::MAX)
+    }
+    figures.push(measure(
+        "direct call (no-op)",
+        batches,
+        100_000 * scale,
+        || {
+            black_box(direct(black_box(0)));
+        },
+    ));
+    let mut bus = trocar_runtime::bus::Bus::default();
+    let slot = bus.slot("trocar/b/x/camera_command");
+    let mut ports = trocar_runtime::bus::Ports::default();
+    ports.add_input(Some(slot));
+    let msg = trocar_msg::Message::encode(&trocar_msg::CameraCommandMsg {
+        time_ns: 1,
+        u_beta: 0.2,
+        ..Default::default()
+    });
+    figures.push(measure(
+        "in-process bus hop (publish → deliver)",
+        batches,
+        100_000 * scale,
+        || {
+            bus.publish(slot, black_box(&msg));
+            ports.pull(&bus);
+        },
+    ));
+
+    // The main workspace, end to end.
+    let cycles = if a.quick { 1000.0 } else { 5000.0 };
+    let dir = std::env::temp_dir().join(format!("trocar-bench-{}", std::process::id()));
+    let ws = Workspace::load(Path::new("workspaces/lwa3-camera.toml"))
+        .map_err(|p| fail(p.to_string()))?;
+    let prepared = prepare(check(ws).map_err(|p| fail(p.to_string()))?, &dir)
+        .map_err(|p| fail(p.to_string()))?;
+    let mut opts = RunOptions::new(dir.clone());
+    opts.duration_s = Some(cycles); // 1 Hz: one cycle per second of simulated time
+    let report = prepared.run(&opts, |_| {});
+    let _ = std::fs::remove_dir_all(&dir);
+    #[allow(clippy::cast_precision_loss)]
+    let per_cycle_ns = report.wall_s * 1e9 / report.cycles.max(1) as f64;
+    figures.push(Figure {
+        name: "main workspace cycle (5 plugins, MCAP + CSV logging)".into(),
+        median_ns: per_cycle_ns,
+        p99_ns: per_cycle_ns,
+        samples: report.cycles,
+    });
+    let cps = 1e9 / per_cycle_ns;
+    let out = Output {
+        tool: "trocar",
+        version: env!("CARGO_PKG_VERSION"),
+        machine: machine(),
+        figures,
+        main_workspace_cycles_per_s: cps,
+        main_workspace_real_time_factor_at_100hz: cps / 100.0,
+    };
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string(&out).map_err(|e| CliError(e.to_string()))?
+        );
+        return Ok(());
+    }
+    println!(
+        "trocar {} on {} ({} cores, {})",
+        out.version, out.machine.cpu, out.machine.cores, out.machine.os
+    );
+    println!(
+        "{:<58} {:>12} {:>12} {:>12}",
+        "figure", "median", "p99", "samples"
+    );
+    let fmt = |ns: f64| {
+        if ns >= 1e6 {
+            format!("{:.3} ms", ns / 1e6)
+        } else if ns >= 1e3 {
+            format!("{:.3} µs", ns / 1e3)
+        } else {
+            format!("{ns:.1} ns")
+        }
+    };
+    for f in &out.figures {
+        println!(
+            "{:<58} {:>12} {:>12} {:>12}",
+            f.name,
+            fmt(f.median_ns),
+            fmt(f.p99_ns),
+            f.samples
+        );
+    }
+    println!(
+        "main workspace: {:.0} cycles/s simulated = {:.0}× real time at 100 Hz",
+        out.main_workspace_cycles_per_s, out.main_workspace_real_time_factor_at_100hz
+    );
+    Ok(())
+}
