@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod chain;
+pub mod distance;
 mod error;
 mod jacobian;
 mod manipulability;
