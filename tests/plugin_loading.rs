@@ -16,7 +16,16 @@ use trocar_runtime::{LoadError, PluginLibrary, RunOptions, Workspace, check, dis
 /// `(port, is input, message type id)`.
 type PortSpec = (&'static str, bool, u8);
 
-const SHIPPED: [(&str, &[PortSpec]); 5] = [
+const SHIPPED: [(&str, &[PortSpec]); 6] = [
+    (
+        "controller-camera-qp",
+        &[
+            ("camera_command", true, 4),
+            ("joint_state", true, 1),
+            ("joint_command", false, 2),
+            ("metrics", false, 6),
+        ],
+    ),
     ("input-script", &[("camera_command", false, 4)]),
     (
         "controller-camera-rcm",

@@ -276,3 +276,25 @@ fn the_tracker_publishes_at_its_rate_and_times_the_wall_clock_loop() {
     );
     assert!(get("loop_overruns") <= 30.0 && get("loop_jitter_rms_s") >= 0.0);
 }
+
+#[test]
+fn the_qp_workspace_keeps_the_rcm_within_its_radius() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("qp-ws");
+    let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera-qp.toml")).unwrap();
+    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
+    let mut opts = RunOptions::new(dir.clone());
+    opts.duration_s = Some(45.0);
+    let r = p.run(&opts, |_| {});
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let m = &r.metrics["trocar/lwa3-camera-qp/tracker/metrics"];
+    let get = |k: &str| m.iter().find(|(n, _)| n == k).unwrap().1;
+    assert!(get("rcm_error_max_m") <= 5e-4, "{}", get("rcm_error_max_m"));
+    assert!(
+        get("tip_error_max_m") < 1e-3,
+        "the ramps are followed: {}",
+        get("tip_error_max_m")
+    );
+    let c = &r.metrics["trocar/lwa3-camera-qp/camera_controller/metrics"];
+    assert_eq!(c.iter().find(|(n, _)| n == "halted").unwrap().1, 0.0);
+}

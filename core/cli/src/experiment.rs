@@ -19,6 +19,15 @@ pub(crate) enum Command {
     Helix(HelixArgs),
     /// §3.5: a scripted surgeon through four targets around an obstacle.
     TargetTask(TargetTaskArgs),
+    /// The §3.3 task and the §3.4 helix with the interpolating and the QP controller.
+    RcmQp(RcmQpArgs),
+}
+
+/// Arguments of `trocar experiment rcm-qp`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RcmQpArgs {
+    #[command(flatten)]
+    out: Output,
 }
 
 /// Arguments of `trocar experiment target-task`.
@@ -134,6 +143,7 @@ pub(crate) fn run(cmd: &Command) -> CliResult {
         Command::RcmInterpolation(a) => run_interpolation(a),
         Command::Helix(a) => run_helix(a),
         Command::TargetTask(a) => run_target_task(a),
+        Command::RcmQp(a) => run_rcm_qp(a),
     }
 }
 
@@ -481,6 +491,60 @@ fn run_target_task(a: &TargetTaskArgs) -> CliResult {
     );
     if let Some(f) = &outcome.fault {
         row("stopped", f.clone());
+    }
+    for p in plots {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn run_rcm_qp(a: &RcmQpArgs) -> CliResult {
+    let lwa3 = robot(Path::new("workspaces/robots/schunk-lwa3-endoscope.toml"))?;
+    let panda = robot(Path::new("workspaces/robots/franka-panda-endoscope.toml"))?;
+    if !a.out.json {
+        eprintln!("running §3.3 and the helix with both controllers…");
+    }
+    let h = rcm::Helix::default();
+    let mut rows = trocar_experiments::qp::section_3_3(&lwa3, &rcm::LWA3_START)?;
+    rows.extend(trocar_experiments::qp::helix(&lwa3, &rcm::LWA3_START, &h)?);
+    rows.extend(trocar_experiments::qp::helix(
+        &panda,
+        &rcm::PANDA_START,
+        &h,
+    )?);
+    let outcome = trocar_experiments::qp::Outcome {
+        experiment: "rcm-qp",
+        qp_rcm_radius_mm: trocar_experiments::qp::qp_config().rcm_radius * 1e3,
+        rows,
+    };
+    let plots = match &a.out.plot {
+        Some(dir) => trocar_experiments::qp::plot(&outcome, dir)?,
+        None => Vec::new(),
+    };
+    if a.out.json {
+        return print_json(&outcome);
+    }
+    println!(
+        "QP: RCM radius {} mm; interpolating: §3.2 with N = 5 (§3.3) or direct references (helix)",
+        outcome.qp_rcm_radius_mm
+    );
+    println!(
+        "{:<7} {:<24} {:<14} {:>12} {:>12} {:>12} {:>10} {:>10}  outcome",
+        "task", "robot", "controller", "max RCM mm", "RMS RCM mm", "tip", "iters", "µs/step"
+    );
+    for r in &outcome.rows {
+        println!(
+            "{:<7} {:<24} {:<14} {:>12.5} {:>12.5} {:>12.4} {:>10} {:>10.1}  {}",
+            r.task,
+            r.robot,
+            r.controller,
+            r.max_rcm_error_mm,
+            r.rms_rcm_error_mm,
+            r.tip_error,
+            r.iterations,
+            r.time_per_step_us,
+            r.fault.as_deref().unwrap_or("ok")
+        );
     }
     for p in plots {
         println!("wrote {}", p.display());

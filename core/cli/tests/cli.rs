@@ -853,3 +853,35 @@ fn bench_json_has_every_figure() {
     assert!(v["machine"]["cores"].as_u64().unwrap() >= 1);
     assert!(v["main_workspace_cycles_per_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn rcm_qp_experiment_json() {
+    let out = trocar(&["experiment", "rcm-qp", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["experiment"], "rcm-qp");
+    let radius = v["qp_rcm_radius_mm"].as_f64().unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    for r in rows {
+        for k in [
+            "max_rcm_error_mm",
+            "rms_rcm_error_mm",
+            "tip_error",
+            "time_per_step_us",
+        ] {
+            assert!(r[k].is_number(), "{k}");
+        }
+        if r["controller"] == "qp" {
+            assert!(
+                r["max_rcm_error_mm"].as_f64().unwrap() <= radius + 1e-9,
+                "{r}"
+            );
+            assert!(r["fault"].is_null(), "{r}");
+        }
+    }
+}

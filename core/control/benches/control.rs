@@ -215,5 +215,37 @@ fn bench_rcm(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench, bench_rcm);
+fn bench_qp(c: &mut Criterion) {
+    use trocar_control::qp::{QpConfig, QpController};
+    use trocar_control::rcm::CameraCommand;
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../workspaces/robots/schunk-lwa3-endoscope.toml");
+    let chain = load_robot(&p, None, None).unwrap();
+    let q0 = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
+    let mut qp = QpController::new(chain.clone(), &q0, QpConfig::default()).unwrap();
+    let cmd = CameraCommand {
+        u_alpha: 0.0872,
+        u_beta: 0.61,
+        u_gamma: 0.0,
+        u_z: 0.05,
+    };
+    let xd = (chain.fkm(&q0).unwrap() * cmd.motion()).renormalize();
+    let mut q = q0;
+    let mut next = [0.0; 7];
+    let mut k = 0u32;
+    c.bench_function("QP camera step (RCM VFI, limits; 7-DOF LWA3)", |b| {
+        b.iter(|| {
+            if qp.step(black_box(&q), &xd, &mut next).is_ok() {
+                q = next;
+            }
+            k += 1;
+            if k == 300 {
+                k = 0;
+                q = q0;
+            }
+        })
+    });
+}
+
+criterion_group!(benches, bench, bench_rcm, bench_qp);
 criterion_main!(benches);

@@ -30,6 +30,13 @@ pub enum Error {
         /// The configured tolerance, mm.
         tolerance_mm: f64,
     },
+    /// The constrained controller found no motion that satisfies its
+    /// constraints; the arm holds.
+    #[error("holding: {reason}")]
+    Infeasible {
+        /// Why, with the constraint at fault where known.
+        reason: String,
+    },
     /// A camera command is not usable (NaN, infinite).
     #[error("camera command refused: {reason}")]
     InvalidCommand {

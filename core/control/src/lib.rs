@@ -7,6 +7,7 @@ mod error;
 mod inverse;
 mod laws;
 mod nullspace;
+pub mod qp;
 pub mod rcm;
 
 /// The linear algebra crate the decompositions use, for their warm-start bases.

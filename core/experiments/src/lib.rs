@@ -3,6 +3,7 @@
 
 pub mod controllers;
 pub mod plot;
+pub mod qp;
 pub mod rcm;
 pub mod report;
 pub mod target_task;

@@ -1,0 +1,337 @@
+//! A constrained camera controller: the frame-invariant pose task as a
+//! quadratic program with the RCM and safety distances as vector-field
+//! inequalities (VFIs), solved every cycle with Clarabel.
+//!
+//! `min ‖N q̇ − η e‖² + λ‖q̇‖²` subject to the joint velocity limits, the
+//! joint position limits one period ahead, and for each distance `d` with a
+//! safe side, `ḋ̃ ≥ −η_d d̃`, where `d̃ ≥ 0` is the margin to the unsafe
+//! side: the margin may shrink, but never faster than exponentially, so it
+//! never becomes negative (to first order and solver tolerance). The RCM
+//! constraint keeps the squared distance `D` from the trocar point to the
+//! shaft below `r²`: `∂D/∂q q̇ ≤ η_d (r² − D)`.
+//!
+//! The VFIs are a first-order guarantee; the RCM VFI therefore aims at 90 %
+//! of the radius, and each step is checked with the exact kinematics one
+//! period ahead and shortened (its direction kept) until no margin crosses
+//! its bound, so every step sent keeps the RCM within the radius.
+//!
+//! Clarabel is an interior-point solver in pure Rust, maintained, with
+//! quadratic objectives and conic (here: nonnegative-orthant) constraints,
+//! and reports infeasibility with a certificate — which this controller
+//! turns into a fault that holds the arm.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use trocar_dq::UnitDualQuaternion;
+use trocar_kinematics::distance::{
+    MovingLine, point_jacobian, point_to_line_squared_distance, point_to_plane_distance,
+    point_to_point_squared_distance,
+};
+use trocar_kinematics::{Matrix6xX, Matrix8xX, SerialChain};
+
+use crate::controller::check_target;
+use crate::decomposition::{Vector8, assemble, invariant_factor};
+use crate::error::{non_negative, positive};
+use crate::laws::{invariant_error, nearest_cover};
+use crate::rcm::rcm_error;
+use crate::{Error, Result};
+
+/// A region the controlled shaft point (the tip) must stay in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TipRegion {
+    /// The half-space on the side of `normal` of the plane through `point`.
+    HalfSpace {
+        /// A point of the plane, base frame.
+        point: [f64; 3],
+        /// Its unit normal, pointing into the allowed side.
+        normal: [f64; 3],
+    },
+    /// Inside the sphere.
+    Sphere {
+        /// Centre, base frame.
+        center: [f64; 3],
+        /// Radius, m.
+        radius: f64,
+    },
+}
+
+/// The QP controller's configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpConfig {
+    /// Task gain η (1/s).
+    pub gain: f64,
+    /// Damping λ of the joint velocities.
+    pub damping: f64,
+    /// The control period, s.
+    pub period: f64,
+    /// The RCM radius r, m: the shaft must pass within it of the trocar point.
+    pub rcm_radius: f64,
+    /// VFI gain η_d (1/s): how fast a margin may shrink.
+    pub vfi_gain: f64,
+    /// Regions the tip must stay in.
+    pub tip_regions: Vec<TipRegion>,
+}
+
+impl Default for QpConfig {
+    fn default() -> Self {
+        Self {
+            gain: 30.0,
+            damping: 1e-4,
+            period: 0.01,
+            rcm_radius: 5e-4,
+            vfi_gain: 10.0,
+            tip_regions: Vec::new(),
+        }
+    }
+}
+
+/// What a QP step did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpStep {
+    /// `e(k)` toward the target.
+    pub error: f64,
+    /// RCM error of the pose the step started from, m.
+    pub rcm_error: f64,
+    /// The joint velocity applied (zero when held).
+    pub qdot: Vec<f64>,
+    /// Solver iterations.
+    pub iterations: u32,
+    /// The fraction of the QP's step applied after the exact check (1: all).
+    pub step_scale: f64,
+}
+
+/// The constrained camera controller.
+#[derive(Debug)]
+pub struct QpController {
+    chain: SerialChain,
+    config: QpConfig,
+    p_rcm: [f64; 3],
+    w: Matrix6xX,
+    n: Matrix8xX,
+}
+
+fn csc_dense(rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) -> CscMatrix<f64> {
+    let mut colptr = Vec::with_capacity(cols + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for c in 0..cols {
+        for r in 0..rows {
+            let v = at(r, c);
+            if v != 0.0 {
+                rowval.push(r);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+impl QpController {
+    /// A controller for `chain` (effector convention of §3.2.1) inserted at
+    /// `q0`: the trocar point is the effector origin at `q0`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] for a value out of range; a bad `q0`.
+    pub fn new(chain: SerialChain, q0: &[f64], config: QpConfig) -> Result<Self> {
+        positive("task gain η", config.gain)?;
+        non_negative("damping λ", config.damping)?;
+        positive("control period T", config.period)?;
+        non_negative("RCM radius r", config.rcm_radius)?;
+        positive("VFI gain η_d", config.vfi_gain)?;
+        for r in &config.tip_regions {
+            if let TipRegion::Sphere { radius, .. } = r {
+                positive("tip sphere radius", *radius)?;
+            }
+        }
+        chain.check_within_limits(q0)?;
+        let p_rcm = chain.fkm(q0)?.translation();
+        let n = chain.dof();
+        Ok(Self {
+            chain,
+            config,
+            p_rcm,
+            w: Matrix6xX::zeros(n),
+            n: Matrix8xX::zeros(n),
+        })
+    }
+
+    /// The trocar point.
+    #[must_use]
+    pub fn rcm_point(&self) -> [f64; 3] {
+        self.p_rcm
+    }
+
+    /// The chain.
+    #[must_use]
+    pub fn chain(&self) -> &SerialChain {
+        &self.chain
+    }
+
+    /// One step toward `target`: `q_next = q + T q̇*` with `q̇*` the QP's
+    /// solution.
+    ///
+    /// # Errors
+    /// [`Error::Infeasible`] when the constraints admit no motion (the arm
+    /// holds: `q_next = q`), or bad input (also holding).
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        target: &UnitDualQuaternion,
+        q_next: &mut [f64],
+    ) -> Result<QpStep> {
+        if q_next.len() == q.len() {
+            q_next.copy_from_slice(q);
+        }
+        self.chain.check_configuration(q)?;
+        check_target(target)?;
+        if q_next.len() != q.len() {
+            return Err(trocar_kinematics::Error::WrongJointCount {
+                expected: q.len(),
+                got: q_next.len(),
+            }
+            .into());
+        }
+        let n = q.len();
+        let x = self.chain.twist_jacobian_into(q, &mut self.w)?;
+        let xd = nearest_cover(&x, target);
+        let e = Vector8::from_column_slice(&invariant_error(&x, &xd).to_array());
+        assemble(&invariant_factor(&x, &xd), &self.w, &mut self.n);
+        let c = &self.config;
+        // Objective ½ q̇ᵀ P q̇ + fᵀ q̇ with P = 2 (NᵀN + λI), f = −2η Nᵀ e.
+        let ntn = self.n.tr_mul(&self.n);
+        let p = csc_dense(n, n, |r, col| {
+            if r <= col {
+                2.0 * (ntn[(r, col)] + if r == col { c.damping } else { 0.0 })
+            } else {
+                0.0
+            }
+        });
+        let nte = self.n.tr_mul(&e);
+        let f: Vec<f64> = (0..n).map(|i| -2.0 * c.gain * nte[i]).collect();
+        // Inequalities A q̇ ≤ b.
+        let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
+        for (i, j) in self.chain.joints().iter().enumerate() {
+            let up = j
+                .limits
+                .velocity
+                .min((j.limits.upper - q[i]) / c.period)
+                .max(0.0);
+            let down = j
+                .limits
+                .velocity
+                .min((q[i] - j.limits.lower) / c.period)
+                .max(0.0);
+            let mut a = vec![0.0; n];
+            a[i] = 1.0;
+            rows.push((a.clone(), up));
+            a[i] = -1.0;
+            rows.push((a, down));
+        }
+        let shaft = MovingLine::shaft(&x, &self.w);
+        let (d2, jd) = point_to_line_squared_distance(self.p_rcm, &shaft);
+        // The VFI aims inside the bound (90 % of the radius) to leave room
+        // for the second-order term the exact check below measures.
+        let r2 = c.rcm_radius * c.rcm_radius;
+        let r2_vfi = 0.81 * r2;
+        rows.push((jd, c.vfi_gain * (r2_vfi - d2)));
+        let tip = x.translation();
+        let jt = point_jacobian(&self.w, tip);
+        for region in &c.tip_regions {
+            match *region {
+                TipRegion::HalfSpace { point, normal } => {
+                    let (d, j) = point_to_plane_distance(tip, &jt, point, normal);
+                    rows.push((j.iter().map(|v| -v).collect(), c.vfi_gain * d));
+                }
+                TipRegion::Sphere { center, radius } => {
+                    let (d, j) = point_to_point_squared_distance(tip, &jt, center);
+                    rows.push((j, c.vfi_gain * (radius * radius - d)));
+                }
+            }
+        }
+        let a = csc_dense(rows.len(), n, |r, col| rows[r].0[col]);
+        let b: Vec<f64> = rows.iter().map(|(_, b)| *b).collect();
+        let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(100)
+            .build()
+            .map_err(|e| Error::Infeasible {
+                reason: format!("solver settings: {e:?}"),
+            })?;
+        let mut solver = DefaultSolver::new(&p, &f, &a, &b, &cones, settings).map_err(|e| {
+            Error::Infeasible {
+                reason: format!("the QP could not be set up: {e:?}"),
+            }
+        })?;
+        solver.solve();
+        let sol = &solver.solution;
+        let ok = matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        );
+        if !ok || sol.x.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Infeasible {
+                reason: format!(
+                    "no joint velocity satisfies the constraints ({:?}); RCM distance {:.3} mm with radius {:.3} mm",
+                    sol.status,
+                    d2.sqrt() * 1e3,
+                    c.rcm_radius * 1e3
+                ),
+            });
+        }
+        // The VFIs hold to first order; over a finite step the distance has a
+        // second-order term. Check the step with the exact kinematics and
+        // shorten it (same direction) until no margin gets worse than the
+        // bound allows: every step sent keeps the RCM within r.
+        let margins = |q: &[f64]| -> Result<Vec<f64>> {
+            let x = self.chain.fkm(q)?;
+            let mut m = vec![r2 - rcm_error(&x, self.p_rcm).powi(2)];
+            let tip = x.translation();
+            for region in &c.tip_regions {
+                m.push(match *region {
+                    TipRegion::HalfSpace { point, normal } => {
+                        normal[0] * (tip[0] - point[0])
+                            + normal[1] * (tip[1] - point[1])
+                            + normal[2] * (tip[2] - point[2])
+                    }
+                    TipRegion::Sphere { center, radius } => {
+                        radius * radius
+                            - ((tip[0] - center[0]).powi(2)
+                                + (tip[1] - center[1]).powi(2)
+                                + (tip[2] - center[2]).powi(2))
+                    }
+                });
+            }
+            Ok(m)
+        };
+        let now = margins(q)?;
+        let mut scale = 1.0;
+        let mut accepted = false;
+        for _ in 0..12 {
+            for ((next, qi), v) in q_next.iter_mut().zip(q).zip(&sol.x) {
+                *next = qi + c.period * scale * v;
+            }
+            let after = margins(q_next)?;
+            if after.iter().zip(&now).all(|(a, b)| *a >= b.min(0.0)) {
+                accepted = true;
+                break;
+            }
+            scale *= 0.5;
+        }
+        if !accepted {
+            q_next.copy_from_slice(q);
+            scale = 0.0;
+        }
+        Ok(QpStep {
+            error: e.norm(),
+            rcm_error: rcm_error(&x, self.p_rcm),
+            qdot: sol.x.iter().map(|v| v * scale).collect(),
+            iterations: solver.info.iterations,
+            step_scale: scale,
+        })
+    }
+}

@@ -1,0 +1,150 @@
+//! `controller-camera-qp`: the constrained camera controller
+//! (`trocar_control::qp`) as a plugin, with the same ports as
+//! `controller-camera-rcm` so a workspace can swap one for the other.
+//!
+//! The RCM is the effector pose at the first joint state. Configuration,
+//! with defaults: `gain` (η, 1/s; 30), `damping` (λ; 1e-4), `rcm_radius`
+//! (m; 5e-4), `vfi_gain` (η_d, 1/s; 10). When the QP is infeasible the arm
+//! holds (the last command is repeated) and `metrics.halted` is 1.
+
+use serde::Deserialize;
+use trocar_control::qp::{QpConfig, QpController};
+use trocar_control::rcm::CameraCommand;
+use trocar_dq::UnitDualQuaternion;
+use trocar_kinematics::SerialChain;
+use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
+use trocar_plugin_api::msg::{CameraCommandMsg, CommandMode, JointCommand, JointState, Metrics};
+use trocar_plugin_api::{Context, Plugin, export_plugin};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Config {
+    run: RunConfig,
+    robot: Option<RobotConfig>,
+    gain: Option<f64>,
+    damping: Option<f64>,
+    rcm_radius: Option<f64>,
+    vfi_gain: Option<f64>,
+}
+
+/// The plugin.
+#[derive(Debug)]
+pub struct CameraQp {
+    chain: SerialChain,
+    config: QpConfig,
+    ctrl: Option<(QpController, UnitDualQuaternion)>,
+    next: Vec<f64>,
+    warned: bool,
+}
+
+impl Plugin for CameraQp {
+    fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
+        let c: Config = parse(config)?;
+        let robot = c.robot.ok_or(
+            "controller-camera-qp needs a robot: set `robot = \"<name>\"` on the instance",
+        )?;
+        let chain = trocar_kinematics::load_robot(
+            &robot.model,
+            robot.base_link.as_deref(),
+            robot.tip_link.as_deref(),
+        )
+        .map_err(|e| e.to_string())?;
+        let d = QpConfig::default();
+        let config = QpConfig {
+            gain: c.gain.unwrap_or(d.gain),
+            damping: c.damping.unwrap_or(d.damping),
+            period: c.run.period(),
+            rcm_radius: c.rcm_radius.unwrap_or(d.rcm_radius),
+            vfi_gain: c.vfi_gain.unwrap_or(d.vfi_gain),
+            tip_regions: Vec::new(),
+        };
+        // Validate now, before anything moves.
+        QpController::new(chain.clone(), &robot.initial_joints, config.clone())
+            .map_err(|e| e.to_string())?;
+        Ok(Self {
+            next: vec![0.0; chain.dof()],
+            chain,
+            config,
+            ctrl: None,
+            warned: false,
+        })
+    }
+
+    fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let Some(state) = ctx.read::<JointState>(1)?.latest() else {
+            return Ok(());
+        };
+        if state.position.len() != self.chain.dof() {
+            return Err(format!(
+                "joint state with {} joints for a {}-joint robot",
+                state.position.len(),
+                self.chain.dof()
+            ));
+        }
+        let (ctrl, x_rcm) = match &mut self.ctrl {
+            Some(c) => c,
+            None => {
+                let x_rcm = self.chain.fkm(&state.position).map_err(|e| e.to_string())?;
+                let c = QpController::new(self.chain.clone(), &state.position, self.config.clone())
+                    .map_err(|e| e.to_string())?;
+                self.ctrl.insert((c, x_rcm))
+            }
+        };
+        let Some(cmd) = ctx.read::<CameraCommandMsg>(0)?.latest() else {
+            return Ok(());
+        };
+        let u = CameraCommand {
+            u_alpha: cmd.u_alpha,
+            u_beta: cmd.u_beta,
+            u_gamma: cmd.u_gamma,
+            u_z: cmd.u_z,
+        };
+        let xd = (*x_rcm * u.motion()).renormalize();
+        let (halted, error) = match ctrl.step(&state.position, &xd, &mut self.next) {
+            Ok(s) => {
+                self.warned = false;
+                (0.0, s.error)
+            }
+            Err(e) => {
+                if !self.warned {
+                    ctx.warn(&e.to_string());
+                    self.warned = true;
+                }
+                self.next.copy_from_slice(&state.position);
+                (1.0, f64::NAN)
+            }
+        };
+        let now = ctx.now_ns();
+        ctx.write(
+            2,
+            &JointCommand {
+                time_ns: now,
+                mode: CommandMode::Position,
+                values: self.next.clone(),
+            },
+        )?;
+        let mut values = vec![("halted".to_string(), halted)];
+        if error.is_finite() {
+            values.push(("error".into(), error));
+        }
+        ctx.write(
+            3,
+            &Metrics {
+                time_ns: now,
+                values,
+            },
+        )
+    }
+}
+
+export_plugin! {
+    plugin: CameraQp,
+    name: "controller-camera-qp",
+    kind: Controller,
+    ports: [
+        input "camera_command": CameraCommandMsg,
+        input "joint_state": JointState,
+        output "joint_command": JointCommand,
+        output "metrics": Metrics,
+    ],
+}
