@@ -26,8 +26,8 @@ use clarabel::solver::{
 };
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::distance::{
-    MovingLine, point_jacobian, point_to_line_squared_distance, point_to_plane_distance,
-    point_to_point_squared_distance,
+    MovingLine, MovingSegment, closest_parameters, point_jacobian, point_to_line_squared_distance,
+    point_to_plane_distance, point_to_point_squared_distance, segment_to_segment_squared_distance,
 };
 use trocar_kinematics::{Matrix6xX, Matrix8xX, SerialChain};
 
@@ -57,6 +57,22 @@ pub enum TipRegion {
     },
 }
 
+/// A segment the shaft must keep clear of (another arm's shaft, taken as
+/// fixed during one cycle): the shaft segment from the effector origin to
+/// `shaft_length` along z stays at least `min_distance` away.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clearance {
+    /// One end of the other segment, base frame.
+    pub a: [f64; 3],
+    /// Its other end.
+    pub b: [f64; 3],
+    /// The smallest distance allowed, m.
+    pub min_distance: f64,
+    /// How far along the shaft (from the effector origin, into the patient)
+    /// this arm's segment reaches, m.
+    pub shaft_length: f64,
+}
+
 /// The QP controller's configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpConfig {
@@ -72,6 +88,8 @@ pub struct QpConfig {
     pub vfi_gain: f64,
     /// Regions the tip must stay in.
     pub tip_regions: Vec<TipRegion>,
+    /// Segments the shaft must keep clear of.
+    pub clearances: Vec<Clearance>,
 }
 
 impl Default for QpConfig {
@@ -83,6 +101,7 @@ impl Default for QpConfig {
             rcm_radius: 5e-4,
             vfi_gain: 10.0,
             tip_regions: Vec::new(),
+            clearances: Vec::new(),
         }
     }
 }
@@ -252,6 +271,29 @@ impl QpController {
                 }
             }
         }
+        let shaft_segment = |x: &UnitDualQuaternion, len: f64| {
+            (x.translation(), x.transform_point([0.0, 0.0, len]))
+        };
+        for cl in &c.clearances {
+            let (sa, sb) = shaft_segment(&x, cl.shaft_length);
+            let mine = MovingSegment {
+                a: sa,
+                b: sb,
+                ja: point_jacobian(&self.w, sa),
+                jb: point_jacobian(&self.w, sb),
+            };
+            let zero = nalgebra::Matrix3xX::zeros(0);
+            let other = MovingSegment {
+                a: cl.a,
+                b: cl.b,
+                ja: zero.clone(),
+                jb: zero,
+            };
+            let (d, j, _) = segment_to_segment_squared_distance(&mine, &other);
+            // D ≥ d_min²: −Ḋ ≤ η_d (D − d_min²), aiming 10 % outside the bound.
+            let bound = (1.1 * cl.min_distance).powi(2);
+            rows.push((j.iter().map(|v| -v).collect(), c.vfi_gain * (d - bound)));
+        }
         let a = csc_dense(rows.len(), n, |r, col| rows[r].0[col]);
         let b: Vec<f64> = rows.iter().map(|(_, b)| *b).collect();
         let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
@@ -291,6 +333,23 @@ impl QpController {
             let x = self.chain.fkm(q)?;
             let mut m = vec![r2 - rcm_error(&x, self.p_rcm).powi(2)];
             let tip = x.translation();
+            for cl in &c.clearances {
+                let (sa, sb) = shaft_segment(&x, cl.shaft_length);
+                let (s, t) = closest_parameters(sa, sb, cl.a, cl.b);
+                let p1 = [
+                    sa[0] + s * (sb[0] - sa[0]),
+                    sa[1] + s * (sb[1] - sa[1]),
+                    sa[2] + s * (sb[2] - sa[2]),
+                ];
+                let p2 = [
+                    cl.a[0] + t * (cl.b[0] - cl.a[0]),
+                    cl.a[1] + t * (cl.b[1] - cl.a[1]),
+                    cl.a[2] + t * (cl.b[2] - cl.a[2]),
+                ];
+                let d2 =
+                    (p1[0] - p2[0]).powi(2) + (p1[1] - p2[1]).powi(2) + (p1[2] - p2[2]).powi(2);
+                m.push(d2 - cl.min_distance * cl.min_distance);
+            }
             for region in &c.tip_regions {
                 m.push(match *region {
                     TipRegion::HalfSpace { point, normal } => {
@@ -311,7 +370,10 @@ impl QpController {
         let now = margins(q)?;
         let mut scale = 1.0;
         let mut accepted = false;
-        for _ in 0..12 {
+        // Near a bound the step's curvature dominates until it is short;
+        // halving down to 2⁻⁴⁰ finds the first-order regime whenever the QP's
+        // direction improves the margin (each check is one FKM).
+        for _ in 0..40 {
             for ((next, qi), v) in q_next.iter_mut().zip(q).zip(&sol.x) {
                 *next = qi + c.period * scale * v;
             }

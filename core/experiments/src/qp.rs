@@ -64,6 +64,7 @@ pub fn qp_config() -> QpConfig {
         rcm_radius: 1e-4,
         vfi_gain: 0.5,
         tip_regions: Vec::new(),
+        clearances: Vec::new(),
     }
 }
 

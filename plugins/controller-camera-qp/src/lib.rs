@@ -57,6 +57,7 @@ impl Plugin for CameraQp {
             rcm_radius: c.rcm_radius.unwrap_or(d.rcm_radius),
             vfi_gain: c.vfi_gain.unwrap_or(d.vfi_gain),
             tip_regions: Vec::new(),
+            clearances: Vec::new(),
         };
         // Validate now, before anything moves.
         QpController::new(chain.clone(), &robot.initial_joints, config.clone())
