@@ -8,7 +8,6 @@
 )]
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -31,16 +30,23 @@ fn bench(c: &mut Criterion) {
                 let dir = std::env::temp_dir()
                     .join(format!("trocar-logger-bench-{}", std::process::id()));
                 std::fs::create_dir_all(&dir).unwrap();
-                let mut sink =
-                    McapSink::open(&dir.join("b.mcap"), 1 << 20, BTreeMap::new(), &[], None)
-                        .unwrap();
-                let topic: Arc<str> = Arc::from("trocar/b/arm/joint_state");
+                let mut sink = McapSink::open(
+                    &dir.join("b.mcap"),
+                    1 << 20,
+                    BTreeMap::new(),
+                    &[],
+                    None,
+                    vec!["trocar/b/arm/joint_state".into()],
+                )
+                .unwrap();
                 let start = Instant::now();
                 for i in 0..iters {
+                    let mut b = sink.buffer();
+                    b.extend_from_slice(&msg);
                     sink.send(Record {
-                        topic: topic.clone(),
+                        topic: 0,
                         time_ns: i,
-                        payload: Payload::Trocar(msg.clone()),
+                        payload: Payload::Trocar(b),
                     });
                     // One step's batch of five messages, as in the camera workspace.
                     if i % 5 == 4 {

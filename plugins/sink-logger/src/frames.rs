@@ -3,8 +3,6 @@
 //! effector (the endoscope's trocar mark) and the RCM pose (the effector pose
 //! at the first joint state), all children of `world`.
 
-use std::sync::Arc;
-
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::RobotConfig;
@@ -21,10 +19,8 @@ pub const SCHEMA: &str = r#"{"title":"foxglove.FrameTransforms","type":"object",
 /// Link frames of one robot.
 #[derive(Debug)]
 pub struct Frames {
-    /// The key whose JointState messages drive the frames.
-    pub source: Arc<str>,
-    /// The topic the transforms go to (`/tf`).
-    pub topic: Arc<str>,
+    /// The topic index whose JointState messages drive the frames.
+    pub source: u32,
     chain: SerialChain,
     name: String,
     rcm: Option<UnitDualQuaternion>,
@@ -35,7 +31,7 @@ impl Frames {
     ///
     /// # Errors
     /// When the robot model does not load.
-    pub fn new(robot: &RobotConfig, source: Arc<str>) -> Result<Self, String> {
+    pub fn new(robot: &RobotConfig, source: u32) -> Result<Self, String> {
         let chain = trocar_kinematics::load_robot(
             &robot.model,
             robot.base_link.as_deref(),
@@ -44,7 +40,6 @@ impl Frames {
         .map_err(|e| e.to_string())?;
         Ok(Self {
             source,
-            topic: Arc::from("/tf"),
             chain,
             name: robot.name.clone(),
             rcm: None,

@@ -63,7 +63,8 @@ pub struct Logger {
     row: Line,
     csv: bool,
     mcap: Option<McapSink>,
-    topics: BTreeMap<u32, std::sync::Arc<str>>,
+    /// Port → its topic's index in `keys` order.
+    topics: BTreeMap<u32, u32>,
 }
 
 fn secs(ns: u64) -> f64 {
@@ -255,9 +256,10 @@ impl Plugin for Logger {
                         .ok_or_else(|| {
                             format!("frames_from = \"{port}\": not a bound input of this logger")
                         })?;
+                    let index = keys.values().position(|k| k == key).unwrap_or(0);
                     Some(frames::Frames::new(
                         robot,
-                        std::sync::Arc::from(key.as_str()),
+                        u32::try_from(index).unwrap_or(0),
                     )?)
                 }
             };
@@ -267,15 +269,18 @@ impl Plugin for Logger {
                 meta,
                 &attach,
                 frames,
+                keys.values().cloned().collect(),
             )?;
             sink.wait_when_full = c.run.simulated();
             Some(sink)
         } else {
             None
         };
+        // Topic indices follow `keys`' order, as given to the writer.
         let topics = keys
-            .iter()
-            .map(|(p, k)| (*p, std::sync::Arc::<str>::from(k.as_str())))
+            .keys()
+            .enumerate()
+            .map(|(i, p)| (*p, u32::try_from(i).unwrap_or(u32::MAX - 1)))
             .collect();
         Ok(Self {
             dir,
@@ -296,10 +301,12 @@ impl Plugin for Logger {
             };
             if let Some(m) = &mut self.mcap {
                 let (_, time_ns) = msg_time(bytes);
+                let mut buf = m.buffer();
+                buf.extend_from_slice(bytes);
                 m.send(Record {
-                    topic: self.topics[port].clone(),
+                    topic: self.topics[port],
                     time_ns,
-                    payload: Payload::Trocar(bytes.to_vec()),
+                    payload: Payload::Trocar(buf),
                 });
             }
             if !self.csv {

@@ -16,13 +16,18 @@ use trocar_msg::json;
 /// One message for the writer thread.
 #[derive(Debug)]
 pub struct Record {
-    /// The port's key (the MCAP topic).
-    pub topic: Arc<str>,
+    /// The MCAP topic: an index into the topics given to
+    /// [`McapSink::open`] (an index, not a string: nothing to count or free
+    /// across threads per message), or [`TF_TOPIC`].
+    pub topic: u32,
     /// Time on the run's clock, ns (log and publish time).
     pub time_ns: u64,
     /// What to write.
     pub payload: Payload,
 }
+
+/// The topic index of the derived Foxglove frames (`/tf`).
+pub const TF_TOPIC: u32 = u32::MAX;
 
 /// A record's contents.
 #[derive(Debug)]
@@ -45,6 +50,7 @@ pub enum Payload {
 pub struct McapSink {
     shared: Arc<Shared>,
     batch: Vec<Record>,
+    spare: Vec<Vec<u8>>,
     capacity: usize,
     in_flight: Arc<AtomicU64>,
     thread: Option<JoinHandle<Result<u64, String>>>,
@@ -67,7 +73,13 @@ pub struct McapSink {
 struct Shared {
     queue: Mutex<Vec<Record>>,
     closed: AtomicBool,
+    /// Payload buffers handed back by the writer for reuse, so the loop
+    /// does not allocate (and the writer does not free) one per message.
+    free: Mutex<Vec<Vec<u8>>>,
 }
+
+/// The most spare buffers kept.
+const POOL: usize = 4096;
 
 /// How long the writer sleeps when there is nothing to write.
 const POLL: std::time::Duration = std::time::Duration::from_millis(1);
@@ -82,8 +94,9 @@ fn write_loop(
     written: &AtomicU64,
     in_flight: &AtomicU64,
     mut frames: Option<crate::frames::Frames>,
+    topics: &[String],
 ) -> Result<u64, String> {
-    let mut channels: BTreeMap<Arc<str>, u16> = BTreeMap::new();
+    let mut channels: BTreeMap<u32, u16> = BTreeMap::new();
     let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
     let mut seq = 0u32;
     let err = |e: mcap::McapError| e.to_string();
@@ -111,6 +124,7 @@ fn write_loop(
             std::thread::sleep(POLL);
             continue;
         }
+        let mut spent: Vec<Vec<u8>> = Vec::new();
         let n_batch = batch.len() as u64;
         in_flight.fetch_sub(n_batch, Ordering::Relaxed);
         // The robot's frames are derived here, off the control loop, each
@@ -121,7 +135,7 @@ fn write_loop(
             let tf = frames.as_mut().and_then(|f| match &r.payload {
                 Payload::Trocar(bytes) if r.topic == f.source => {
                     f.transforms(bytes).map(|text| Record {
-                        topic: f.topic.clone(),
+                        topic: TF_TOPIC,
                         time_ns: r.time_ns,
                         payload: Payload::Json {
                             schema: crate::frames::SCHEMA_NAME,
@@ -143,7 +157,9 @@ fn write_loop(
                         continue;
                     };
                     let mut text = String::with_capacity(256);
-                    if json::write_json(&bytes, &mut text).is_err() {
+                    let ok = json::write_json(&bytes, &mut text).is_ok();
+                    spent.push(bytes);
+                    if !ok {
                         continue;
                     }
                     (
@@ -160,6 +176,11 @@ fn write_loop(
                     Box::new(move || (schema.to_string(), schema_json.to_string())),
                 ),
             };
+            let topic_name: &str = if r.topic == TF_TOPIC {
+                "/tf"
+            } else {
+                topics.get(r.topic as usize).map_or("unknown", |t| t)
+            };
             let channel = match channels.get(&r.topic) {
                 Some(c) => *c,
                 None => {
@@ -175,9 +196,9 @@ fn write_loop(
                         }
                     };
                     let c = w
-                        .add_channel(schema, &r.topic, "json", &BTreeMap::new())
+                        .add_channel(schema, topic_name, "json", &BTreeMap::new())
                         .map_err(err)?;
-                    channels.insert(r.topic.clone(), c);
+                    channels.insert(r.topic, c);
                     c
                 }
             };
@@ -191,6 +212,10 @@ fn write_loop(
             w.write_to_known_channel(&header, text.as_bytes())
                 .map_err(err)?;
             written.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Ok(mut free) = shared.free.lock() {
+            let room = POOL.saturating_sub(free.len());
+            free.extend(spent.drain(..).take(room));
         }
     }
     w.finish().map_err(err)?;
@@ -210,6 +235,7 @@ impl McapSink {
         metadata: BTreeMap<String, String>,
         attachments: &[PathBuf],
         frames: Option<crate::frames::Frames>,
+        topics: Vec<String>,
     ) -> Result<Self, String> {
         let file =
             File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
@@ -255,11 +281,12 @@ impl McapSink {
         );
         let thread = std::thread::Builder::new()
             .name("trocar-mcap".into())
-            .spawn(move || write_loop(w, &s2, &w2, &f2, frames))
+            .spawn(move || write_loop(w, &s2, &w2, &f2, frames, &topics))
             .map_err(|e| e.to_string())?;
         Ok(Self {
             shared,
             batch: Vec::new(),
+            spare: Vec::new(),
             capacity: capacity.max(1),
             in_flight,
             wait_when_full: false,
@@ -269,6 +296,19 @@ impl McapSink {
             written,
             path: path.to_path_buf(),
         })
+    }
+
+    /// An empty buffer for a payload, reused from messages already written
+    /// when there is one (no allocation in the loop once warm).
+    pub fn buffer(&mut self) -> Vec<u8> {
+        if self.spare.is_empty()
+            && let Ok(mut free) = self.shared.free.lock()
+        {
+            std::mem::swap(&mut self.spare, &mut *free);
+        }
+        let mut b = self.spare.pop().unwrap_or_default();
+        b.clear();
+        b
     }
 
     /// Adds a message to this step's batch; when the writer is `capacity`
