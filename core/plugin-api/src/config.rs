@@ -68,6 +68,19 @@ pub struct RobotConfig {
     pub initial_joints: Vec<f64>,
 }
 
+impl RobotConfig {
+    /// The robot an instance of `plugin` needs, or the error that tells the
+    /// user how to give it one.
+    ///
+    /// # Errors
+    /// When the instance has no `robot`.
+    pub fn required(robot: Option<Self>, plugin: &str) -> Result<Self, String> {
+        robot.ok_or_else(|| {
+            format!("{plugin} needs a robot: set `robot = \"<name>\"` on the instance")
+        })
+    }
+}
+
 /// Parses an instance's configuration text into `T` (which typically has a
 /// `run: RunConfig` and maybe a `robot: RobotConfig` field, plus its own).
 ///

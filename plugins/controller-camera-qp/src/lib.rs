@@ -40,9 +40,7 @@ pub struct CameraQp {
 impl Plugin for CameraQp {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
-        let robot = c.robot.ok_or(
-            "controller-camera-qp needs a robot: set `robot = \"<name>\"` on the instance",
-        )?;
+        let robot = RobotConfig::required(c.robot, "controller-camera-qp")?;
         let chain = trocar_kinematics::load_robot(
             &robot.model,
             robot.base_link.as_deref(),

@@ -44,9 +44,7 @@ pub struct CameraRcm {
 impl Plugin for CameraRcm {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
-        let robot = c.robot.ok_or(
-            "controller-camera-rcm needs a robot: set `robot = \"<name>\"` on the instance",
-        )?;
+        let robot = RobotConfig::required(c.robot, "controller-camera-rcm")?;
         let chain = trocar_kinematics::load_robot(
             &robot.model,
             robot.base_link.as_deref(),

@@ -39,9 +39,7 @@ pub struct SimDriver {
 impl Plugin for SimDriver {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
-        let robot = c
-            .robot
-            .ok_or("driver-sim needs a robot: set `robot = \"<name>\"` on the instance")?;
+        let robot = RobotConfig::required(c.robot, "driver-sim")?;
         let chain = trocar_kinematics::load_robot(
             &robot.model,
             robot.base_link.as_deref(),

@@ -88,9 +88,7 @@ pub struct Tracker {
 impl Plugin for Tracker {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
-        let robot = c
-            .robot
-            .ok_or("sink-tracker needs a robot: set `robot = \"<name>\"` on the instance")?;
+        let robot = RobotConfig::required(c.robot, "sink-tracker")?;
         let chain = trocar_kinematics::load_robot(
             &robot.model,
             robot.base_link.as_deref(),
