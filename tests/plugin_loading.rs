@@ -16,7 +16,15 @@ use trocar_runtime::{LoadError, PluginLibrary, RunOptions, Workspace, check, dis
 /// `(port, is input, message type id)`.
 type PortSpec = (&'static str, bool, u8);
 
-const SHIPPED: [(&str, &[PortSpec]); 6] = [
+const SHIPPED: [(&str, &[PortSpec]); 7] = [
+    (
+        "input-voice",
+        &[
+            ("text", true, 0),
+            ("camera_command", false, 4),
+            ("events", false, 5),
+        ],
+    ),
     (
         "controller-camera-qp",
         &[

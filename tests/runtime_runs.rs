@@ -298,3 +298,41 @@ fn the_qp_workspace_keeps_the_rcm_within_its_radius() {
     let c = &r.metrics["trocar/lwa3-camera-qp/camera_controller/metrics"];
     assert_eq!(c.iter().find(|(n, _)| n == "halted").unwrap().1, 0.0);
 }
+
+#[test]
+fn the_voice_workspace_moves_the_camera_as_told() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("voice");
+    let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera-voice.toml")).unwrap();
+    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
+    let r = p.run(&RunOptions::new(dir.clone()), |_| {});
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let csv = std::fs::read_to_string(dir.join("surgeon.camera_command.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let deg = std::f64::consts::PI / 180.0;
+    assert_eq!(rows[0][1..5], [0.0; 4], "u = 0 at start");
+    let last = rows.last().unwrap();
+    // up 5 → u_α = −5°; left 10 → u_β = +10°; clockwise 15 → u_γ = +15°;
+    // zoom in 2 cm, stopped after 1 s at 1 cm/s → u_z = 1 cm.
+    assert!(
+        (last[1] + 5.0 * deg).abs() < 1e-12 && (last[2] - 10.0 * deg).abs() < 1e-12,
+        "{last:?}"
+    );
+    assert!(
+        (last[3] - 15.0 * deg).abs() < 1e-12 && (last[4] - 0.01).abs() < 1e-9,
+        "{last:?}"
+    );
+    // Never a jump: at most 10°/s and 1 cm/s per 10 ms cycle.
+    for w in rows.windows(2) {
+        for (a, b) in w[1][1..4].iter().zip(&w[0][1..4]) {
+            assert!((a - b).abs() <= 10.0 * deg * 0.01 + 1e-12);
+        }
+        assert!((w[1][4] - w[0][4]).abs() <= 0.01 * 0.01 + 1e-12);
+    }
+    let m = &r.metrics["trocar/lwa3-camera-voice/tracker/metrics"];
+    assert!(m.iter().find(|(n, _)| n == "rcm_error_max_m").unwrap().1 < 1e-4);
+}
