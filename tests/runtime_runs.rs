@@ -336,3 +336,53 @@ fn the_voice_workspace_moves_the_camera_as_told() {
     let m = &r.metrics["trocar/lwa3-camera-voice/tracker/metrics"];
     assert!(m.iter().find(|(n, _)| n == "rcm_error_max_m").unwrap().1 < 1e-4);
 }
+
+#[test]
+fn the_joystick_workspace_moves_then_holds_on_unplug() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("joystick");
+    let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera-joystick.toml")).unwrap();
+    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
+    let r = p.run(&RunOptions::new(dir.clone()), |_| {});
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let csv = std::fs::read_to_string(dir.join("surgeon.camera_command.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let deg = std::f64::consts::PI / 180.0;
+    assert_eq!(rows[0][1..5], [0.0; 4], "u = 0 at start");
+    // Axis 4 at full deflection for 1 s at 0.02 m/s (filtered, so the
+    // area is the same once the filter settles): u_z = 2 cm.
+    let last = rows.last().unwrap();
+    assert!((last[4] - 0.02).abs() < 1e-6, "{last:?}");
+    // Axis 0: a 0.5 s ramp then 1 s at full (20°/s): between 20° and 25°.
+    assert!(last[2] > 20.0 * deg && last[2] < 25.0 * deg, "{last:?}");
+    // Axis 3 at full from 4.0 s; the recording ends (the unplug) at 4.5 s:
+    // less than 10°, and nothing moves from that cycle on.
+    let at_unplug = rows.iter().position(|r| r[0] >= 4.5 - 1e-9).unwrap();
+    let held = &rows[at_unplug];
+    assert!(held[3] > 5.0 * deg && held[3] < 10.0 * deg, "{held:?}");
+    for r in &rows[at_unplug..] {
+        assert_eq!(r[1..5], held[1..5], "neutral within one cycle: {r:?}");
+        assert_eq!(r[5], 0.0, "disengaged after the unplug");
+    }
+    // Never a jump: at most the full rate per 10 ms cycle.
+    for w in rows.windows(2) {
+        for (a, b) in w[1][1..4].iter().zip(&w[0][1..4]) {
+            assert!((a - b).abs() <= 20.0 * deg * 0.01 + 1e-12);
+        }
+    }
+    let events = std::fs::read_to_string(dir.join("surgeon.events.csv")).unwrap();
+    let fault = events
+        .lines()
+        .find(|l| l.contains("unplugged"))
+        .unwrap_or_else(|| panic!("no unplug event in {events}"));
+    assert!(
+        fault.starts_with("4.5,2,"),
+        "a Fault event at 4.5 s: {fault}"
+    );
+    let m = &r.metrics["trocar/lwa3-camera-joystick/tracker/metrics"];
+    assert!(m.iter().find(|(n, _)| n == "rcm_error_max_m").unwrap().1 < 1e-4);
+}

@@ -1,0 +1,644 @@
+//! `input-joystick`: camera commands from a Linux joystick through the
+//! kernel's joystick API (`/dev/input/js*`, see [`js`]).
+//!
+//! **Rate mapping.** Each of the four camera commands follows one stick
+//! axis: the deflection `d ∈ [−1, 1]` (raw value / 32767) past a deadband
+//! `δ` becomes a rate `ṡ = scale · sign(d)·(|d| − δ)/(1 − δ)` (continuous at
+//! the deadband's edge, full scale at full deflection), low-pass filtered
+//! with time constant `tau`, and integrated into `u` while the engage
+//! button is held. `u = 0` at start; releasing the engage button stops `u`
+//! where it is (the clutch: no jump, the robot holds); pressing it again
+//! continues from there. `u_α`, `u_β`, `u_γ` stay within ±`max_angle`,
+//! `u_z` within [0, `max_depth`] (the same convention as `input-voice`).
+//!
+//! **Unplug.** When the device goes away (a read error, or the end of a
+//! recording or a pipe) the command becomes neutral at once — the rates
+//! drop to zero, `u` holds — and a `Fault` event is written. When the
+//! device comes back the plugin stays disengaged until the engage button
+//! is *pressed again* (a release then a press seen after the reconnect):
+//! a button already held at reconnect (or at start-up, as the driver's INIT
+//! events report it) does not count.
+//!
+//! **Sources.** `device = "/dev/input/js0"` reads the device (or a FIFO) on
+//! a reader thread, so `step` never blocks; after an unplug it retries
+//! opening every 0.5 s. `recording = "file"` (relative to the workspace)
+//! replays a byte stream captured with `cat /dev/input/js0 > file`, each
+//! event at its driver time relative to the first one; its end is an
+//! unplug. Malformed records (an unknown type, a trailing partial record)
+//! are counted and skipped, never fatal.
+//!
+//! **Configuration** (all optional): `axis_alpha` (default 1: left stick
+//! vertical), `axis_beta` (0), `axis_gamma` (3), `axis_z` (4);
+//! `engage_button` (0; a negative value means always engaged);
+//! `angular_rate` (rad/s at full deflection, default 20°/s), `linear_rate`
+//! (m/s, 0.02); `invert_alpha`, `invert_beta`, `invert_gamma`, `invert_z`
+//! (false); `deadband` (fraction of full deflection, 0.1); `tau` (s, 0.05;
+//! 0 = no filter); `max_angle` (rad, 60°); `max_depth` (m, 0.15).
+
+pub mod js;
+
+use std::io::Read;
+use std::sync::mpsc::{Receiver, Sender};
+
+use serde::Deserialize;
+use trocar_plugin_api::config::{RunConfig, parse};
+use trocar_plugin_api::msg::{CameraCommandMsg, Event, EventKind};
+use trocar_plugin_api::{Context, Plugin, export_plugin};
+
+use js::{JsEvent, JsKind};
+
+/// The mapping from the stick to the camera commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mapping {
+    /// Stick axis number for u_α, u_β, u_γ, u_z.
+    pub axes: [u8; 4],
+    /// Sign of each command's rate (+1 or −1).
+    pub signs: [f64; 4],
+    /// The engage button; `None` = always engaged.
+    pub engage_button: Option<u8>,
+    /// Rate of u_α, u_β, u_γ at full deflection, rad/s.
+    pub angular_rate: f64,
+    /// Rate of u_z at full deflection, m/s.
+    pub linear_rate: f64,
+    /// Deadband, as a fraction of full deflection, in [0, 1).
+    pub deadband: f64,
+    /// Low-pass time constant of the rates, s (0 = none).
+    pub tau: f64,
+    /// |u_α|, |u_β|, |u_γ| bound, rad.
+    pub max_angle: f64,
+    /// u_z bound, m.
+    pub max_depth: f64,
+}
+
+impl Default for Mapping {
+    fn default() -> Self {
+        let deg = std::f64::consts::PI / 180.0;
+        Self {
+            axes: [1, 0, 3, 4],
+            signs: [1.0; 4],
+            engage_button: Some(0),
+            angular_rate: 20.0 * deg,
+            linear_rate: 0.02,
+            deadband: 0.1,
+            tau: 0.05,
+            max_angle: 60.0 * deg,
+            max_depth: 0.15,
+        }
+    }
+}
+
+/// The deadband-rescaled deflection of a raw axis value, in [−1, 1].
+#[must_use]
+pub fn shaped(raw: i16, deadband: f64) -> f64 {
+    let d = (f64::from(raw) / 32767.0).clamp(-1.0, 1.0);
+    if d.abs() <= deadband {
+        0.0
+    } else {
+        d.signum() * (d.abs() - deadband) / (1.0 - deadband)
+    }
+}
+
+/// What the device did, as seen by the command layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    /// An event.
+    Event(JsEvent),
+    /// The device went away.
+    Unplugged,
+    /// The device is back.
+    Reconnected,
+}
+
+/// The command layer: axis state, engage, filter and integration.
+#[derive(Debug, Clone)]
+pub struct Joystick {
+    m: Mapping,
+    raw: [i16; 256],
+    button_down: bool,
+    /// Engage needs a fresh press (after start-up or a reconnect).
+    needs_release: bool,
+    plugged: bool,
+    rate: [f64; 4],
+    u: [f64; 4],
+}
+
+impl Joystick {
+    /// A layer at `u = 0`, disengaged.
+    #[must_use]
+    pub fn new(m: Mapping) -> Self {
+        Self {
+            m,
+            raw: [0; 256],
+            button_down: false,
+            needs_release: false,
+            plugged: true,
+            rate: [0.0; 4],
+            u: [0.0; 4],
+        }
+    }
+
+    /// The commands now.
+    #[must_use]
+    pub fn u(&self) -> [f64; 4] {
+        self.u
+    }
+
+    /// Whether the stick moves the camera now.
+    #[must_use]
+    pub fn engaged(&self) -> bool {
+        self.plugged
+            && match self.m.engage_button {
+                None => true,
+                Some(_) => self.button_down && !self.needs_release,
+            }
+    }
+
+    /// Takes one input; returns a message for the event log when the
+    /// device went away or came back.
+    pub fn feed(&mut self, input: Input) -> Option<(EventKind, String)> {
+        match input {
+            Input::Event(e) => {
+                match e.kind {
+                    JsKind::Axis => self.raw[usize::from(e.number)] = e.value,
+                    JsKind::Button if Some(e.number) == self.m.engage_button => {
+                        self.button_down = e.value != 0;
+                        if !self.button_down {
+                            self.needs_release = false;
+                        } else if e.init {
+                            // Held when the device opened: stuck, or held
+                            // through a reconnect. Wait for a fresh press.
+                            self.needs_release = true;
+                        }
+                    }
+                    JsKind::Button => {}
+                }
+                None
+            }
+            Input::Unplugged => {
+                let was = self.plugged;
+                self.plugged = false;
+                self.rate = [0.0; 4];
+                self.raw = [0; 256];
+                self.button_down = false;
+                was.then(|| {
+                    (
+                        EventKind::Fault,
+                        "joystick unplugged: command neutral, the camera holds".to_string(),
+                    )
+                })
+            }
+            Input::Reconnected => {
+                self.plugged = true;
+                self.needs_release = true;
+                Some((
+                    EventKind::Info,
+                    "joystick back: press the engage button again to move".to_string(),
+                ))
+            }
+        }
+    }
+
+    /// Advances by `dt` seconds and returns the commands.
+    pub fn tick(&mut self, dt: f64) -> [f64; 4] {
+        let engaged = self.engaged();
+        let alpha = if self.m.tau > 0.0 {
+            dt / (self.m.tau + dt)
+        } else {
+            1.0
+        };
+        for i in 0..4 {
+            let target = if engaged {
+                let full = if i == 3 {
+                    self.m.linear_rate
+                } else {
+                    self.m.angular_rate
+                };
+                self.m.signs[i]
+                    * full
+                    * shaped(self.raw[usize::from(self.m.axes[i])], self.m.deadband)
+            } else {
+                // Disengaged or unplugged: neutral at once, no decay.
+                0.0
+            };
+            self.rate[i] = if engaged {
+                self.rate[i] + alpha * (target - self.rate[i])
+            } else {
+                0.0
+            };
+            let (lo, hi) = if i == 3 {
+                (0.0, self.m.max_depth)
+            } else {
+                (-self.m.max_angle, self.m.max_angle)
+            };
+            self.u[i] = (self.u[i] + self.rate[i] * dt).clamp(lo, hi);
+        }
+        self.u
+    }
+}
+
+/// Where events come from.
+enum Source {
+    /// A reader thread on a device or FIFO.
+    Device(Receiver<Input>),
+    /// A recording: events with their times (ns from the first), then an
+    /// unplug at the end.
+    Recording {
+        events: Vec<JsEvent>,
+        next: usize,
+        ended: bool,
+    },
+}
+
+fn reader(path: std::path::PathBuf, tx: &Sender<Input>) {
+    let mut first = true;
+    loop {
+        match std::fs::File::open(&path) {
+            Ok(mut f) => {
+                if !first && tx.send(Input::Reconnected).is_err() {
+                    return;
+                }
+                first = false;
+                let mut b = [0u8; js::EVENT_LEN];
+                while f.read_exact(&mut b).is_ok() {
+                    if let Some(e) = js::decode(&b)
+                        && tx.send(Input::Event(e)).is_err()
+                    {
+                        return;
+                    }
+                }
+                if tx.send(Input::Unplugged).is_err() {
+                    return;
+                }
+            }
+            Err(_) if first => {
+                first = false;
+                if tx.send(Input::Unplugged).is_err() {
+                    return;
+                }
+            }
+            Err(_) => {}
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Config {
+    run: RunConfig,
+    device: Option<String>,
+    recording: Option<String>,
+    axis_alpha: Option<u8>,
+    axis_beta: Option<u8>,
+    axis_gamma: Option<u8>,
+    axis_z: Option<u8>,
+    engage_button: Option<i32>,
+    angular_rate: Option<f64>,
+    linear_rate: Option<f64>,
+    #[serde(default)]
+    invert_alpha: bool,
+    #[serde(default)]
+    invert_beta: bool,
+    #[serde(default)]
+    invert_gamma: bool,
+    #[serde(default)]
+    invert_z: bool,
+    deadband: Option<f64>,
+    tau: Option<f64>,
+    max_angle: Option<f64>,
+    max_depth: Option<f64>,
+}
+
+fn mapping(c: &Config) -> Result<Mapping, String> {
+    let d = Mapping::default();
+    let sign = |inv: bool| if inv { -1.0 } else { 1.0 };
+    let engage_button = match c.engage_button {
+        None => d.engage_button,
+        Some(b) if b < 0 => None,
+        Some(b) => {
+            Some(u8::try_from(b).map_err(|_| format!("engage_button = {b}: buttons are 0…255"))?)
+        }
+    };
+    let m = Mapping {
+        axes: [
+            c.axis_alpha.unwrap_or(d.axes[0]),
+            c.axis_beta.unwrap_or(d.axes[1]),
+            c.axis_gamma.unwrap_or(d.axes[2]),
+            c.axis_z.unwrap_or(d.axes[3]),
+        ],
+        signs: [
+            sign(c.invert_alpha),
+            sign(c.invert_beta),
+            sign(c.invert_gamma),
+            sign(c.invert_z),
+        ],
+        engage_button,
+        angular_rate: c.angular_rate.unwrap_or(d.angular_rate),
+        linear_rate: c.linear_rate.unwrap_or(d.linear_rate),
+        deadband: c.deadband.unwrap_or(d.deadband),
+        tau: c.tau.unwrap_or(d.tau),
+        max_angle: c.max_angle.unwrap_or(d.max_angle),
+        max_depth: c.max_depth.unwrap_or(d.max_depth),
+    };
+    for (k, v) in [
+        ("angular_rate", m.angular_rate),
+        ("linear_rate", m.linear_rate),
+        ("max_angle", m.max_angle),
+        ("max_depth", m.max_depth),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{k} = {v}: must be a positive number"));
+        }
+    }
+    if !(0.0..1.0).contains(&m.deadband) {
+        return Err(format!(
+            "deadband = {}: must be in [0, 1) (a fraction of full deflection)",
+            m.deadband
+        ));
+    }
+    if !(m.tau.is_finite() && m.tau >= 0.0) {
+        return Err(format!("tau = {}: must be ≥ 0 seconds", m.tau));
+    }
+    Ok(m)
+}
+
+/// The plugin.
+pub struct JoystickPlugin {
+    stick: Joystick,
+    source: Source,
+    period: f64,
+    start_ns: Option<u64>,
+}
+
+impl std::fmt::Debug for JoystickPlugin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("JoystickPlugin")
+            .field("stick", &self.stick)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Plugin for JoystickPlugin {
+    fn create(ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
+        let c: Config = parse(config)?;
+        let m = mapping(&c)?;
+        let source = match (&c.device, &c.recording) {
+            (Some(_), Some(_)) => {
+                return Err("give either `device` or `recording`, not both".into());
+            }
+            (None, None) => {
+                return Err(
+                    "no source: give `device = \"/dev/input/js0\"` or `recording = \"<file>\"`"
+                        .into(),
+                );
+            }
+            (Some(d), None) => {
+                let path = std::path::PathBuf::from(d);
+                let (tx, rx) = std::sync::mpsc::channel();
+                std::thread::spawn(move || reader(path, &tx));
+                Source::Device(rx)
+            }
+            (None, Some(r)) => {
+                let path = c.run.workspace_dir.join(r);
+                let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+                let (events, unknown, rest) = js::decode_stream(&bytes);
+                if unknown > 0 || rest > 0 {
+                    ctx.warn(&format!(
+                        "{}: skipped {unknown} record(s) of unknown type and {rest} trailing byte(s)",
+                        path.display()
+                    ));
+                }
+                Source::Recording {
+                    events,
+                    next: 0,
+                    ended: false,
+                }
+            }
+        };
+        Ok(Self {
+            stick: Joystick::new(m),
+            source,
+            period: c.run.period(),
+            start_ns: None,
+        })
+    }
+
+    fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let now = ctx.now_ns();
+        let start = *self.start_ns.get_or_insert(now);
+        let mut inputs = Vec::new();
+        match &mut self.source {
+            Source::Device(rx) => inputs.extend(rx.try_iter()),
+            Source::Recording {
+                events,
+                next,
+                ended,
+            } => {
+                let t0 = events.first().map_or(0, |e| e.time_ms);
+                let elapsed = now - start;
+                while *next < events.len()
+                    && u64::from(events[*next].time_ms.wrapping_sub(t0)) * 1_000_000 <= elapsed
+                {
+                    inputs.push(Input::Event(events[*next]));
+                    *next += 1;
+                }
+                if *next == events.len() && !*ended {
+                    *ended = true;
+                    inputs.push(Input::Unplugged);
+                }
+            }
+        }
+        for i in inputs {
+            if let Some((kind, text)) = self.stick.feed(i) {
+                if kind == EventKind::Fault {
+                    ctx.warn(&text);
+                }
+                ctx.write(
+                    1,
+                    &Event {
+                        time_ns: now,
+                        kind,
+                        source: "joystick".into(),
+                        text,
+                    },
+                )?;
+            }
+        }
+        let u = self.stick.tick(self.period);
+        ctx.write(
+            0,
+            &CameraCommandMsg {
+                time_ns: now,
+                u_alpha: u[0],
+                u_beta: u[1],
+                u_gamma: u[2],
+                u_z: u[3],
+                buttons: u32::from(self.stick.engaged()),
+            },
+        )
+    }
+}
+
+export_plugin! {
+    plugin: JoystickPlugin,
+    name: "input-joystick",
+    kind: Input,
+    ports: [output "camera_command": CameraCommandMsg, output "events": Event],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axis(number: u8, value: i16) -> Input {
+        Input::Event(JsEvent {
+            time_ms: 0,
+            value,
+            kind: JsKind::Axis,
+            number,
+            init: false,
+        })
+    }
+    fn button(number: u8, down: bool) -> Input {
+        Input::Event(JsEvent {
+            time_ms: 0,
+            value: i16::from(down),
+            kind: JsKind::Button,
+            number,
+            init: false,
+        })
+    }
+
+    #[test]
+    fn a_button_held_at_open_does_not_engage() {
+        let mut j = Joystick::new(no_filter());
+        j.feed(Input::Event(JsEvent {
+            time_ms: 0,
+            value: 1,
+            kind: JsKind::Button,
+            number: 0,
+            init: true,
+        }));
+        j.feed(axis(0, 32767));
+        assert!(!j.engaged());
+        assert_eq!(j.tick(0.1), [0.0; 4]);
+        j.feed(button(0, false));
+        j.feed(button(0, true));
+        assert!(j.engaged());
+    }
+
+    fn no_filter() -> Mapping {
+        Mapping {
+            tau: 0.0,
+            ..Mapping::default()
+        }
+    }
+
+    #[test]
+    fn deadband_is_continuous_and_full_scale_at_full_deflection() {
+        assert_eq!(shaped(3000, 0.1), 0.0, "inside the deadband");
+        assert_eq!(shaped(-3276, 0.1), 0.0);
+        assert!(shaped(3300, 0.1) > 0.0 && shaped(3300, 0.1) < 0.001);
+        assert!((shaped(32767, 0.1) - 1.0).abs() < 1e-15);
+        assert!((shaped(-32768, 0.1) + 1.0).abs() < 1e-15, "clamped");
+        assert!((shaped(16384, 0.0) - 0.5).abs() < 1e-4);
+    }
+
+    #[test]
+    fn direction_scale_and_clutch() {
+        let mut j = Joystick::new(no_filter());
+        assert_eq!(j.tick(0.01), [0.0; 4], "u = 0 at start");
+        // Stick deflected but not engaged: nothing moves.
+        j.feed(axis(0, 32767));
+        assert_eq!(j.tick(0.01), [0.0; 4]);
+        j.feed(button(0, true));
+        for _ in 0..100 {
+            j.tick(0.01);
+        }
+        // Full deflection of axis 0 (u_β) for 1 s at 20°/s.
+        let u = j.u();
+        assert!((u[1] - 20f64.to_radians()).abs() < 1e-12, "{u:?}");
+        assert_eq!([u[0], u[2], u[3]], [0.0; 3]);
+        // Release: the camera holds, no jump.
+        j.feed(button(0, false));
+        let held = j.tick(0.01);
+        assert_eq!(held, u);
+        // Negative deflection of axis 1 moves u_α down.
+        j.feed(button(0, true));
+        j.feed(axis(0, 0));
+        j.feed(axis(1, -32767));
+        j.tick(0.5);
+        assert!((j.u()[0] + 10f64.to_radians()).abs() < 1e-12);
+        // u_z stays within [0, max_depth].
+        j.feed(axis(4, -32767));
+        j.tick(1.0);
+        assert_eq!(j.u()[3], 0.0);
+    }
+
+    #[test]
+    fn filter_has_no_jump() {
+        let mut j = Joystick::new(Mapping::default());
+        j.feed(button(0, true));
+        j.feed(axis(0, 32767));
+        let dt = 0.001;
+        let full = 20f64.to_radians();
+        let first = j.tick(dt)[1];
+        // One step of a 50 ms filter reaches dt/(tau+dt) of the rate.
+        assert!(
+            (first - full * dt * dt / (0.05 + dt)).abs() < 1e-15,
+            "{first}"
+        );
+        for _ in 0..1000 {
+            j.tick(dt);
+        }
+        let u1 = j.u()[1];
+        j.tick(dt);
+        assert!(
+            ((j.u()[1] - u1) / dt - full).abs() < 1e-6,
+            "settled to full rate"
+        );
+    }
+
+    #[test]
+    fn unplug_is_neutral_and_reconnect_needs_a_fresh_press() {
+        let mut j = Joystick::new(no_filter());
+        j.feed(button(0, true));
+        j.feed(axis(3, 32767));
+        let before = j.tick(0.1);
+        assert!(before[2] > 0.0);
+        let ev = j.feed(Input::Unplugged).expect("a fault event");
+        assert_eq!(ev.0, EventKind::Fault);
+        assert_eq!(j.tick(0.1), before, "neutral within one cycle");
+        assert!(j.feed(Input::Unplugged).is_none(), "one event per unplug");
+        assert_eq!(j.feed(Input::Reconnected).unwrap().0, EventKind::Info);
+        // The driver's INIT events report the button still held: not enough.
+        j.feed(button(0, true));
+        j.feed(axis(3, 32767));
+        assert_eq!(j.tick(0.1), before, "re-engage required");
+        j.feed(button(0, false));
+        j.feed(button(0, true));
+        assert!(j.tick(0.1)[2] > before[2], "moves after a fresh press");
+    }
+
+    #[test]
+    fn config_errors_are_clear() {
+        let text = |extra: &str| {
+            format!(
+                "recording = \"x.js\"\nengage_button = -1\ninvert_alpha = true\n{extra}\n\
+                 [run]\nworkspace = \"w\"\ninstance = \"i\"\nrate_hz = 100.0\n\
+                 dir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n"
+            )
+        };
+        let c: Config = parse(&text("deadband = 1.0")).unwrap();
+        let e = mapping(&c).unwrap_err();
+        assert!(e.contains("deadband"), "{e}");
+        let c: Config = parse(&text("tau = -1.0")).unwrap();
+        assert!(mapping(&c).unwrap_err().contains("tau"));
+        let c: Config = parse(&text("")).unwrap();
+        let m = mapping(&c).unwrap();
+        assert_eq!(m.engage_button, None);
+        assert_eq!(m.signs[0], -1.0);
+        assert!(parse::<Config>(&text("axis_alpha = 300")).is_err());
+        assert!(parse::<Config>(&text("axes = 1")).is_err(), "unknown key");
+    }
+}
