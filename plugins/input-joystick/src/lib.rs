@@ -641,4 +641,40 @@ mod tests {
         assert!(parse::<Config>(&text("axis_alpha = 300")).is_err());
         assert!(parse::<Config>(&text("axes = 1")).is_err(), "unknown key");
     }
+
+    #[test]
+    fn the_device_reader_reports_events_unplug_and_reconnect() {
+        let dir = std::env::temp_dir().join(format!("trocar-js-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("js0");
+        let e = JsEvent {
+            time_ms: 5,
+            value: 1234,
+            kind: JsKind::Axis,
+            number: 2,
+            init: false,
+        };
+        let mut bytes = js::encode(&e).to_vec();
+        bytes.extend_from_slice(&[9, 9, 9, 9, 9, 9, 0x07, 9]); // unknown: skipped
+        bytes.extend_from_slice(&[1, 2]); // partial: the device goes away
+        std::fs::write(&path, &bytes).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let p = path.clone();
+        std::thread::spawn(move || reader(p, &tx));
+        let t = std::time::Duration::from_secs(10);
+        assert_eq!(rx.recv_timeout(t).unwrap(), Input::Event(e));
+        assert_eq!(rx.recv_timeout(t).unwrap(), Input::Unplugged);
+        // The "device" is still there, so the reader reopens it.
+        assert_eq!(rx.recv_timeout(t).unwrap(), Input::Reconnected);
+        drop(rx);
+        let (tx, rx) = std::sync::mpsc::channel();
+        let missing = dir.join("js9");
+        std::thread::spawn(move || reader(missing, &tx));
+        assert_eq!(
+            rx.recv_timeout(t).unwrap(),
+            Input::Unplugged,
+            "absent at start"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
