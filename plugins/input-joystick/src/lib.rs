@@ -38,6 +38,8 @@
 pub mod js;
 
 use std::io::Read;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender};
 
 use serde::Deserialize;
@@ -239,7 +241,7 @@ impl Joystick {
 /// Where events come from.
 enum Source {
     /// A reader thread on a device or FIFO.
-    Device(Receiver<Input>),
+    Device(Receiver<Input>, Arc<AtomicBool>),
     /// A recording: events with their times (ns from the first), then an
     /// unplug at the end.
     Recording {
@@ -249,9 +251,12 @@ enum Source {
     },
 }
 
-fn reader(path: std::path::PathBuf, tx: &Sender<Input>) {
+/// Reads `path` until `stop` is set (checked between records and between
+/// reopen attempts; a read blocked on a silent device ends at its next
+/// event or at process exit).
+fn reader(path: std::path::PathBuf, tx: &Sender<Input>, stop: &AtomicBool) {
     let mut first = true;
-    loop {
+    while !stop.load(Ordering::Relaxed) {
         match std::fs::File::open(&path) {
             Ok(mut f) => {
                 if !first && tx.send(Input::Reconnected).is_err() {
@@ -259,7 +264,7 @@ fn reader(path: std::path::PathBuf, tx: &Sender<Input>) {
                 }
                 first = false;
                 let mut b = [0u8; js::EVENT_LEN];
-                while f.read_exact(&mut b).is_ok() {
+                while !stop.load(Ordering::Relaxed) && f.read_exact(&mut b).is_ok() {
                     if let Some(e) = js::decode(&b)
                         && tx.send(Input::Event(e)).is_err()
                     {
@@ -395,8 +400,10 @@ impl Plugin for JoystickPlugin {
             (Some(d), None) => {
                 let path = std::path::PathBuf::from(d);
                 let (tx, rx) = std::sync::mpsc::channel();
-                std::thread::spawn(move || reader(path, &tx));
-                Source::Device(rx)
+                let stop = Arc::new(AtomicBool::new(false));
+                let flag = Arc::clone(&stop);
+                std::thread::spawn(move || reader(path, &tx, &flag));
+                Source::Device(rx, stop)
             }
             (None, Some(r)) => {
                 let path = c.run.workspace_dir.join(r);
@@ -428,7 +435,7 @@ impl Plugin for JoystickPlugin {
         let start = *self.start_ns.get_or_insert(now);
         let mut inputs = Vec::new();
         match &mut self.source {
-            Source::Device(rx) => inputs.extend(rx.try_iter()),
+            Source::Device(rx, _) => inputs.extend(rx.try_iter()),
             Source::Recording {
                 events,
                 next,
@@ -476,6 +483,14 @@ impl Plugin for JoystickPlugin {
                 buttons: u32::from(self.stick.engaged()),
             },
         )
+    }
+}
+
+impl Drop for JoystickPlugin {
+    fn drop(&mut self) {
+        if let Source::Device(_, stop) = &self.source {
+            stop.store(true, Ordering::Relaxed);
+        }
     }
 }
 
@@ -660,7 +675,9 @@ mod tests {
         std::fs::write(&path, &bytes).unwrap();
         let (tx, rx) = std::sync::mpsc::channel();
         let p = path.clone();
-        std::thread::spawn(move || reader(p, &tx));
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        std::thread::spawn(move || reader(p, &tx, &flag));
         let t = std::time::Duration::from_secs(10);
         assert_eq!(rx.recv_timeout(t).unwrap(), Input::Event(e));
         assert_eq!(rx.recv_timeout(t).unwrap(), Input::Unplugged);
@@ -669,12 +686,18 @@ mod tests {
         drop(rx);
         let (tx, rx) = std::sync::mpsc::channel();
         let missing = dir.join("js9");
-        std::thread::spawn(move || reader(missing, &tx));
+        let stop2 = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop2);
+        let h = std::thread::spawn(move || reader(missing, &tx, &flag));
         assert_eq!(
             rx.recv_timeout(t).unwrap(),
             Input::Unplugged,
             "absent at start"
         );
+        // Stopping ends the polling thread (within one 0.5 s poll).
+        stop2.store(true, Ordering::Relaxed);
+        h.join().unwrap();
+        stop.store(true, Ordering::Relaxed);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
