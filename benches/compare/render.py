@@ -5,6 +5,28 @@ import json
 import sys
 
 
+def loop_lines(t):
+    """The 4 kHz wall-clock loops, when the bench measured them."""
+    loops = t.get("loops") or []
+    if not loops:
+        return []
+    out = [
+        "### 4 kHz on the wall clock",
+        "",
+        "A bare sleep-until-deadline loop (the floor of this machine and kernel) next to the Omega 7 workspace through the runtime (SDK double, 5 plugins, MCAP + CSV logging). Jitter is |period − 250 µs|; on a shared VM without an RT kernel single stalls of milliseconds happen in either.",
+        "",
+        "| loop | cycles | mean period | max period | jitter RMS | jitter max | overruns |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for l in loops:
+        out.append(
+            f"| {l['name']} | {l['cycles']} | {l['period_mean_us']:.1f} µs | {l['period_max_us']:.1f} µs | "
+            f"{l['jitter_rms_us']:.1f} µs | {l['jitter_max_us']:.1f} µs | {l['overruns']} |"
+        )
+    out.append("")
+    return out
+
+
 def fmt(ns):
     if ns >= 1e6:
         return f"{ns / 1e6:.3f} ms"
@@ -49,6 +71,7 @@ def main(src, dst):
         f"Main workspace: {t['main_workspace_cycles_per_s']:.0f} simulated cycles/s = "
         f"{t['main_workspace_real_time_factor_at_100hz']:.0f}× real time at 100 Hz (with MCAP + CSV logging and Foxglove frames).",
         "",
+        *loop_lines(t),
         "## Side by side",
         "",
         "| comparison | trocar | other | ratio | goal |",

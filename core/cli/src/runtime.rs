@@ -150,9 +150,14 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             "--duration {d}: must be a positive number of seconds"
         )));
     }
-    let checked = load_checked(&a.file)?;
+    let mut checked = load_checked(&a.file)?;
     let name = checked.workspace.name.clone();
-    let wall = a.realtime || checked.workspace.clock == trocar_runtime::ClockMode::Wall;
+    if a.realtime {
+        // The plugins must know too: sinks never wait on the wall clock, and
+        // the tracker times the loop only there.
+        checked.workspace.clock = trocar_runtime::ClockMode::Wall;
+    }
+    let wall = checked.workspace.clock == trocar_runtime::ClockMode::Wall;
     let mut run_dir = a.runs_dir.join(format!("{name}-{}", timestamp()));
     let mut k = 1;
     while run_dir.exists() {

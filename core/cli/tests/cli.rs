@@ -843,6 +843,14 @@ fn bench_json_has_every_figure() {
     ] {
         assert!(names.contains(&want), "{want} missing: {names:?}");
     }
+    let loops = v["loops"].as_array().expect("loops");
+    assert_eq!(loops.len(), 2, "{loops:?}");
+    for l in loops {
+        assert_eq!(l["rate_hz"].as_f64(), Some(4000.0), "{l}");
+        assert_eq!(l["cycles"].as_u64(), Some(1000), "0.25 s at 4 kHz: {l}");
+        assert!(l["period_mean_us"].as_f64().unwrap() > 0.0, "{l}");
+    }
+    assert!(loops[1]["name"].as_str().unwrap().contains("Omega 7"));
     for f in v["figures"].as_array().unwrap() {
         let (m, p) = (
             f["median_ns"].as_f64().unwrap(),
