@@ -13,6 +13,30 @@ use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir};
 use trocar_integration_tests::{repo_root, robot_file};
 use trocar_runtime::{RunOptions, RunReport, Workspace, check, prepare};
 
+/// The rows of a logger CSV, header skipped.
+fn csv_rows(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+/// Runs a shipped input-device workspace without faults; its report, run
+/// directory and the `surgeon`'s camera commands, which start at u = 0.
+fn run_input_workspace(name: &str, tag: &str) -> (RunReport, std::path::PathBuf, Vec<Vec<f64>>) {
+    let _ = built_plugins_dir();
+    let dir = temp_dir(tag);
+    let ws = Workspace::load(&repo_root().join(format!("workspaces/{name}.toml"))).unwrap();
+    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
+    let r = p.run(&RunOptions::new(dir.clone()), |_| {});
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let rows = csv_rows(&dir.join("surgeon.camera_command.csv"));
+    assert_eq!(rows[0][1..5], [0.0; 4], "u = 0 at start");
+    (r, dir, rows)
+}
+
 fn run_main(dir: &Path) -> RunReport {
     let _ = built_plugins_dir();
     let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
@@ -301,20 +325,8 @@ fn the_qp_workspace_keeps_the_rcm_within_its_radius() {
 
 #[test]
 fn the_voice_workspace_moves_the_camera_as_told() {
-    let _ = built_plugins_dir();
-    let dir = temp_dir("voice");
-    let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera-voice.toml")).unwrap();
-    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
-    let r = p.run(&RunOptions::new(dir.clone()), |_| {});
-    assert!(r.faults.is_empty(), "{:?}", r.faults);
-    let csv = std::fs::read_to_string(dir.join("surgeon.camera_command.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+    let (r, _, rows) = run_input_workspace("lwa3-camera-voice", "voice");
     let deg = std::f64::consts::PI / 180.0;
-    assert_eq!(rows[0][1..5], [0.0; 4], "u = 0 at start");
     let last = rows.last().unwrap();
     // up 5 → u_α = −5°; left 10 → u_β = +10°; clockwise 15 → u_γ = +15°;
     // zoom in 2 cm, stopped after 1 s at 1 cm/s → u_z = 1 cm.
@@ -339,20 +351,8 @@ fn the_voice_workspace_moves_the_camera_as_told() {
 
 #[test]
 fn the_joystick_workspace_moves_then_holds_on_unplug() {
-    let _ = built_plugins_dir();
-    let dir = temp_dir("joystick");
-    let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera-joystick.toml")).unwrap();
-    let p = prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &dir).unwrap();
-    let r = p.run(&RunOptions::new(dir.clone()), |_| {});
-    assert!(r.faults.is_empty(), "{:?}", r.faults);
-    let csv = std::fs::read_to_string(dir.join("surgeon.camera_command.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+    let (r, dir, rows) = run_input_workspace("lwa3-camera-joystick", "joystick");
     let deg = std::f64::consts::PI / 180.0;
-    assert_eq!(rows[0][1..5], [0.0; 4], "u = 0 at start");
     // Axis 4 at full deflection for 1 s at 0.02 m/s (filtered, so the
     // area is the same once the filter settles): u_z = 2 cm.
     let last = rows.last().unwrap();

@@ -457,12 +457,33 @@ pub struct CameraCommandMsg {
     pub buttons: u32,
 }
 
+impl CameraCommandMsg {
+    /// The message for commands `u = [u_α, u_β, u_γ, u_z]` at `time_ns`.
+    #[must_use]
+    pub fn from_u(time_ns: u64, u: [f64; 4], buttons: u32) -> Self {
+        Self {
+            time_ns,
+            u_alpha: u[0],
+            u_beta: u[1],
+            u_gamma: u[2],
+            u_z: u[3],
+            buttons,
+        }
+    }
+
+    /// The commands as `[u_α, u_β, u_γ, u_z]`.
+    #[must_use]
+    pub fn u(&self) -> [f64; 4] {
+        [self.u_alpha, self.u_beta, self.u_gamma, self.u_z]
+    }
+}
+
 impl Message for CameraCommandMsg {
     const TYPE_ID: u8 = 4;
     const VERSION: u8 = 1;
     fn encode_payload(&self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.time_ns.to_le_bytes());
-        put_f64s(out, &[self.u_alpha, self.u_beta, self.u_gamma, self.u_z]);
+        put_f64s(out, &self.u());
         out.extend_from_slice(&self.buttons.to_le_bytes());
     }
     fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {

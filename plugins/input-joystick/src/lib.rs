@@ -474,14 +474,7 @@ impl Plugin for JoystickPlugin {
         let u = self.stick.tick(self.period);
         ctx.write(
             0,
-            &CameraCommandMsg {
-                time_ns: now,
-                u_alpha: u[0],
-                u_beta: u[1],
-                u_gamma: u[2],
-                u_z: u[3],
-                buttons: u32::from(self.stick.engaged()),
-            },
+            &CameraCommandMsg::from_u(now, u, u32::from(self.stick.engaged())),
         )
     }
 }

@@ -380,14 +380,7 @@ impl Plugin for Omega7Plugin {
         let u = self.hand.u();
         ctx.write(
             0,
-            &CameraCommandMsg {
-                time_ns: now,
-                u_alpha: u[0],
-                u_beta: u[1],
-                u_gamma: u[2],
-                u_z: u[3],
-                buttons: u32::from(self.hand.engaged()),
-            },
+            &CameraCommandMsg::from_u(now, u, u32::from(self.hand.engaged())),
         )
     }
 }

@@ -105,17 +105,7 @@ impl Plugin for Script {
         let now = ctx.now_ns();
         #[allow(clippy::cast_precision_loss)]
         let u = self.at(now as f64 * 1e-9);
-        ctx.write(
-            0,
-            &CameraCommandMsg {
-                time_ns: now,
-                u_alpha: u[0],
-                u_beta: u[1],
-                u_gamma: u[2],
-                u_z: u[3],
-                buttons: 0,
-            },
-        )
+        ctx.write(0, &CameraCommandMsg::from_u(now, u, 0))
     }
 }
 

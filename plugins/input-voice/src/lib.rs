@@ -331,17 +331,7 @@ impl Plugin for VoicePlugin {
             )?;
         }
         let u = self.voice.tick(self.period);
-        ctx.write(
-            1,
-            &CameraCommandMsg {
-                time_ns: now,
-                u_alpha: u[0],
-                u_beta: u[1],
-                u_gamma: u[2],
-                u_z: u[3],
-                buttons: 0,
-            },
-        )
+        ctx.write(1, &CameraCommandMsg::from_u(now, u, 0))
     }
 }
 
