@@ -7,7 +7,8 @@
 )]
 
 use trocar_integration_tests::plugins::{
-    build_c_plugin, build_c_plugin_with, built_plugins_dir, temp_dir, write_workspace,
+    build_c_plugin, build_c_plugin_with, built_plugins_dir, run_workspace, temp_dir,
+    write_workspace,
 };
 use trocar_integration_tests::repo_root;
 use trocar_plugin_api::raw;
@@ -332,22 +333,7 @@ fn a_panicking_plugin_faults_alone_and_the_robot_holds() {
         + "[[bindings]]\nfrom = \"driver/joint_state\"\nto = \"logger/in0\"\n";
     let ws = write_workspace(&dir, "ws.toml", &ws_text);
     let run = dir.join("run");
-    let prepared = prepare(
-        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
-        &run,
-    )
-    .unwrap();
-    let report = prepared.run(
-        &RunOptions {
-            duration_s: None,
-            realtime: false,
-            run_dir: run.clone(),
-            stop: None,
-            replay: Default::default(),
-            record: false,
-        },
-        |_| {},
-    );
+    let report = run_workspace(&ws, &run, None);
     assert_eq!(report.faults.len(), 1, "{:?}", report.faults);
     let f = &report.faults[0];
     assert_eq!(f.instance, "ctrl");
@@ -418,22 +404,7 @@ to = "logger/in0"
 "#,
     );
     let run = dir.join("run");
-    let prepared = prepare(
-        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
-        &run,
-    )
-    .unwrap();
-    let report = prepared.run(
-        &RunOptions {
-            duration_s: None,
-            realtime: false,
-            run_dir: run.clone(),
-            stop: None,
-            replay: Default::default(),
-            record: false,
-        },
-        |_| {},
-    );
+    let report = run_workspace(&ws, &run, None);
     assert!(report.faults.is_empty(), "{:?}", report.faults);
     let csv = std::fs::read_to_string(run.join("driver.joint_state.csv")).unwrap();
     let last: Vec<f64> = csv

@@ -66,3 +66,17 @@ pub fn write_workspace(dir: &Path, name: &str, text: &str) -> PathBuf {
         .expect("write workspace");
     p
 }
+
+/// Loads, checks (panicking with the problems) and prepares the workspace
+/// file `ws` into `run`, then runs it on its own clock for `duration_s`
+/// (its own `duration_s` when `None`).
+#[must_use]
+pub fn run_workspace(ws: &Path, run: &Path, duration_s: Option<f64>) -> trocar_runtime::RunReport {
+    use trocar_runtime::{RunOptions, Workspace, check, prepare};
+    let ws = Workspace::load(ws).unwrap_or_else(|p| panic!("{p}"));
+    let prepared =
+        prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), run).unwrap_or_else(|p| panic!("{p}"));
+    let mut opts = RunOptions::new(run.to_path_buf());
+    opts.duration_s = duration_s;
+    prepared.run(&opts, |_| {})
+}

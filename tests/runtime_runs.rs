@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use trocar_experiments::rcm::{LWA3_START, interpolation};
-use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir};
+use trocar_integration_tests::plugins::{built_plugins_dir, run_workspace, temp_dir};
 use trocar_integration_tests::{repo_root, robot_file};
 use trocar_runtime::{RunOptions, RunReport, Workspace, check, prepare};
 
@@ -151,22 +151,7 @@ fn first_joint(dir: &Path, driver_config: &str) -> Vec<f64> {
         &driver_workspace(driver_config, "rate_hz = 100.0\nduration_s = 0.3"),
     );
     let run = dir.join("run");
-    let p = prepare(
-        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
-        &run,
-    )
-    .unwrap();
-    let r = p.run(
-        &RunOptions {
-            duration_s: None,
-            realtime: false,
-            run_dir: run.clone(),
-            stop: None,
-            replay: Default::default(),
-            record: false,
-        },
-        |_| {},
-    );
+    let r = run_workspace(&ws, &run, None);
     assert!(r.faults.is_empty(), "{:?}", r.faults);
     let csv = std::fs::read_to_string(run.join("driver.joint_state.csv")).unwrap();
     csv.lines()
@@ -246,12 +231,7 @@ fn the_tracker_publishes_at_its_rate_and_times_the_wall_clock_loop() {
         );
     let dir = temp_dir("tracker-rate");
     let ws = trocar_integration_tests::plugins::write_workspace(&dir, "ws.toml", &text);
-    let p = prepare(
-        check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}")),
-        &dir.join("run"),
-    )
-    .unwrap();
-    let r = p.run(&RunOptions::new(dir.join("run")), |_| {});
+    let r = run_workspace(&ws, &dir.join("run"), None);
     let n = r
         .published
         .iter()

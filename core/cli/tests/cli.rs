@@ -495,6 +495,26 @@ fn mcap_check(file: &std::path::Path, mode: &str) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("JSON")
 }
 
+/// Runs the main workspace into a fresh `trocar-<tag>-runs-<pid>` directory;
+/// that directory and the run's MCAP.
+fn run_main_quietly(tag: &str) -> (PathBuf, PathBuf) {
+    let runs = std::env::temp_dir().join(format!("trocar-{tag}-runs-{}", std::process::id()));
+    let out = trocar(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "-q",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mcap = only_run_dir(&runs).join("run.mcap");
+    (runs, mcap)
+}
+
 fn only_run_dir(runs: &std::path::Path) -> PathBuf {
     let dirs: Vec<PathBuf> = std::fs::read_dir(runs)
         .unwrap()
@@ -635,16 +655,7 @@ fn sigterm_closes_the_log_properly_and_sigkill_leaves_it_recoverable() {
 
 #[test]
 fn report_draws_a_run_and_refuses_what_is_not_one() {
-    let runs = std::env::temp_dir().join(format!("trocar-report-runs-{}", std::process::id()));
-    let out = trocar(&[
-        "run",
-        "workspaces/lwa3-camera.toml",
-        "-q",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
-    let mcap = only_run_dir(&runs).join("run.mcap");
+    let (runs, mcap) = run_main_quietly("report");
     let plots = runs.join("report");
     let out = trocar(&[
         "report",
@@ -704,16 +715,7 @@ fn report_draws_a_run_and_refuses_what_is_not_one() {
 
 #[test]
 fn replay_reproduces_a_run_bit_for_bit_and_a_changed_controller_differs() {
-    let runs = std::env::temp_dir().join(format!("trocar-replay-runs-{}", std::process::id()));
-    let out = trocar(&[
-        "run",
-        "workspaces/lwa3-camera.toml",
-        "-q",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
-    let mcap = only_run_dir(&runs).join("run.mcap");
+    let (runs, mcap) = run_main_quietly("replay");
     let m = mcap.to_str().unwrap();
     let out = trocar(&[
         "replay",
