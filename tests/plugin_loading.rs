@@ -379,6 +379,7 @@ duration_s = 5.0
 name = "arm"
 model = "@ROBOTS@/kuka-lwr4.toml"
 initial_joints = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+safety = { rcm = "off" }     # homing: nothing goes through a trocar
 [[instances]]
 name = "homing"
 plugin = "template"

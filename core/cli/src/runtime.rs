@@ -69,6 +69,25 @@ pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
             info.path.display()
         );
     }
+    for (robot, params) in &c.safety {
+        let guarded = c.guards.iter().find(|g| &g.robot == robot);
+        println!(
+            "  safety of `{robot}`{}:",
+            guarded.map_or_else(
+                || " (no driver: nothing to guard)".to_string(),
+                |g| format!(
+                    " (supervisor between {} and {})",
+                    g.command_key, ws.instances[g.driver].name
+                )
+            )
+        );
+        for line in params.to_string().lines() {
+            println!("    {line}");
+        }
+        if let Some(g) = guarded {
+            println!("    watched for staleness: {}", g.sources.join(", "));
+        }
+    }
     Ok(())
 }
 
@@ -223,6 +242,34 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             } else {
                 println!("    {k:<24} {v:>14.6}");
             }
+        }
+    }
+    for s in &report.safety {
+        let c = s.counts;
+        println!(
+            "safety `{}`: {} at the end; {} commands forwarded, {} scaled to the limits, {} refused, {} dropped, {} transitions",
+            s.robot,
+            s.state.name(),
+            c.forwarded,
+            c.scaled,
+            c.refused,
+            c.dropped,
+            s.transitions.len()
+        );
+        for t in s
+            .transitions
+            .iter()
+            .filter(|t| t.from != t.to || t.kind != trocar_msg::EventKind::Info)
+            .take(8)
+        {
+            #[allow(clippy::cast_precision_loss)]
+            let ts = t.time_ns as f64 * 1e-9;
+            println!(
+                "    t = {ts:.3} s  {} → {}: {}",
+                t.from.name(),
+                t.to.name(),
+                t.reason
+            );
         }
     }
     for (inst, n) in &report.rejected {

@@ -7,7 +7,7 @@ use serde_json::{Map, Value, json};
 
 use crate::{
     CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, JointCommand, JointState,
-    Message, Metrics, PoseMsg, peek,
+    Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, peek,
 };
 
 /// The schema name of a type id (`trocar.JointState`, …).
@@ -55,6 +55,10 @@ pub fn schema(type_id: u8) -> Value {
         Metrics::TYPE_ID => (
             json!({"time_ns": time, "values": {"type": "object", "additionalProperties": {"type": "number"}}}),
             "named measurements",
+        ),
+        SafetyCommand::TYPE_ID => (
+            json!({"time_ns": time, "action": {"type": "string", "enum": ["engage", "hold", "reset", "estop"]}, "robot": {"type": "string", "description": "empty: every robot"}, "source": {"type": "string"}}),
+            "order to the safety supervisor",
         ),
         _ => (json!({}), "unknown"),
     };
@@ -108,6 +112,10 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
             let values: Map<String, Value> =
                 m.values.into_iter().map(|(k, v)| (k, json!(v))).collect();
             json!({"time_ns": m.time_ns, "values": values})
+        }
+        SafetyCommand::TYPE_ID => {
+            let m = SafetyCommand::decode(bytes)?;
+            json!({"time_ns": m.time_ns, "action": m.action.name(), "robot": m.robot, "source": m.source})
         }
         other => {
             return Err(DecodeError::WrongType {
@@ -241,6 +249,19 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
                 .collect::<Result<_, DecodeError>>()?;
             Metrics { time_ns, values }.encode()
         }
+        SafetyCommand::TYPE_ID => SafetyCommand {
+            time_ns,
+            action: v["action"]
+                .as_str()
+                .and_then(SafetyAction::from_name)
+                .ok_or(DecodeError::InvalidValue {
+                    field: "action",
+                    value: 0,
+                })?,
+            robot: field_str(v, "robot")?,
+            source: field_str(v, "source")?,
+        }
+        .encode(),
         other => {
             return Err(DecodeError::WrongType {
                 expected: 0,

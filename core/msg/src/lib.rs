@@ -82,6 +82,7 @@ pub fn type_name(id: u8) -> &'static str {
         CameraCommandMsg::TYPE_ID => "CameraCommand",
         Event::TYPE_ID => "Event",
         Metrics::TYPE_ID => "Metrics",
+        SafetyCommand::TYPE_ID => "SafetyCommand",
         _ => "unknown",
     }
 }
@@ -131,6 +132,7 @@ pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
         CameraCommandMsg::TYPE_ID => CameraCommandMsg::decode(bytes).map(|_| t),
         Event::TYPE_ID => Event::decode(bytes).map(|_| t),
         Metrics::TYPE_ID => Metrics::decode(bytes).map(|_| t),
+        SafetyCommand::TYPE_ID => SafetyCommand::decode(bytes).map(|_| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -587,5 +589,86 @@ impl Message for Metrics {
             .map(|_| Ok((r.str("name")?, r.f64("value")?)))
             .collect::<Result<_, DecodeError>>()?;
         Ok(Self { time_ns, values })
+    }
+}
+
+/// What a [`SafetyCommand`] asks of the safety supervisor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum SafetyAction {
+    /// Leave READY or HOLD and forward the controller's commands again.
+    Engage = 0,
+    /// Stop forwarding commands and hold the robot where it is.
+    Hold = 1,
+    /// Leave FAULT (refused while the fault's cause persists).
+    Reset = 2,
+    /// Emergency stop: every robot named (or every robot) to FAULT at once.
+    EStop = 3,
+}
+
+impl SafetyAction {
+    /// The action's name as written in files and JSON.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Engage => "engage",
+            Self::Hold => "hold",
+            Self::Reset => "reset",
+            Self::EStop => "estop",
+        }
+    }
+
+    /// The action named `name` (see [`SafetyAction::name`]).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Engage, Self::Hold, Self::Reset, Self::EStop]
+            .into_iter()
+            .find(|a| a.name() == name)
+    }
+}
+
+/// An order to the safety supervisor: engage, hold, reset or e-stop one
+/// robot (or, with an empty `robot`, every robot).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyCommand {
+    /// Time, ns.
+    pub time_ns: u64,
+    /// What to do.
+    pub action: SafetyAction,
+    /// The robot, or empty for every robot.
+    pub robot: String,
+    /// Who asks (instance or program name), for the log.
+    pub source: String,
+}
+
+impl Message for SafetyCommand {
+    const TYPE_ID: u8 = 7;
+    const VERSION: u8 = 1;
+    fn encode_payload(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.time_ns.to_le_bytes());
+        out.push(self.action as u8);
+        put_str(out, &self.robot);
+        put_str(out, &self.source);
+    }
+    fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let time_ns = r.u64()?;
+        let action = match r.u8()? {
+            0 => SafetyAction::Engage,
+            1 => SafetyAction::Hold,
+            2 => SafetyAction::Reset,
+            3 => SafetyAction::EStop,
+            a => {
+                return Err(DecodeError::InvalidValue {
+                    field: "action",
+                    value: u64::from(a),
+                });
+            }
+        };
+        Ok(Self {
+            time_ns,
+            action,
+            robot: r.str("robot")?,
+            source: r.str("source")?,
+        })
     }
 }

@@ -33,6 +33,7 @@ proptest! {
             CameraCommandMsg { time_ns: t, u_alpha: u[0], u_beta: u[1], u_gamma: u[2], u_z: u[3], buttons: b }.encode(),
             Metrics { time_ns: t, values: q.iter().enumerate().map(|(i, v)| (format!("m{}", 9 - i), *v)).collect() }.encode(),
             PoseMsg { time_ns: t, vec8: [u[0], u[1], u[2], u[3], 0.0, 1.0, -1.0, 0.5] }.encode(),
+            SafetyCommand { time_ns: t, action: SafetyAction::Reset, robot: format!("arm{b}"), source: "c\"1".into() }.encode(),
         ];
         for m in msgs {
             let v = to_json(&m).unwrap();

@@ -34,6 +34,8 @@ proptest! {
         let _ = Event::decode(&bytes);
         let _ = Metrics::decode(&bytes);
         let _ = PoseMsg::decode(&bytes);
+        let _ = SafetyCommand::decode(&bytes);
+        let _ = validate(&bytes);
     }
 
     /// Truncating or extending a valid message is always refused.
@@ -46,6 +48,42 @@ proptest! {
         longer.push(0);
         prop_assert!(JointState::decode(&longer).is_err());
     }
+}
+
+#[test]
+fn safety_commands_round_trip_and_unknown_actions_are_refused() {
+    for action in [
+        SafetyAction::Engage,
+        SafetyAction::Hold,
+        SafetyAction::Reset,
+        SafetyAction::EStop,
+    ] {
+        let m = SafetyCommand {
+            time_ns: 42,
+            action,
+            robot: "camera_arm".into(),
+            source: "console".into(),
+        };
+        let bytes = m.encode();
+        assert_eq!(SafetyCommand::decode(&bytes).unwrap(), m);
+        assert_eq!(validate(&bytes).unwrap(), 7);
+        assert_eq!(SafetyAction::from_name(action.name()), Some(action));
+    }
+    let mut bytes = SafetyCommand {
+        time_ns: 0,
+        action: SafetyAction::EStop,
+        robot: String::new(),
+        source: "x".into(),
+    }
+    .encode();
+    bytes[HEADER_LEN + 8] = 9;
+    assert!(matches!(
+        SafetyCommand::decode(&bytes),
+        Err(DecodeError::InvalidValue {
+            field: "action",
+            value: 9
+        })
+    ));
 }
 
 #[test]

@@ -55,6 +55,7 @@ extern "C" {
 #define TROCAR_MSG_CAMERA_COMMAND 4
 #define TROCAR_MSG_EVENT 5
 #define TROCAR_MSG_METRICS 6
+#define TROCAR_MSG_SAFETY_COMMAND 7
 
 typedef struct TrocarPortDesc {
     const char *name;   /* NUL-terminated */

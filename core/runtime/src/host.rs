@@ -6,12 +6,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use trocar_msg::{Message, Metrics};
+use trocar_kinematics::SerialChain;
+use trocar_msg::{Event, EventKind, JointCommand, JointState, Message, Metrics, SafetyCommand};
 use trocar_plugin_api::raw;
 
 use crate::bus::{Bus, Ports};
 use crate::ffi::{PluginInfo, PluginInstance, PluginLibrary};
-use crate::workspace::{ClockMode, Location, Workspace, instance_config};
+use crate::safety::{SafetyCounts, SafetyParams, State, Supervisor, Transition};
+use crate::workspace::{ClockMode, Location, SUPERVISOR, Workspace, instance_config};
 use crate::{Problem, Problems};
 
 /// The file name a plugin named `name` is looked up by:
@@ -110,6 +112,30 @@ pub struct Checked {
     pub inputs: Vec<BTreeMap<String, String>>,
     /// Robot name → number of joints.
     pub robots: BTreeMap<String, usize>,
+    /// Robot name → its effective safety parameters.
+    pub safety: BTreeMap<String, SafetyParams>,
+    /// The robots with a driver, each guarded by a supervisor.
+    pub guards: Vec<Guard>,
+}
+
+/// A driver's command input, guarded by its robot's supervisor.
+#[derive(Debug, Clone)]
+pub struct Guard {
+    /// The robot.
+    pub robot: String,
+    /// The driver instance (index in the workspace).
+    pub driver: usize,
+    /// The key the controller publishes the command on.
+    pub command_key: String,
+    /// The key the supervisor forwards checked commands on (the driver's
+    /// input is bound to it).
+    pub safe_key: String,
+    /// The driver's JointState output key.
+    pub state_key: String,
+    /// Keys watched for staleness: the command first, then the
+    /// controller's own inputs (except the robot's feedback).
+    pub sources: Vec<String>,
+    chain: SerialChain,
 }
 
 fn problem(ws: &Workspace, at: Location, message: String) -> Problem {
@@ -129,6 +155,8 @@ fn problem(ws: &Workspace, at: Location, message: String) -> Problem {
 pub fn check(ws: Workspace) -> Result<Checked, Problems> {
     let mut problems = Vec::new();
     let mut robots = BTreeMap::new();
+    let mut chains = BTreeMap::new();
+    let mut safety = BTreeMap::new();
     for r in &ws.robots {
         match trocar_kinematics::load_robot(&r.model, r.base_link.as_deref(), r.tip_link.as_deref())
         {
@@ -140,7 +168,22 @@ pub fn check(ws: Workspace) -> Result<Checked, Problems> {
                         format!("robot `{}`: initial_joints: {e}", r.name),
                     ));
                 }
+                match crate::safety::resolve(&r.safety, &chain) {
+                    Ok(p) => {
+                        safety.insert(r.name.clone(), p);
+                    }
+                    Err(list) => {
+                        for m in list {
+                            problems.push(problem(
+                                &ws,
+                                r.safety_at,
+                                format!("robot `{}`: {m}", r.name),
+                            ));
+                        }
+                    }
+                }
                 robots.insert(r.name.clone(), chain.dof());
+                chains.insert(r.name.clone(), chain);
             }
             Err(e) => problems.push(problem(&ws, r.at, format!("robot `{}`: {e}", r.name))),
         }
@@ -199,6 +242,63 @@ pub fn check(ws: Workspace) -> Result<Checked, Problems> {
     let index = |name: &str| ws.instances.iter().position(|i| i.name == name);
     let mut inputs: Vec<BTreeMap<String, String>> = vec![BTreeMap::new(); ws.instances.len()];
     for b in &ws.bindings {
+        if b.to.0 == SUPERVISOR {
+            problems.push(problem(
+                &ws,
+                b.to_at,
+                format!("to = \"{}/{}\": the supervisor takes no bindings; it reads every SafetyCommand output and the key {} by itself", b.to.0, b.to.1, ws.key(SUPERVISOR, "command")),
+            ));
+            continue;
+        }
+        if b.from.0 == SUPERVISOR {
+            let Some(ti) = index(&b.to.0) else { continue };
+            let Some(from_type) = supervisor_output(&ws, &b.from.1) else {
+                let mut outs = vec!["events".to_string()];
+                for r in &ws.robots {
+                    outs.push(format!("{}_joint_command", r.name));
+                    outs.push(format!("{}_state", r.name));
+                }
+                problems.push(problem(
+                    &ws,
+                    b.from_at,
+                    format!(
+                        "from = \"{}/{}\": the supervisor has no output `{}` (outputs: {})",
+                        b.from.0,
+                        b.from.1,
+                        b.from.1,
+                        outs.join(", ")
+                    ),
+                ));
+                continue;
+            };
+            match port(ti, &b.to.1) {
+                Some(t) if t.input && (t.msg_type == raw::MSG_ANY || t.msg_type == from_type) => {
+                    inputs[ti].insert(b.to.1.clone(), ws.key(SUPERVISOR, &b.from.1));
+                }
+                Some(t) if t.input => problems.push(problem(
+                    &ws,
+                    b.to_at,
+                    format!(
+                        "type mismatch: supervisor/{} carries {} but {}/{} takes {}",
+                        b.from.1,
+                        trocar_msg::type_name(from_type),
+                        b.to.0,
+                        b.to.1,
+                        trocar_msg::type_name(t.msg_type)
+                    ),
+                )),
+                _ if libraries[ti].is_none() => {}
+                _ => problems.push(problem(
+                    &ws,
+                    b.to_at,
+                    format!(
+                        "to = \"{}/{}\": `{}` has no input `{}`",
+                        b.to.0, b.to.1, b.to.0, b.to.1
+                    ),
+                )),
+            }
+            continue;
+        }
         let (Some(fi), Some(ti)) = (index(&b.from.0), index(&b.to.0)) else {
             continue;
         };
@@ -309,6 +409,7 @@ pub fn check(ws: Workspace) -> Result<Checked, Problems> {
             }
         }
     }
+    let guards = guard_drivers(&ws, &libraries, &mut inputs, &chains, &mut problems);
     if !problems.is_empty() {
         return Err(Problems(problems));
     }
@@ -317,7 +418,140 @@ pub fn check(ws: Workspace) -> Result<Checked, Problems> {
         workspace: ws,
         inputs,
         robots,
+        safety,
+        guards,
     })
+}
+
+/// The message type of a supervisor output port, if it has one so named.
+fn supervisor_output(ws: &Workspace, port: &str) -> Option<u8> {
+    if port == "events" {
+        return Some(Event::TYPE_ID);
+    }
+    ws.robots.iter().find_map(|r| {
+        if port.strip_suffix("_joint_command") == Some(r.name.as_str()) {
+            Some(JointCommand::TYPE_ID)
+        } else if port.strip_suffix("_state") == Some(r.name.as_str()) {
+            Some(Metrics::TYPE_ID)
+        } else {
+            None
+        }
+    })
+}
+
+/// Puts a supervisor between every driver and its controller: each
+/// driver's JointCommand input is rebound to the supervisor's output for
+/// its robot.
+fn guard_drivers(
+    ws: &Workspace,
+    libraries: &[Option<Arc<PluginLibrary>>],
+    inputs: &mut [BTreeMap<String, String>],
+    chains: &BTreeMap<String, SerialChain>,
+    problems: &mut Vec<Problem>,
+) -> Vec<Guard> {
+    let mut guards: Vec<Guard> = Vec::new();
+    let owner = |key: &str| -> Option<usize> {
+        let rest = key.strip_prefix(&format!("trocar/{}/", ws.name))?;
+        let inst = rest.split('/').next()?;
+        ws.instances.iter().position(|i| i.name == inst)
+    };
+    for (i, inst) in ws.instances.iter().enumerate() {
+        let Some(lib) = &libraries[i] else { continue };
+        if trocar_plugin_api::Kind::from_raw(lib.info().kind)
+            != Some(trocar_plugin_api::Kind::Driver)
+        {
+            continue;
+        }
+        let Some(robot) = inst.robot.clone() else {
+            problems.push(problem(
+                ws,
+                inst.at,
+                format!("driver `{}` has no robot: add robot = \"...\" (its supervisor needs the robot's model and limits)", inst.name),
+            ));
+            continue;
+        };
+        let Some(chain) = chains.get(&robot) else {
+            continue;
+        };
+        let state_key = lib
+            .info()
+            .ports
+            .iter()
+            .find(|p| !p.input && p.msg_type == JointState::TYPE_ID)
+            .map(|p| ws.key(&inst.name, &p.name));
+        let cmd_ports: Vec<String> = lib
+            .info()
+            .ports
+            .iter()
+            .filter(|p| p.input && p.msg_type == JointCommand::TYPE_ID)
+            .map(|p| p.name.clone())
+            .collect();
+        for port in cmd_ports {
+            let Some(command_key) = inputs[i].get(&port).cloned() else {
+                continue;
+            };
+            if let Some(g) = guards.iter().find(|g| g.robot == robot) {
+                problems.push(problem(
+                    ws,
+                    inst.robot_at,
+                    format!(
+                        "robot `{robot}` has a second commanded driver input ({}/{port}; the first is `{}`): one driver per robot",
+                        inst.name, ws.instances[g.driver].name
+                    ),
+                ));
+                continue;
+            }
+            let Some(state_key) = state_key.clone() else {
+                problems.push(problem(
+                    ws,
+                    inst.plugin_at,
+                    format!(
+                        "driver `{}` publishes no JointState: its supervisor cannot watch it",
+                        inst.name
+                    ),
+                ));
+                continue;
+            };
+            if owner(&command_key).is_none() {
+                problems.push(problem(
+                    ws,
+                    inst.at,
+                    format!("{}/{port} is bound to {command_key}; bind it to a controller's output (the supervisor goes in between by itself)", inst.name),
+                ));
+                continue;
+            }
+            let mut sources = vec![command_key.clone()];
+            if let Some(c) = owner(&command_key)
+                && let Some(clib) = &libraries[c]
+            {
+                for p in clib
+                    .info()
+                    .ports
+                    .iter()
+                    .filter(|p| p.input && p.msg_type != raw::MSG_ANY)
+                {
+                    if let Some(k) = inputs[c].get(&p.name)
+                        && owner(k) != Some(i)
+                        && !sources.contains(k)
+                    {
+                        sources.push(k.clone());
+                    }
+                }
+            }
+            let safe_key = ws.key(SUPERVISOR, &format!("{robot}_joint_command"));
+            inputs[i].insert(port.clone(), safe_key.clone());
+            guards.push(Guard {
+                robot: robot.clone(),
+                driver: i,
+                command_key,
+                safe_key,
+                state_key,
+                sources,
+                chain: chain.clone(),
+            });
+        }
+    }
+    guards
 }
 
 /// How to run.
@@ -392,6 +626,99 @@ pub struct RunReport {
     pub recorded: Vec<(String, u64, Vec<u8>)>,
     /// The run directory.
     pub run_dir: PathBuf,
+    /// Per guarded robot: what its supervisor did.
+    pub safety: Vec<SafetySummary>,
+}
+
+/// What one robot's supervisor did in a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetySummary {
+    /// The robot.
+    pub robot: String,
+    /// The state at the end.
+    pub state: State,
+    /// Its counters.
+    pub counts: SafetyCounts,
+    /// Every transition, in order.
+    pub transitions: Vec<Transition>,
+}
+
+/// A supervisor at work: its bus slots and what it has seen.
+#[derive(Debug)]
+struct Guarded {
+    sup: Supervisor,
+    driver: usize,
+    command: (usize, u64),
+    state: (usize, u64),
+    /// Upstream sources after the command (supervisor source 1, 2, …).
+    upstream: Vec<(usize, u64)>,
+    out: usize,
+    metrics: usize,
+    /// SafetyCommand slots and Event slots (for e-stops), with the last
+    /// sequence number seen.
+    orders: Vec<(usize, u64)>,
+    events: Vec<(usize, u64)>,
+    transitions: Vec<Transition>,
+}
+
+fn fresh(bus: &Bus, slot: &mut (usize, u64)) -> Option<Vec<u8>> {
+    let (bytes, seq) = bus.latest(slot.0);
+    (seq > slot.1).then(|| {
+        slot.1 = seq;
+        bytes.to_vec()
+    })
+}
+
+impl Guarded {
+    /// Runs the supervisor before its driver steps; returns the events to
+    /// publish.
+    fn run(&mut self, bus: &mut Bus, now: u64) -> Vec<Transition> {
+        for i in 0..self.orders.len() {
+            if let Some(b) = fresh(bus, &mut self.orders[i])
+                && let Ok(c) = SafetyCommand::decode(&b)
+            {
+                self.sup.command(now, &c);
+            }
+        }
+        for i in 0..self.events.len() {
+            if let Some(b) = fresh(bus, &mut self.events[i])
+                && let Ok(e) = Event::decode(&b)
+                && e.kind == EventKind::EStop
+            {
+                self.sup.estop(now, &e.source);
+            }
+        }
+        for i in 0..self.upstream.len() {
+            if fresh(bus, &mut self.upstream[i]).is_some() {
+                self.sup.saw(i + 1, now);
+            }
+        }
+        let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(&b).ok());
+        let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(&b).ok());
+        if let Some(out) = self.sup.cycle(now, state.as_ref(), command.as_ref()) {
+            bus.publish(self.out, &out.encode());
+        }
+        let c = self.sup.counts();
+        #[allow(clippy::cast_precision_loss)]
+        let m = Metrics {
+            time_ns: now,
+            values: vec![
+                ("state".into(), f64::from(self.sup.state().code())),
+                ("forwarded".into(), c.forwarded as f64),
+                ("scaled".into(), c.scaled as f64),
+                ("refused".into(), c.refused as f64),
+                ("dropped".into(), c.dropped as f64),
+                (
+                    "tracking_error_m".into(),
+                    self.sup.tracking_error().unwrap_or(0.0),
+                ),
+            ],
+        };
+        bus.publish(self.metrics, &m.encode());
+        let t = self.sup.take_transitions();
+        self.transitions.extend(t.iter().cloned());
+        t
+    }
 }
 
 /// Progress of a run, for the terminal.
@@ -401,6 +728,16 @@ pub struct Progress {
     pub cycle: u64,
     /// Cycles in all.
     pub total: u64,
+}
+
+fn event_name(k: EventKind) -> &'static str {
+    match k {
+        EventKind::Info => "info",
+        EventKind::Hold => "hold",
+        EventKind::Fault => "fault",
+        EventKind::Watchdog => "watchdog",
+        EventKind::EStop => "estop",
+    }
 }
 
 /// Messages to publish for a replayed instance: `(time ns, bus slot, bytes)`.
@@ -416,6 +753,8 @@ pub struct Prepared {
     outputs: Vec<BTreeMap<String, usize>>,
     metrics_keys: Vec<(String, usize)>,
     run_dir: PathBuf,
+    guards: Vec<Guarded>,
+    events_slot: usize,
 }
 
 /// Creates every instance of a checked workspace (in order), writing the
@@ -473,6 +812,42 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
             }
         }
     }
+    // Every SafetyCommand and Event output, and the outside command key.
+    let mut orders = vec![bus.slot(&ws.key(SUPERVISOR, "command"))];
+    let mut events = Vec::new();
+    for (inst, lib) in ws.instances.iter().zip(&checked.libraries) {
+        for p in lib.info().ports.iter().filter(|p| !p.input) {
+            if p.msg_type == SafetyCommand::TYPE_ID {
+                orders.push(bus.slot(&ws.key(&inst.name, &p.name)));
+            } else if p.msg_type == Event::TYPE_ID {
+                events.push(bus.slot(&ws.key(&inst.name, &p.name)));
+            }
+        }
+    }
+    let events_slot = bus.slot(&ws.key(SUPERVISOR, "events"));
+    let period = 1.0 / ws.rate_hz;
+    let mut guards = Vec::new();
+    for g in checked.guards {
+        let Some(params) = checked.safety.get(&g.robot).cloned() else {
+            continue;
+        };
+        let sup = Supervisor::new(&g.robot, g.chain, params, period, g.sources.clone());
+        let metrics_key = ws.key(SUPERVISOR, &format!("{}_state", g.robot));
+        let metrics = bus.slot(&metrics_key);
+        metrics_keys.push((metrics_key, metrics));
+        guards.push(Guarded {
+            sup,
+            driver: g.driver,
+            command: (bus.slot(&g.command_key), 0),
+            state: (bus.slot(&g.state_key), 0),
+            upstream: g.sources[1..].iter().map(|k| (bus.slot(k), 0)).collect(),
+            out: bus.slot(&g.safe_key),
+            metrics,
+            orders: orders.iter().map(|o| (*o, 0)).collect(),
+            events: events.iter().map(|o| (*o, 0)).collect(),
+            transitions: Vec::new(),
+        });
+    }
     Ok(Prepared {
         workspace: ws,
         bus,
@@ -480,6 +855,8 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
         outputs,
         metrics_keys,
         run_dir: run_dir.to_path_buf(),
+        guards,
+        events_slot,
     })
 }
 
@@ -551,6 +928,26 @@ impl Prepared {
                     }
                     continue;
                 }
+                for g in self.guards.iter_mut().filter(|g| g.driver == k) {
+                    for t in g.run(&mut self.bus, now) {
+                        #[allow(clippy::cast_precision_loss)]
+                        let ts = now as f64 * 1e-9;
+                        let text = format!("{} → {}: {}", t.from.name(), t.to.name(), t.reason);
+                        events.push_str(&format!(
+                            "{ts},{SUPERVISOR}/{},{},\"{}\"\n",
+                            t.robot,
+                            event_name(t.kind),
+                            text.replace('"', "'")
+                        ));
+                        let e = Event {
+                            time_ns: now,
+                            kind: t.kind,
+                            source: format!("{SUPERVISOR}/{}", t.robot),
+                            text,
+                        };
+                        self.bus.publish(self.events_slot, &e.encode());
+                    }
+                }
                 if faulted[k] {
                     continue;
                 }
@@ -618,6 +1015,16 @@ impl Prepared {
                 report.rejected.push((name.clone(), r));
             }
         }
+        report.safety = self
+            .guards
+            .iter()
+            .map(|g| SafetySummary {
+                robot: g.sup.robot().to_string(),
+                state: g.sup.state(),
+                counts: g.sup.counts(),
+                transitions: g.transitions.clone(),
+            })
+            .collect();
         let _ = std::fs::write(self.run_dir.join("events.csv"), events);
         // Instances are destroyed here, in order, each exactly once.
         drop(self.instances);

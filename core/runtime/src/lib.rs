@@ -7,6 +7,7 @@ pub mod bus;
 )]
 mod ffi;
 mod host;
+pub mod safety;
 pub mod workspace;
 
 use std::fmt;
@@ -14,8 +15,8 @@ use std::path::PathBuf;
 
 pub use ffi::{LoadError, PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use host::{
-    Checked, InstanceFault, Prepared, Progress, RunOptions, RunReport, check, discover,
-    find_plugin, plugin_file_name, plugin_search_path, prepare,
+    Checked, Guard, InstanceFault, Prepared, Progress, RunOptions, RunReport, SafetySummary, check,
+    discover, find_plugin, plugin_file_name, plugin_search_path, prepare,
 };
 pub use workspace::{ClockMode, Location, Workspace};
 

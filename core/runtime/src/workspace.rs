@@ -40,6 +40,46 @@ struct RobotSpec {
     initial_joints: Spanned<Vec<f64>>,
     base: Option<toml::Table>,
     trocar: Option<toml::Table>,
+    safety: Option<Spanned<SafetySpec>>,
+}
+
+/// The RCM setting as written: `"start"`, `"off"` or `[x, y, z]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum RcmSpec {
+    /// `"start"` or `"off"`.
+    Word(String),
+    /// A point in the robot's base frame, m.
+    Point([f64; 3]),
+}
+
+/// A robot's `[robots.safety]` table as written (see `docs/safety.md`);
+/// every field is optional and has a safe default.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetySpec {
+    /// Lowest joint positions (default: the model's).
+    pub lower: Option<Vec<f64>>,
+    /// Highest joint positions (default: the model's).
+    pub upper: Option<Vec<f64>>,
+    /// Largest joint speeds (default: the model's).
+    pub velocity: Option<Vec<f64>>,
+    /// Largest joint accelerations (default: none).
+    pub acceleration: Option<Vec<f64>>,
+    /// Stale-command period, ms.
+    pub stale_command_ms: Option<f64>,
+    /// Driver timeout, ms.
+    pub driver_timeout_ms: Option<f64>,
+    /// Where the RCM is.
+    pub rcm: Option<RcmSpec>,
+    /// RCM bound, mm.
+    pub rcm_bound_mm: Option<f64>,
+    /// Tracking-error bound, mm.
+    pub tracking_bound_mm: Option<f64>,
+    /// Singularity threshold (σ_min of the twist Jacobian; 0 is off).
+    pub singularity_sigma_min: Option<f64>,
+    /// `"auto"` or `"command"`.
+    pub engage: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -76,6 +116,11 @@ struct WorkspaceSpec {
     bindings: Vec<Spanned<BindingSpec>>,
 }
 
+/// The reserved instance name of the safety supervisor's ports
+/// (`supervisor/events`, `supervisor/<robot>_joint_command`,
+/// `supervisor/command`).
+pub const SUPERVISOR: &str = "supervisor";
+
 /// A place in the workspace file, for messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Location {
@@ -102,6 +147,10 @@ pub struct Robot {
     pub base: Option<toml::Table>,
     /// Its trocar (passed to plugins as is).
     pub trocar: Option<toml::Table>,
+    /// Its safety table as written (defaults filled in by [`crate::check`]).
+    pub safety: SafetySpec,
+    /// Where the safety table is (or the robot, without one).
+    pub safety_at: Location,
     /// Where it is declared.
     pub at: Location,
 }
@@ -268,6 +317,15 @@ impl Workspace {
                 initial_joints: rs.initial_joints.get_ref().clone(),
                 base: rs.base.clone(),
                 trocar: rs.trocar.clone(),
+                safety: rs
+                    .safety
+                    .as_ref()
+                    .map(|t| t.get_ref().clone())
+                    .unwrap_or_default(),
+                safety_at: rs
+                    .safety
+                    .as_ref()
+                    .map_or_else(|| at(r.span()), |t| at(t.span())),
                 at: at(r.span()),
             });
         }
@@ -276,7 +334,12 @@ impl Workspace {
         for i in &spec.instances {
             let is = i.get_ref();
             let iname = is.name.get_ref().clone();
-            if !valid_name(&iname) {
+            if iname == SUPERVISOR {
+                problems.push(problem(
+                    is.name.span(),
+                    format!("instance name `{SUPERVISOR}` is reserved for the safety supervisor's keys; choose another"),
+                ));
+            } else if !valid_name(&iname) {
                 problems.push(problem(
                     is.name.span(),
                     format!("instance name `{iname}`: letters, digits, `_`, `-` only (it becomes part of its keys)"),
@@ -327,7 +390,7 @@ impl Workspace {
             for (end, field, what) in ends {
                 match split_endpoint(end.get_ref()) {
                     Some(e) => {
-                        if !instances.iter().any(|i| i.name == e.0) {
+                        if e.0 != SUPERVISOR && !instances.iter().any(|i| i.name == e.0) {
                             problems.push(problem(
                                 end.span(),
                                 format!(

@@ -6,10 +6,17 @@
 //! the same `keys`. Before the first key the command is 0. A key with
 //! `ramp = true` is reached linearly from the previous key; otherwise the
 //! command jumps to it at its time. Output `camera_command` every cycle.
+//!
+//! For safety tests and demos: `silent = [{ from = 2.0, to = 3.0 }, …]`
+//! makes the script publish nothing in those intervals (a stalled or lost
+//! input device), and `orders = [{ t = 4.0, action = "engage", robot =
+//! "camera_arm" }, …]` publishes safety-supervisor orders (`engage`,
+//! `hold`, `reset`, `estop`; `robot` empty or left out: every robot) on the
+//! output `safety_command`, each once, at the first cycle at or after `t`.
 
 use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
-use trocar_plugin_api::msg::CameraCommandMsg;
+use trocar_plugin_api::msg::{CameraCommandMsg, SafetyAction, SafetyCommand};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 /// One keyframe.
@@ -25,11 +32,38 @@ pub struct Key {
     pub ramp: bool,
 }
 
+/// An interval without publications, s.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Silent {
+    /// Start (inclusive).
+    pub from: f64,
+    /// End (exclusive).
+    pub to: f64,
+}
+
+/// A safety order at a time.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Order {
+    /// Time, s.
+    pub t: f64,
+    /// `engage`, `hold`, `reset` or `estop`.
+    pub action: String,
+    /// The robot (empty: every robot).
+    #[serde(default)]
+    pub robot: String,
+}
+
 #[derive(Debug, Deserialize)]
 struct Config {
     run: RunConfig,
     keys: Option<Vec<Key>>,
     script: Option<String>,
+    #[serde(default)]
+    silent: Vec<Silent>,
+    #[serde(default)]
+    orders: Vec<Order>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -42,6 +76,10 @@ struct ScriptFile {
 #[derive(Debug)]
 pub struct Script {
     keys: Vec<Key>,
+    silent: Vec<Silent>,
+    orders: Vec<(f64, SafetyAction, String)>,
+    next_order: usize,
+    name: String,
 }
 
 impl Script {
@@ -62,7 +100,49 @@ impl Script {
                 ));
             }
         }
-        Ok(Self { keys })
+        Ok(Self {
+            keys,
+            silent: Vec::new(),
+            orders: Vec::new(),
+            next_order: 0,
+            name: String::new(),
+        })
+    }
+
+    /// Adds silent intervals and safety orders (checked: finite, ordered).
+    ///
+    /// # Errors
+    /// A reason naming the entry at fault.
+    pub fn with_safety(mut self, silent: Vec<Silent>, orders: Vec<Order>) -> Result<Self, String> {
+        for (i, s) in silent.iter().enumerate() {
+            if !(s.from.is_finite() && s.to.is_finite() && s.from < s.to) {
+                return Err(format!("silent[{i}]: need finite from < to"));
+            }
+        }
+        let mut out = Vec::new();
+        for (i, o) in orders.iter().enumerate() {
+            let Some(a) = SafetyAction::from_name(&o.action) else {
+                return Err(format!(
+                    "orders[{i}]: action `{}`: write engage, hold, reset or estop",
+                    o.action
+                ));
+            };
+            if !o.t.is_finite() || out.last().is_some_and(|(t, _, _)| *t > o.t) {
+                return Err(format!(
+                    "orders[{i}]: t must be finite and not before the previous order"
+                ));
+            }
+            out.push((o.t, a, o.robot.clone()));
+        }
+        self.silent = silent;
+        self.orders = out;
+        Ok(self)
+    }
+
+    /// Whether the script is silent at `t`.
+    #[must_use]
+    pub fn silent_at(&self, t: f64) -> bool {
+        self.silent.iter().any(|s| s.from <= t && t < s.to)
     }
 
     /// The command at time `t`.
@@ -98,13 +178,36 @@ impl Plugin for Script {
             (Some(_), Some(_)) => return Err("give either `keys` or `script`, not both".into()),
             (None, None) => return Err("no commands: add `keys = [{ t = 0.0, u = [0, 0, 0, 0] }]` or `script = \"file.toml\"`".into()),
         };
-        Self::new(keys)
+        let mut s = Self::new(keys)?.with_safety(c.silent, c.orders)?;
+        s.name = c.run.instance;
+        Ok(s)
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
         let now = ctx.now_ns();
         #[allow(clippy::cast_precision_loss)]
-        let u = self.at(now as f64 * 1e-9);
+        let t = now as f64 * 1e-9;
+        if let Some((_, action, robot)) = self
+            .orders
+            .get(self.next_order)
+            .filter(|(at, _, _)| *at <= t + 1e-12)
+            .cloned()
+        {
+            self.next_order += 1;
+            ctx.write(
+                1,
+                &SafetyCommand {
+                    time_ns: now,
+                    action,
+                    robot,
+                    source: self.name.clone(),
+                },
+            )?;
+        }
+        if self.silent_at(t) {
+            return Ok(());
+        }
+        let u = self.at(t);
         ctx.write(0, &CameraCommandMsg::from_u(now, u, 0))
     }
 }
@@ -113,7 +216,10 @@ export_plugin! {
     plugin: Script,
     name: "input-script",
     kind: Input,
-    ports: [output "camera_command": CameraCommandMsg],
+    ports: [
+        output "camera_command": CameraCommandMsg,
+        output "safety_command": SafetyCommand,
+    ],
 }
 
 #[cfg(test)]

@@ -18,6 +18,7 @@ use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
 use trocar_plugin_api::msg::{
     self, CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
+    SafetyCommand,
 };
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
@@ -208,6 +209,18 @@ fn csv(bytes: &[u8], header: Option<&mut Line>, row: &mut Line) -> Result<(), St
             row.text(&(m.kind as u8).to_string());
             row.text(&m.source);
             row.text(&format!("\"{}\"", m.text.replace('"', "'")));
+        }
+        SafetyCommand::TYPE_ID => {
+            let m = SafetyCommand::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["action", "robot", "source"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.text(m.action.name());
+            row.text(&m.robot);
+            row.text(&format!("\"{}\"", m.source.replace('"', "'")));
         }
         other => return Err(format!("unknown message type {other}")),
     }

@@ -1,0 +1,964 @@
+//! The safety supervisor: one per robot, between the controller and the
+//! driver (see `docs/safety.md`).
+//!
+//! It is plain code the host runs right before each driver step, not a
+//! plugin a workspace could leave out. Per robot it keeps a state machine
+//!
+//! ```text
+//! IDLE ──state──▶ READY ──engage──▶ ENGAGED ──stale / refused step / hold──▶ HOLD
+//!                   ▲                  ▲                                       │
+//!                   │                  └──────────────── engage ───────────────┘
+//!                   └──── reset (refused while the cause persists) ──── FAULT ◀── tracking error,
+//!                                                                              driver silent, e-stop
+//! ```
+//!
+//! and forwards a controller's command only in ENGAGED and only after it
+//! passed every check: finite values of the right length, velocity (and
+//! acceleration) limits by scaling the whole step, joint position limits,
+//! the RCM deviation bound and the singularity halt of the *commanded*
+//! configuration — so a bad step is refused before it reaches the driver.
+//! In HOLD and FAULT it sends a standing command; in IDLE and READY it sends
+//! nothing. Every transition is a [`Transition`] with its reason.
+
+use nalgebra::DMatrix;
+use trocar_control::rcm::rcm_error;
+use trocar_kinematics::{Matrix6xX, SerialChain};
+use trocar_msg::{CommandMode, EventKind, JointCommand, JointState, SafetyAction, SafetyCommand};
+
+/// Where the robot's remote center of motion is, for the RCM bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RcmSetting {
+    /// No RCM check (an arm that holds nothing through a trocar).
+    Off,
+    /// The effector origin at the first joint state (what the RCM
+    /// controllers take as `x_rcm`).
+    Start,
+    /// A fixed point in the robot's base frame, m.
+    Point([f64; 3]),
+}
+
+/// How the first engage happens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EngageMode {
+    /// The first fresh command engages (simulations, scripted runs). Every
+    /// later engage (after a hold or a reset) still needs a command.
+    Auto,
+    /// Only an explicit [`SafetyAction::Engage`] engages.
+    Command,
+}
+
+/// A robot's safety parameters, resolved (defaults filled in, limits
+/// taken from the model where the workspace gives none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyParams {
+    /// Lowest joint positions.
+    pub lower: Vec<f64>,
+    /// Highest joint positions.
+    pub upper: Vec<f64>,
+    /// Largest joint speeds (> 0).
+    pub velocity: Vec<f64>,
+    /// Largest joint accelerations, when configured.
+    pub acceleration: Option<Vec<f64>>,
+    /// No fresh command (or controller input) for this long → HOLD, s.
+    pub stale_command_s: f64,
+    /// No joint state for this long → FAULT, s.
+    pub driver_timeout_s: f64,
+    /// The RCM.
+    pub rcm: RcmSetting,
+    /// Largest predicted RCM error of a sent step, m.
+    pub rcm_bound_m: f64,
+    /// Largest distance between the measured and the commanded effector, m.
+    pub tracking_bound_m: f64,
+    /// Smallest singular value of the commanded configuration's twist
+    /// Jacobian; below it (and getting smaller) the step is refused.
+    pub singularity_sigma_min: f64,
+    /// How the first engage happens.
+    pub engage: EngageMode,
+}
+
+/// Default stale-command period, ms.
+pub const DEFAULT_STALE_COMMAND_MS: f64 = 50.0;
+/// Default driver timeout, ms.
+pub const DEFAULT_DRIVER_TIMEOUT_MS: f64 = 100.0;
+/// Default RCM bound, m.
+pub const DEFAULT_RCM_BOUND_M: f64 = 0.002;
+/// Default tracking-error bound, m.
+pub const DEFAULT_TRACKING_BOUND_M: f64 = 0.02;
+/// Default singularity threshold (σ_min of the twist Jacobian).
+pub const DEFAULT_SINGULARITY_SIGMA_MIN: f64 = 1e-3;
+
+/// The supervisor's state of one robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum State {
+    /// No joint state from the driver yet.
+    Idle,
+    /// The driver reports; nothing is forwarded until engaged.
+    Ready,
+    /// Checked commands are forwarded.
+    Engaged,
+    /// Standing still; an explicit engage resumes.
+    Hold,
+    /// Latched; only an explicit reset leaves it.
+    Fault,
+}
+
+impl State {
+    /// The state's name, upper case as in the docs.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Idle => "IDLE",
+            Self::Ready => "READY",
+            Self::Engaged => "ENGAGED",
+            Self::Hold => "HOLD",
+            Self::Fault => "FAULT",
+        }
+    }
+
+    /// A number for plots and metrics (0 IDLE … 4 FAULT).
+    #[must_use]
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+}
+
+/// One state change, with its reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    /// Run time, ns.
+    pub time_ns: u64,
+    /// The robot.
+    pub robot: String,
+    /// Before.
+    pub from: State,
+    /// After (equal to `from` for a refused request, reported as info).
+    pub to: State,
+    /// The event kind it is published as.
+    pub kind: EventKind,
+    /// Why.
+    pub reason: String,
+}
+
+/// What latched a fault, so that a reset can tell whether it persists.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cause {
+    Tracking,
+    DriverSilent,
+    EStop,
+    Operator,
+}
+
+/// Counters of one robot's supervisor.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SafetyCounts {
+    /// Commands forwarded to the driver.
+    pub forwarded: u64,
+    /// Commands scaled down to the velocity or acceleration limits.
+    pub scaled: u64,
+    /// Steps refused (limits, RCM, singularity), each putting the robot on hold.
+    pub refused: u64,
+    /// Messages dropped as malformed (wrong length, NaN, wrong mode).
+    pub dropped: u64,
+    /// Standing commands sent in HOLD or FAULT.
+    pub holds_sent: u64,
+}
+
+/// The supervisor of one robot.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    robot: String,
+    chain: SerialChain,
+    params: SafetyParams,
+    period_s: f64,
+    stale_ns: u64,
+    driver_ns: u64,
+    state: State,
+    cause: Option<Cause>,
+    engaged_once: bool,
+    start_ns: Option<u64>,
+    measured: Option<Vec<f64>>,
+    last_state_ns: Option<u64>,
+    /// The position the robot is commanded to (integrated for velocity
+    /// commands): the reference of the velocity limit and tracking check.
+    target: Option<Vec<f64>>,
+    /// The velocity of the last forwarded step.
+    last_velocity: Vec<f64>,
+    mode: CommandMode,
+    p_rcm: Option<[f64; 3]>,
+    /// Upstream sources watched for staleness: name and last fresh time.
+    sources: Vec<(String, Option<u64>)>,
+    counts: SafetyCounts,
+    transitions: Vec<Transition>,
+    w: Matrix6xX,
+}
+
+/// The largest factor `s` in [0, 1] by which a step `dq` can be scaled so
+/// that no joint exceeds its speed and — given the previous velocity `prev`
+/// — its acceleration. With an acceleration limit no factor may exist (the
+/// previous velocity cannot be left that fast even by standing still): the
+/// speed-limited factor is then returned and the caller's acceleration
+/// check refuses the step.
+fn limit_factor(
+    dq: &[f64],
+    period: f64,
+    velocity: &[f64],
+    prev: &[f64],
+    acceleration: Option<&[f64]>,
+) -> f64 {
+    let mut hi: f64 = 1.0;
+    for (d, v) in dq.iter().zip(velocity) {
+        let max = v * period;
+        if d.abs() > max {
+            hi = hi.min(max / d.abs());
+        }
+    }
+    let Some(acc) = acceleration else {
+        return hi;
+    };
+    // |s·v_i − p_i| ≤ a_i·T for every joint: an interval of s per joint.
+    let mut lo: f64 = 0.0;
+    let mut top = hi;
+    for ((d, p), a) in dq.iter().zip(prev).zip(acc) {
+        let v = d / period;
+        let band = a * period;
+        if v == 0.0 {
+            if p.abs() > band {
+                return hi;
+            }
+            continue;
+        }
+        let (x, y) = ((p - band) / v, (p + band) / v);
+        lo = lo.max(x.min(y));
+        top = top.min(x.max(y));
+    }
+    if lo <= top { top } else { hi }
+}
+
+impl Supervisor {
+    /// A supervisor for `robot` (model `chain`), at a control period of
+    /// `period_s`, watching the upstream `sources` (names) for staleness.
+    ///
+    /// Periods shorter than two control cycles are raised to two cycles: a
+    /// message published every cycle is then never stale, whatever the order
+    /// the instances step in.
+    #[must_use]
+    pub fn new(
+        robot: &str,
+        chain: SerialChain,
+        params: SafetyParams,
+        period_s: f64,
+        sources: Vec<String>,
+    ) -> Self {
+        let n = chain.dof();
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let ns = |s: f64| (s.max(2.0 * period_s) * 1e9).round() as u64;
+        Self {
+            robot: robot.to_string(),
+            stale_ns: ns(params.stale_command_s),
+            driver_ns: ns(params.driver_timeout_s),
+            p_rcm: match params.rcm {
+                RcmSetting::Point(p) => Some(p),
+                _ => None,
+            },
+            chain,
+            params,
+            period_s,
+            state: State::Idle,
+            cause: None,
+            engaged_once: false,
+            start_ns: None,
+            measured: None,
+            last_state_ns: None,
+            target: None,
+            last_velocity: vec![0.0; n],
+            mode: CommandMode::Position,
+            sources: sources.into_iter().map(|s| (s, None)).collect(),
+            counts: SafetyCounts::default(),
+            transitions: Vec::new(),
+            w: Matrix6xX::zeros(n),
+        }
+    }
+
+    /// The robot's name.
+    #[must_use]
+    pub fn robot(&self) -> &str {
+        &self.robot
+    }
+
+    /// The current state.
+    #[must_use]
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &SafetyParams {
+        &self.params
+    }
+
+    /// The counters.
+    #[must_use]
+    pub fn counts(&self) -> SafetyCounts {
+        self.counts
+    }
+
+    /// The effective stale-command period, s (at least two cycles).
+    #[must_use]
+    #[allow(clippy::cast_precision_loss)]
+    pub fn stale_period_s(&self) -> f64 {
+        self.stale_ns as f64 * 1e-9
+    }
+
+    /// The RCM point in use, once known.
+    #[must_use]
+    pub fn rcm_point(&self) -> Option<[f64; 3]> {
+        self.p_rcm
+    }
+
+    /// The transitions since the last call.
+    pub fn take_transitions(&mut self) -> Vec<Transition> {
+        std::mem::take(&mut self.transitions)
+    }
+
+    fn go(&mut self, now: u64, to: State, kind: EventKind, reason: String) {
+        let from = self.state;
+        self.state = to;
+        self.transitions.push(Transition {
+            time_ns: now,
+            robot: self.robot.clone(),
+            from,
+            to,
+            kind,
+            reason,
+        });
+    }
+
+    fn refuse_request(&mut self, now: u64, reason: String) {
+        let s = self.state;
+        self.go(now, s, EventKind::Info, reason);
+    }
+
+    fn hold(&mut self, now: u64, reason: String) {
+        if matches!(self.state, State::Engaged | State::Ready) {
+            self.go(now, State::Hold, EventKind::Hold, reason);
+        }
+    }
+
+    fn fault(&mut self, now: u64, cause: Cause, kind: EventKind, reason: String) {
+        if self.state == State::Fault {
+            return;
+        }
+        self.cause = Some(cause);
+        // Stand still. After a tracking error that means where the robot is
+        // measured (not back toward a command it could not follow);
+        // otherwise where it was last sent, which it has reached or is
+        // about to reach within one step.
+        if cause == Cause::Tracking
+            && let Some(m) = &self.measured
+        {
+            self.target = Some(m.clone());
+        }
+        self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
+        self.go(now, State::Fault, kind, reason);
+    }
+
+    /// A source named `name` published a fresh message at `now`.
+    pub fn saw(&mut self, source: usize, now: u64) {
+        if let Some(s) = self.sources.get_mut(source) {
+            s.1 = Some(now);
+        }
+    }
+
+    /// The effector tip distance between two configurations, m.
+    fn tip_distance(&self, a: &[f64], b: &[f64]) -> Option<f64> {
+        let pa = self.chain.fkm(a).ok()?.translation();
+        let pb = self.chain.fkm(b).ok()?.translation();
+        Some(((pa[0] - pb[0]).powi(2) + (pa[1] - pb[1]).powi(2) + (pa[2] - pb[2]).powi(2)).sqrt())
+    }
+
+    /// The current tracking error (measured vs commanded effector), m.
+    #[must_use]
+    pub fn tracking_error(&self) -> Option<f64> {
+        self.tip_distance(self.measured.as_deref()?, self.target.as_deref()?)
+    }
+
+    /// Handles an order (engage, hold, reset, e-stop) addressed to this
+    /// robot or to every robot.
+    pub fn command(&mut self, now: u64, cmd: &SafetyCommand) {
+        if !(cmd.robot.is_empty() || cmd.robot == self.robot) {
+            return;
+        }
+        let who = if cmd.source.is_empty() {
+            "(unnamed)"
+        } else {
+            cmd.source.as_str()
+        };
+        match cmd.action {
+            SafetyAction::EStop => self.estop(now, who),
+            SafetyAction::Hold => {
+                if matches!(self.state, State::Engaged | State::Ready) {
+                    self.hold(now, format!("hold ordered by {who}"));
+                }
+            }
+            SafetyAction::Engage => match self.state {
+                State::Ready | State::Hold => {
+                    if let Some(r) = self.stale_reason(now) {
+                        self.refuse_request(now, format!("engage by {who} refused: {r}"));
+                    } else {
+                        self.engage(now, format!("engaged by {who}"));
+                    }
+                }
+                State::Engaged => {}
+                State::Idle => self.refuse_request(
+                    now,
+                    format!("engage by {who} refused: no joint state from the driver yet"),
+                ),
+                State::Fault => self.refuse_request(
+                    now,
+                    format!("engage by {who} refused: in FAULT, reset first"),
+                ),
+            },
+            SafetyAction::Reset => {
+                if self.state != State::Fault {
+                    return;
+                }
+                if let Some(r) = self.fault_persists(now) {
+                    self.refuse_request(now, format!("reset by {who} refused: {r}"));
+                } else {
+                    self.cause = None;
+                    self.go(
+                        now,
+                        State::Ready,
+                        EventKind::Info,
+                        format!("reset by {who}"),
+                    );
+                }
+            }
+        }
+    }
+
+    /// Emergency stop from `who`.
+    pub fn estop(&mut self, now: u64, who: &str) {
+        self.fault(
+            now,
+            Cause::EStop,
+            EventKind::EStop,
+            format!("e-stop from {who}"),
+        );
+    }
+
+    /// Operator or system fault (e.g. a lost node) with a reason.
+    pub fn external_fault(&mut self, now: u64, reason: String) {
+        self.fault(now, Cause::Operator, EventKind::Fault, reason);
+    }
+
+    /// An outside hold (e.g. a lost node) with a reason.
+    pub fn external_hold(&mut self, now: u64, reason: String) {
+        self.hold(now, reason);
+    }
+
+    fn engage(&mut self, now: u64, reason: String) {
+        // Start from where the robot is: no jump toward an old target.
+        if let Some(m) = &self.measured {
+            self.target = Some(m.clone());
+        }
+        self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
+        self.engaged_once = true;
+        self.go(now, State::Engaged, EventKind::Info, reason);
+    }
+
+    fn fault_persists(&self, now: u64) -> Option<String> {
+        match self.cause? {
+            Cause::Tracking => match self.tracking_error() {
+                Some(e) if e > self.params.tracking_bound_m => Some(format!(
+                    "tracking error {:.1} mm still above the {:.1} mm bound",
+                    e * 1e3,
+                    self.params.tracking_bound_m * 1e3
+                )),
+                _ => None,
+            },
+            Cause::DriverSilent => self.driver_silent(now),
+            Cause::EStop | Cause::Operator => None,
+        }
+    }
+
+    #[allow(clippy::cast_precision_loss)]
+    fn driver_silent(&self, now: u64) -> Option<String> {
+        let since = self.last_state_ns.or(self.start_ns)?;
+        let age = now.saturating_sub(since);
+        (age > self.driver_ns).then(|| {
+            format!(
+                "no joint state from the driver for {:.0} ms (timeout {:.0} ms)",
+                age as f64 * 1e-6,
+                self.driver_ns as f64 * 1e-6
+            )
+        })
+    }
+
+    #[allow(clippy::cast_precision_loss)]
+    fn stale_reason(&self, now: u64) -> Option<String> {
+        let start = self.start_ns.unwrap_or(now);
+        for (name, t) in &self.sources {
+            let age = now.saturating_sub(t.unwrap_or(start));
+            if t.is_none() && now > start + self.stale_ns || age > self.stale_ns {
+                return Some(format!(
+                    "no fresh {name} for {:.0} ms (stale after {:.0} ms)",
+                    age as f64 * 1e-6,
+                    self.stale_ns as f64 * 1e-6
+                ));
+            }
+        }
+        None
+    }
+
+    fn valid_state(&self, s: &JointState) -> bool {
+        s.position.len() == self.chain.dof()
+            && s.velocity.len() == self.chain.dof()
+            && s.position.iter().chain(&s.velocity).all(|v| v.is_finite())
+    }
+
+    /// One cycle, right before the driver steps: takes the fresh joint
+    /// state and the fresh command (if any), and returns the command to send
+    /// to the driver (none in IDLE and READY).
+    pub fn cycle(
+        &mut self,
+        now: u64,
+        state: Option<&JointState>,
+        command: Option<&JointCommand>,
+    ) -> Option<JointCommand> {
+        let start = *self.start_ns.get_or_insert(now);
+        if let Some(s) = state {
+            if self.valid_state(s) {
+                self.on_state(now, s);
+            } else {
+                self.counts.dropped += 1;
+            }
+        }
+        if self.state != State::Idle
+            && self.state != State::Fault
+            && let Some(r) = self.driver_silent(now)
+        {
+            self.fault(now, Cause::DriverSilent, EventKind::Watchdog, r);
+        } else if self.state == State::Idle && now > start + self.driver_ns {
+            // Never heard of the driver.
+            #[allow(clippy::cast_precision_loss)]
+            let r = format!(
+                "the driver has sent no joint state in {:.0} ms",
+                (now - start) as f64 * 1e-6
+            );
+            self.fault(now, Cause::DriverSilent, EventKind::Watchdog, r);
+        }
+        let command = match command {
+            Some(c) if self.valid_command(c) => Some(c),
+            Some(_) => {
+                self.counts.dropped += 1;
+                None
+            }
+            None => None,
+        };
+        if command.is_some() {
+            // The controller's own output is source 0 by convention.
+            self.saw(0, now);
+        }
+        if self.state == State::Ready
+            && self.params.engage == EngageMode::Auto
+            && !self.engaged_once
+            && command.is_some()
+            && self.stale_reason(now).is_none()
+        {
+            self.engage(
+                now,
+                "engaged by the first command (engage = \"auto\")".into(),
+            );
+        }
+        if self.state == State::Engaged
+            && let Some(r) = self.stale_reason(now)
+        {
+            self.go(now, State::Hold, EventKind::Watchdog, r);
+        }
+        match self.state {
+            State::Idle | State::Ready => None,
+            State::Hold | State::Fault => Some(self.standing(now)),
+            State::Engaged => match command {
+                Some(c) => match self.check(c) {
+                    Ok(out) => {
+                        self.counts.forwarded += 1;
+                        Some(out)
+                    }
+                    Err(reason) => {
+                        self.counts.refused += 1;
+                        self.go(now, State::Hold, EventKind::Hold, reason);
+                        Some(self.standing(now))
+                    }
+                },
+                // Engaged and not stale, but nothing new this cycle: the
+                // driver keeps its last target (position) or stands
+                // (velocity commands act for one cycle).
+                None => None,
+            },
+        }
+    }
+
+    fn on_state(&mut self, now: u64, s: &JointState) {
+        self.last_state_ns = Some(now);
+        if self.p_rcm.is_none()
+            && self.params.rcm == RcmSetting::Start
+            && let Ok(x) = self.chain.fkm(&s.position)
+        {
+            self.p_rcm = Some(x.translation());
+        }
+        self.measured = Some(s.position.clone());
+        if self.target.is_none() {
+            self.target = Some(s.position.clone());
+        }
+        if self.state == State::Idle {
+            self.go(
+                now,
+                State::Ready,
+                EventKind::Info,
+                "the driver reports joint states".into(),
+            );
+            return;
+        }
+        if matches!(self.state, State::Engaged | State::Hold)
+            && let Some(e) = self.tracking_error()
+            && e > self.params.tracking_bound_m
+        {
+            self.fault(
+                now,
+                Cause::Tracking,
+                EventKind::Fault,
+                format!(
+                    "tracking error {:.1} mm above the {:.1} mm bound (measured vs commanded effector)",
+                    e * 1e3,
+                    self.params.tracking_bound_m * 1e3
+                ),
+            );
+        }
+    }
+
+    fn valid_command(&self, c: &JointCommand) -> bool {
+        c.values.len() == self.chain.dof() && c.values.iter().all(|v| v.is_finite())
+    }
+
+    /// The standing command of HOLD and FAULT.
+    fn standing(&mut self, now: u64) -> JointCommand {
+        self.counts.holds_sent += 1;
+        self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
+        match self.mode {
+            CommandMode::Position => JointCommand {
+                time_ns: now,
+                mode: CommandMode::Position,
+                values: self
+                    .target
+                    .clone()
+                    .or_else(|| self.measured.clone())
+                    .unwrap_or_else(|| vec![0.0; self.chain.dof()]),
+            },
+            CommandMode::Velocity => JointCommand {
+                time_ns: now,
+                mode: CommandMode::Velocity,
+                values: vec![0.0; self.chain.dof()],
+            },
+        }
+    }
+
+    fn sigma_min(&mut self, q: &[f64]) -> Option<f64> {
+        self.chain.twist_jacobian_into(q, &mut self.w).ok()?;
+        let m = DMatrix::from_column_slice(6, self.chain.dof(), self.w.as_slice());
+        m.singular_values().iter().copied().reduce(f64::min)
+    }
+
+    /// Checks (and scales) one command; the command to send, or why not.
+    fn check(&mut self, c: &JointCommand) -> Result<JointCommand, String> {
+        let Some(from) = self.target.clone() else {
+            return Err("no joint state yet".into());
+        };
+        let dq: Vec<f64> = match c.mode {
+            CommandMode::Position => c.values.iter().zip(&from).map(|(a, b)| a - b).collect(),
+            CommandMode::Velocity => c.values.iter().map(|v| v * self.period_s).collect(),
+        };
+        let s = limit_factor(
+            &dq,
+            self.period_s,
+            &self.params.velocity,
+            &self.last_velocity,
+            self.params.acceleration.as_deref(),
+        );
+        if s < 1.0 {
+            self.counts.scaled += 1;
+        }
+        let next: Vec<f64> = from.iter().zip(&dq).map(|(q, d)| q + s * d).collect();
+        let velocity: Vec<f64> = dq.iter().map(|d| s * d / self.period_s).collect();
+        if let Some(acc) = &self.params.acceleration {
+            for (i, ((v, p), a)) in velocity
+                .iter()
+                .zip(&self.last_velocity)
+                .zip(acc)
+                .enumerate()
+            {
+                if (v - p).abs() > a * self.period_s * (1.0 + 1e-9) {
+                    return Err(format!(
+                        "joint {} would need {:.3} /s² (limit {a})",
+                        i + 1,
+                        (v - p) / self.period_s
+                    ));
+                }
+            }
+        }
+        for (i, ((q, lo), hi)) in next
+            .iter()
+            .zip(&self.params.lower)
+            .zip(&self.params.upper)
+            .enumerate()
+        {
+            if q < lo || q > hi {
+                return Err(format!(
+                    "step refused: joint {} would go to {q:.4}, outside [{lo:.4}, {hi:.4}]",
+                    i + 1
+                ));
+            }
+        }
+        if let Some(p) = self.p_rcm
+            && self.params.rcm != RcmSetting::Off
+        {
+            let x = self.chain.fkm(&next).map_err(|e| e.to_string())?;
+            let e = rcm_error(&x, p);
+            if e > self.params.rcm_bound_m {
+                return Err(format!(
+                    "step refused: its RCM error would be {:.2} mm (bound {:.2} mm; an arm that holds nothing through a trocar sets [robots.safety] rcm = \"off\")",
+                    e * 1e3,
+                    self.params.rcm_bound_m * 1e3
+                ));
+            }
+        }
+        if self.params.singularity_sigma_min > 0.0 {
+            let now_s = self.sigma_min(&from).unwrap_or(0.0);
+            let next_s = self.sigma_min(&next).unwrap_or(0.0);
+            if next_s < self.params.singularity_sigma_min && next_s < now_s {
+                return Err(format!(
+                    "step refused: singular configuration ahead (σ_min {next_s:.2e} < {:.1e}); reconfigure the arm",
+                    self.params.singularity_sigma_min
+                ));
+            }
+        }
+        self.target = Some(next.clone());
+        self.last_velocity = velocity.clone();
+        self.mode = c.mode;
+        Ok(JointCommand {
+            time_ns: c.time_ns,
+            mode: c.mode,
+            values: match c.mode {
+                CommandMode::Position => next,
+                CommandMode::Velocity => velocity,
+            },
+        })
+    }
+}
+
+/// The effective parameters of a robot: its `[robots.safety]` table over
+/// the model's limits and the defaults.
+///
+/// # Errors
+/// What is missing or wrong, naming the field: a joint without a finite
+/// position or velocity limit (in the model or the table), a list of the
+/// wrong length, a bound that is not a positive number, an unknown word.
+pub fn resolve(
+    spec: &crate::workspace::SafetySpec,
+    chain: &SerialChain,
+) -> Result<SafetyParams, Vec<String>> {
+    let n = chain.dof();
+    let mut problems = Vec::new();
+    let joints = chain.joints();
+    let mut list = |name: &str, given: Option<&Vec<f64>>, model: &dyn Fn(usize) -> f64| {
+        let v: Vec<f64> = match given {
+            Some(v) if v.len() != n => {
+                problems.push(format!(
+                    "safety.{name}: {} values for a {n}-joint robot",
+                    v.len()
+                ));
+                return vec![0.0; n];
+            }
+            Some(v) => v.clone(),
+            None => (0..n).map(model).collect(),
+        };
+        for (i, x) in v.iter().enumerate() {
+            if !x.is_finite() {
+                problems.push(format!(
+                    "joint {} ({}) has no finite {name} limit: give one in the robot file or in [robots.safety] {name} = [...]; a robot without limits is refused",
+                    i + 1,
+                    joints[i].name
+                ));
+                break;
+            }
+        }
+        v
+    };
+    let lower = list("lower", spec.lower.as_ref(), &|i| joints[i].limits.lower);
+    let upper = list("upper", spec.upper.as_ref(), &|i| joints[i].limits.upper);
+    let velocity = list("velocity", spec.velocity.as_ref(), &|i| {
+        joints[i].limits.velocity
+    });
+    let acceleration = spec
+        .acceleration
+        .as_ref()
+        .map(|a| list("acceleration", Some(a), &|_| f64::INFINITY));
+    for (i, (lo, hi)) in lower.iter().zip(&upper).enumerate() {
+        if lo > hi {
+            problems.push(format!(
+                "joint {}: lower limit {lo} is above the upper limit {hi}",
+                i + 1
+            ));
+        }
+    }
+    for (name, v) in [
+        ("velocity", Some(&velocity)),
+        ("acceleration", acceleration.as_ref()),
+    ] {
+        if let Some(v) = v
+            && v.iter().any(|x| *x <= 0.0)
+        {
+            problems.push(format!("safety.{name}: every limit must be > 0"));
+        }
+    }
+    let mut positive = |name: &str, v: Option<f64>, default: f64, zero_ok: bool| -> f64 {
+        let x = v.unwrap_or(default);
+        if !(x.is_finite() && (x > 0.0 || zero_ok && x == 0.0)) {
+            problems.push(format!(
+                "safety.{name} = {x}: must be a {} number",
+                if zero_ok { "non-negative" } else { "positive" }
+            ));
+        }
+        x
+    };
+    let stale = positive(
+        "stale_command_ms",
+        spec.stale_command_ms,
+        DEFAULT_STALE_COMMAND_MS,
+        false,
+    );
+    let driver = positive(
+        "driver_timeout_ms",
+        spec.driver_timeout_ms,
+        DEFAULT_DRIVER_TIMEOUT_MS,
+        false,
+    );
+    let rcm_bound = positive(
+        "rcm_bound_mm",
+        spec.rcm_bound_mm,
+        DEFAULT_RCM_BOUND_M * 1e3,
+        false,
+    );
+    let tracking = positive(
+        "tracking_bound_mm",
+        spec.tracking_bound_mm,
+        DEFAULT_TRACKING_BOUND_M * 1e3,
+        false,
+    );
+    let sigma = positive(
+        "singularity_sigma_min",
+        spec.singularity_sigma_min,
+        DEFAULT_SINGULARITY_SIGMA_MIN,
+        true,
+    );
+    let rcm = match &spec.rcm {
+        None => RcmSetting::Start,
+        Some(crate::workspace::RcmSpec::Word(w)) if w == "start" => RcmSetting::Start,
+        Some(crate::workspace::RcmSpec::Word(w)) if w == "off" => RcmSetting::Off,
+        Some(crate::workspace::RcmSpec::Word(w)) => {
+            problems.push(format!(
+                "safety.rcm = \"{w}\": write \"start\", \"off\" or [x, y, z] (m, base frame)"
+            ));
+            RcmSetting::Off
+        }
+        Some(crate::workspace::RcmSpec::Point(p)) => {
+            if p.iter().all(|v| v.is_finite()) {
+                RcmSetting::Point(*p)
+            } else {
+                problems.push("safety.rcm: the point must be finite".into());
+                RcmSetting::Off
+            }
+        }
+    };
+    let engage = match spec.engage.as_deref() {
+        None | Some("auto") => EngageMode::Auto,
+        Some("command") => EngageMode::Command,
+        Some(w) => {
+            problems.push(format!(
+                "safety.engage = \"{w}\": write \"auto\" or \"command\""
+            ));
+            EngageMode::Auto
+        }
+    };
+    if !problems.is_empty() {
+        return Err(problems);
+    }
+    Ok(SafetyParams {
+        lower,
+        upper,
+        velocity,
+        acceleration,
+        stale_command_s: stale * 1e-3,
+        driver_timeout_s: driver * 1e-3,
+        rcm,
+        rcm_bound_m: rcm_bound * 1e-3,
+        tracking_bound_m: tracking * 1e-3,
+        singularity_sigma_min: sigma,
+        engage,
+    })
+}
+
+impl std::fmt::Display for SafetyParams {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.4}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        writeln!(f, "lower [{}]", list(&self.lower))?;
+        writeln!(f, "upper [{}]", list(&self.upper))?;
+        writeln!(f, "velocity [{}]", list(&self.velocity))?;
+        match &self.acceleration {
+            Some(a) => writeln!(f, "acceleration [{}]", list(a))?,
+            None => writeln!(f, "acceleration (none)")?,
+        }
+        writeln!(
+            f,
+            "stale command {:.0} ms, driver timeout {:.0} ms (each at least two cycles)",
+            self.stale_command_s * 1e3,
+            self.driver_timeout_s * 1e3
+        )?;
+        match self.rcm {
+            RcmSetting::Off => writeln!(f, "rcm off")?,
+            RcmSetting::Start => writeln!(
+                f,
+                "rcm at the effector's start position, bound {:.2} mm",
+                self.rcm_bound_m * 1e3
+            )?,
+            RcmSetting::Point(p) => writeln!(
+                f,
+                "rcm at [{:.4}, {:.4}, {:.4}] m, bound {:.2} mm",
+                p[0],
+                p[1],
+                p[2],
+                self.rcm_bound_m * 1e3
+            )?,
+        }
+        writeln!(
+            f,
+            "tracking bound {:.1} mm, singularity σ_min {:.1e}",
+            self.tracking_bound_m * 1e3,
+            self.singularity_sigma_min
+        )?;
+        write!(
+            f,
+            "engage {}",
+            match self.engage {
+                EngageMode::Auto => "auto (first command), then by command",
+                EngageMode::Command => "by command only",
+            }
+        )
+    }
+}
