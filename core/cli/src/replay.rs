@@ -145,9 +145,21 @@ pub(crate) fn replay(a: &ReplayArgs) -> CliResult<Comparison> {
         let mut msgs = Vec::new();
         for p in lib.info().ports.iter().filter(|p| !p.input) {
             let key = ws.key(&inst.name, &p.name);
-            let logged = log.topics.get(&key).ok_or_else(|| {
-                fail(format!("{}: cannot replay `{}`: its output {key} was not logged (bind it to the logger)", a.file.display(), inst.name))
-            })?;
+            let bound = ws
+                .bindings
+                .iter()
+                .any(|b| b.from.0 == inst.name && b.from.1 == p.name);
+            let Some(logged) = log.topics.get(&key) else {
+                if bound {
+                    return Err(fail(format!("{}: cannot replay `{}`: its output {key} was not logged (bind it to the logger)", a.file.display(), inst.name)));
+                }
+                // Unbound and unlogged (e.g. a script's safety_command that
+                // published no order): replayed as silent, and said so.
+                eprintln!(
+                    "note: {key} is neither bound nor logged; replayed as silent (bind it to the logger if it carried messages)"
+                );
+                continue;
+            };
             let t = log
                 .schemas
                 .get(&key)

@@ -406,7 +406,13 @@ impl Message for JointCommand {
                 });
             }
         };
-        r.take(3)?;
+        // The padding is zero: one message, one encoding.
+        if let Some(b) = r.take(3)?.iter().find(|b| **b != 0) {
+            return Err(DecodeError::InvalidValue {
+                field: "padding",
+                value: u64::from(*b),
+            });
+        }
         let n = r.count("joint count", MAX_JOINTS)?;
         Ok(Self {
             time_ns,

@@ -87,6 +87,25 @@ fn safety_commands_round_trip_and_unknown_actions_are_refused() {
 }
 
 #[test]
+fn joint_command_padding_must_be_zero() {
+    let mut b = JointCommand {
+        time_ns: 1,
+        mode: CommandMode::Position,
+        values: vec![0.5],
+    }
+    .encode();
+    assert!(JointCommand::decode(&b).is_ok());
+    b[HEADER_LEN + 10] = 1;
+    assert!(matches!(
+        JointCommand::decode(&b),
+        Err(DecodeError::InvalidValue {
+            field: "padding",
+            value: 1
+        })
+    ));
+}
+
+#[test]
 fn other_messages_round_trip() {
     let c = JointCommand {
         time_ns: 5,
