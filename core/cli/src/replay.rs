@@ -151,7 +151,11 @@ pub(crate) fn replay(a: &ReplayArgs) -> CliResult<Comparison> {
                 .any(|b| b.from.0 == inst.name && b.from.1 == p.name);
             let Some(logged) = log.topics.get(&key) else {
                 if bound {
-                    return Err(fail(format!("{}: cannot replay `{}`: its output {key} was not logged (bind it to the logger)", a.file.display(), inst.name)));
+                    return Err(fail(format!(
+                        "{}: cannot replay `{}`: its output {key} was not logged (bind it to the logger)",
+                        a.file.display(),
+                        inst.name
+                    )));
                 }
                 // Unbound and unlogged (e.g. a script's safety_command that
                 // published no order): replayed as silent, and said so.
