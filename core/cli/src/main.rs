@@ -26,6 +26,8 @@ enum Command {
     Kinematics(kinematics::Args),
     /// Run a workspace: load its robots and plugins, wire them, run the loop.
     Run(runtime::RunArgs),
+    /// Run a Zenoh router in this process (for labs that route through one).
+    Router(runtime::RouterArgs),
     /// Check a workspace file: robots, plugins, bindings; every problem with its line.
     Check(runtime::CheckArgs),
     /// List the plugins found, with versions and ports.
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         Command::Experiment(cmd) => experiment::run(&cmd),
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => runtime::run_check(&a),
+        Command::Router(a) => runtime::run_router(&a),
         Command::Plugins(a) => runtime::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),

@@ -24,6 +24,93 @@ pub(crate) struct RunArgs {
     /// No progress line.
     #[arg(long, short)]
     quiet: bool,
+    /// The bus: `inproc` (one process) or `zenoh` (every port on Zenoh,
+    /// on the wall clock; with --node, one process per node).
+    #[arg(long, value_enum, default_value = "inproc")]
+    bus: BusKind,
+    /// Run only this node's instances (repeatable); wait for the others.
+    #[arg(long, value_name = "NAME")]
+    node: Vec<String>,
+    /// Zenoh: listen on this endpoint (repeatable), e.g. tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// Zenoh: connect to this endpoint (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Zenoh: a JSON5 configuration file (TLS, access control, QoS…).
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// Zenoh: peer (default) or client (through a router).
+    #[arg(long, value_enum, default_value = "peer")]
+    mode: ZenohMode,
+    /// Zenoh: find peers by multicast scouting.
+    #[arg(long)]
+    multicast: bool,
+    /// How long to wait for the other nodes, s.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    wait: f64,
+}
+
+/// Which bus a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum BusKind {
+    /// The in-process bus (deterministic on the simulated clock).
+    Inproc,
+    /// Eclipse Zenoh.
+    Zenoh,
+}
+
+/// Zenoh session mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum ZenohMode {
+    /// Peer to peer.
+    Peer,
+    /// Through a router.
+    Client,
+}
+
+/// Arguments of `trocar router`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RouterArgs {
+    /// Listen on this endpoint (repeatable); default tcp/0.0.0.0:7447.
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// Connect to other routers (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// A Zenoh JSON5 configuration file.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+}
+
+pub(crate) fn run_router(a: &RouterArgs) -> CliResult {
+    let opts = trocar_zenoh::Options {
+        mode: trocar_zenoh::Mode::Router,
+        listen: if a.listen.is_empty() {
+            vec!["tcp/0.0.0.0:7447".into()]
+        } else {
+            a.listen.clone()
+        },
+        connect: a.connect.clone(),
+        config_file: a.zenoh_config.clone(),
+        multicast: false,
+    };
+    let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
+    println!(
+        "zenoh router {} listening on {}; Ctrl-C to stop",
+        session.zid(),
+        opts.listen.join(", ")
+    );
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
+            .map_err(|e| CliError(format!("cannot install the signal handler: {e}")))?;
+    }
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    println!("router stopped");
+    Ok(())
 }
 
 /// Arguments of `trocar check`.
@@ -171,6 +258,21 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     }
     let mut checked = load_checked(&a.file)?;
     let name = checked.workspace.name.clone();
+    let zenoh = a.bus == BusKind::Zenoh;
+    if !zenoh && (!a.node.is_empty() || !a.listen.is_empty() || !a.connect.is_empty() || a.zenoh_config.is_some()) {
+        return Err(CliError(
+            "--node, --listen, --connect and --zenoh-config need --bus zenoh".into(),
+        ));
+    }
+    if !(a.wait.is_finite() && a.wait >= 0.0) {
+        return Err(CliError(format!("--wait {}: must be a number of seconds ≥ 0", a.wait)));
+    }
+    let plan = trocar_runtime::distributed::plan(&checked, &a.node).map_err(|p| CliError(p.to_string()))?;
+    if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
+        // Other processes cannot follow a simulated clock.
+        println!("{name}: on Zenoh the run uses the wall clock at {} Hz", checked.workspace.rate_hz);
+        checked.workspace.clock = trocar_runtime::ClockMode::Wall;
+    }
     if a.realtime {
         // The plugins must know too: sinks never wait on the wall clock, and
         // the tracker times the loop only there.
@@ -183,7 +285,41 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         run_dir = a.runs_dir.join(format!("{name}-{}-{k}", timestamp()));
         k += 1;
     }
-    let prepared = prepare(checked, &run_dir).map_err(|p| CliError(p.to_string()))?;
+    let bus = if zenoh {
+        let opts = trocar_zenoh::Options {
+            mode: match a.mode {
+                ZenohMode::Peer => trocar_zenoh::Mode::Peer,
+                ZenohMode::Client => trocar_zenoh::Mode::Client,
+            },
+            listen: a.listen.clone(),
+            connect: a.connect.clone(),
+            config_file: a.zenoh_config.clone(),
+            multicast: a.multicast,
+        };
+        let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
+        let bus = trocar_zenoh::ZenohBus::new(session, &plan).map_err(|e| CliError(e.to_string()))?;
+        if !plan.others.is_empty() {
+            let nodes = if a.node.len() == 1 { format!("node `{}`", a.node[0]) } else { format!("nodes {}", a.node.join(", ")) };
+            println!("{name}: {nodes} waiting up to {:.0} s for {}", a.wait, plan.others.join(", "));
+            bus.wait_for_nodes(&name, &plan.others, std::time::Duration::from_secs_f64(a.wait), |missing, waited| {
+                eprintln!("{name}: still waiting for {} ({:.1} s)", missing.join(", "), waited.as_secs_f64());
+            })
+            .map_err(|e| CliError(e.to_string()))?;
+            println!("{name}: every node is up");
+        }
+        Some(bus)
+    } else {
+        None
+    };
+    let mut prepared = if zenoh {
+        trocar_runtime::prepare_node(checked, &run_dir, &plan)
+    } else {
+        prepare(checked, &run_dir)
+    }
+    .map_err(|p| CliError(p.to_string()))?;
+    if let Some(bus) = bus {
+        prepared.attach(Box::new(bus));
+    }
     // SIGINT and SIGTERM end the run after the current cycle: the loop stops,
     // drivers hold, and every sink closes its files (the MCAP gets its index).
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -274,6 +410,12 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     }
     for (inst, n) in &report.rejected {
         println!("{inst}: {n} messages refused by the host");
+    }
+    if zenoh {
+        println!("zenoh: {} messages received", report.received);
+    }
+    for (key, (n, why)) in &report.dropped {
+        println!("{key}: {n} messages from the network dropped (last: {why})");
     }
     println!("logs: {}", report.run_dir.display());
     if report.faults.is_empty() {

@@ -89,6 +89,12 @@ impl Bus {
             .collect()
     }
 
+    /// The key of slot `i`.
+    #[must_use]
+    pub fn key(&self, i: usize) -> &str {
+        self.keys.get(i).map_or("", String::as_str)
+    }
+
     /// The index of `key`, if it exists.
     #[must_use]
     pub fn find(&self, key: &str) -> Option<usize> {
@@ -169,6 +175,16 @@ impl Ports {
     pub fn push(&mut self, bus: &mut Bus) {
         for (b, bytes) in &self.pending[..self.pending_len] {
             bus.publish(*b, bytes);
+        }
+        self.pending_len = 0;
+    }
+
+    /// [`Ports::push`], also handing each message to `forward` (a network
+    /// bus) with its slot.
+    pub fn push_forward(&mut self, bus: &mut Bus, forward: &mut dyn FnMut(&str, &[u8])) {
+        for (b, bytes) in &self.pending[..self.pending_len] {
+            bus.publish(*b, bytes);
+            forward(bus.key(*b), bytes);
         }
         self.pending_len = 0;
     }

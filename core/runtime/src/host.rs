@@ -11,6 +11,7 @@ use trocar_msg::{Event, EventKind, JointCommand, JointState, Message, Metrics, S
 use trocar_plugin_api::raw;
 
 use crate::bus::{Bus, Ports};
+use crate::distributed::{NodePlan, Remote};
 use crate::ffi::{PluginInfo, PluginInstance, PluginLibrary};
 use crate::safety::{SafetyCounts, SafetyParams, State, Supervisor, Transition};
 use crate::workspace::{ClockMode, Location, SUPERVISOR, Workspace, instance_config};
@@ -628,6 +629,16 @@ pub struct RunReport {
     pub run_dir: PathBuf,
     /// Per guarded robot: what its supervisor did.
     pub safety: Vec<SafetySummary>,
+    /// Messages taken from the network.
+    pub received: u64,
+    /// Messages from the network dropped, per key: count and last reason.
+    pub dropped: BTreeMap<String, (u64, String)>,
+}
+
+fn note_drop(report: &mut RunReport, key: &str, reason: String) {
+    let e = report.dropped.entry(key.to_string()).or_insert((0, String::new()));
+    e.0 += 1;
+    e.1 = reason;
 }
 
 /// What one robot's supervisor did in a run.
@@ -647,6 +658,8 @@ pub struct SafetySummary {
 #[derive(Debug)]
 struct Guarded {
     sup: Supervisor,
+    /// Instances whose loss (liveliness) holds the robot.
+    watched: Vec<String>,
     driver: usize,
     command: (usize, u64),
     state: (usize, u64),
@@ -659,6 +672,8 @@ struct Guarded {
     orders: Vec<(usize, u64)>,
     events: Vec<(usize, u64)>,
     transitions: Vec<Transition>,
+    /// Sequence numbers of `out` and `metrics` last sent to the network.
+    sent: [u64; 2],
 }
 
 fn fresh(bus: &Bus, slot: &mut (usize, u64)) -> Option<Vec<u8>> {
@@ -670,6 +685,18 @@ fn fresh(bus: &Bus, slot: &mut (usize, u64)) -> Option<Vec<u8>> {
 }
 
 impl Guarded {
+    fn forwarded_seq(&self, slot: usize) -> u64 {
+        if slot == self.out { self.sent[0] } else { self.sent[1] }
+    }
+
+    fn set_forwarded(&mut self, slot: usize, seq: u64) {
+        if slot == self.out {
+            self.sent[0] = seq;
+        } else {
+            self.sent[1] = seq;
+        }
+    }
+
     /// Runs the supervisor before its driver steps; returns the events to
     /// publish.
     fn run(&mut self, bus: &mut Bus, now: u64) -> Vec<Transition> {
@@ -755,6 +782,15 @@ pub struct Prepared {
     run_dir: PathBuf,
     guards: Vec<Guarded>,
     events_slot: usize,
+    remote: Option<Box<dyn Remote>>,
+    /// Keys read from the network: bus slot and required type.
+    incoming: std::collections::HashMap<String, (usize, u8)>,
+}
+
+impl std::fmt::Debug for dyn Remote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Remote")
+    }
 }
 
 /// Creates every instance of a checked workspace (in order), writing the
@@ -764,6 +800,26 @@ pub struct Prepared {
 /// The reason of the first instance whose `create` fails, with its line;
 /// instances already created are destroyed.
 pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
+    prepare_inner(checked, run_dir, None)
+}
+
+/// [`prepare`] for one process of a distributed run: only the instances
+/// (and supervisors) of `plan`'s nodes are created; the keys it needs from
+/// other processes get bus slots, filled from a [`Remote`] once
+/// [`Prepared::attach`]ed.
+///
+/// # Errors
+/// As [`prepare`].
+pub fn prepare_node(checked: Checked, run_dir: &Path, plan: &NodePlan) -> Result<Prepared, Problems> {
+    prepare_inner(checked, run_dir, Some(plan))
+}
+
+fn prepare_inner(
+    checked: Checked,
+    run_dir: &Path,
+    plan: Option<&NodePlan>,
+) -> Result<Prepared, Problems> {
+    let local = |k: usize| plan.is_none_or(|p| p.local[k]);
     let ws = checked.workspace;
     std::fs::create_dir_all(run_dir).map_err(|e| {
         Problems::one(Problem {
@@ -777,12 +833,18 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
     let mut instances = Vec::new();
     let mut outputs = Vec::new();
     let mut metrics_keys = Vec::new();
-    for ((inst, lib), inputs) in ws
+    let mut local_index = vec![usize::MAX; ws.instances.len()];
+    for (k, ((inst, lib), inputs)) in ws
         .instances
         .iter()
         .zip(&checked.libraries)
         .zip(&checked.inputs)
+        .enumerate()
     {
+        if !local(k) {
+            continue;
+        }
+        local_index[k] = instances.len();
         let mut ports = Ports::default();
         let mut outs = BTreeMap::new();
         for p in &lib.info().ports {
@@ -815,6 +877,7 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
     // Every SafetyCommand and Event output, and the outside command key.
     let mut orders = vec![bus.slot(&ws.key(SUPERVISOR, "command"))];
     let mut events = Vec::new();
+    // Every instance's, local or not: remote ones arrive over the network.
     for (inst, lib) in ws.instances.iter().zip(&checked.libraries) {
         for p in lib.info().ports.iter().filter(|p| !p.input) {
             if p.msg_type == SafetyCommand::TYPE_ID {
@@ -828,6 +891,9 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
     let period = 1.0 / ws.rate_hz;
     let mut guards = Vec::new();
     for g in checked.guards {
+        if !local(g.driver) {
+            continue;
+        }
         let Some(params) = checked.safety.get(&g.robot).cloned() else {
             continue;
         };
@@ -835,9 +901,19 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
         let metrics_key = ws.key(SUPERVISOR, &format!("{}_state", g.robot));
         let metrics = bus.slot(&metrics_key);
         metrics_keys.push((metrics_key, metrics));
+        let watched: Vec<String> = g
+            .sources
+            .iter()
+            .filter_map(|k| {
+                k.strip_prefix(&format!("trocar/{}/", ws.name))
+                    .and_then(|r| r.split('/').next())
+                    .map(str::to_string)
+            })
+            .collect();
         guards.push(Guarded {
             sup,
-            driver: g.driver,
+            watched,
+            driver: local_index[g.driver],
             command: (bus.slot(&g.command_key), 0),
             state: (bus.slot(&g.state_key), 0),
             upstream: g.sources[1..].iter().map(|k| (bus.slot(k), 0)).collect(),
@@ -846,7 +922,14 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
             orders: orders.iter().map(|o| (*o, 0)).collect(),
             events: events.iter().map(|o| (*o, 0)).collect(),
             transitions: Vec::new(),
+            sent: [0; 2],
         });
+    }
+    let mut incoming = std::collections::HashMap::new();
+    if let Some(p) = plan {
+        for (key, t) in &p.subscribe {
+            incoming.insert(key.clone(), (bus.slot(key), *t));
+        }
     }
     Ok(Prepared {
         workspace: ws,
@@ -857,6 +940,8 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
         run_dir: run_dir.to_path_buf(),
         guards,
         events_slot,
+        remote: None,
+        incoming,
     })
 }
 
@@ -865,6 +950,63 @@ impl Prepared {
     #[must_use]
     pub fn workspace(&self) -> &Workspace {
         &self.workspace
+    }
+
+    /// Connects a network bus: every local publication is also sent to it,
+    /// and what it receives for the planned keys is validated and put on the
+    /// local bus at the start of each cycle.
+    pub fn attach(&mut self, remote: Box<dyn Remote>) {
+        self.remote = Some(remote);
+    }
+
+    /// Takes in what the network brought: validated messages onto the bus;
+    /// lost or returning instances to the supervisors that depend on them.
+    fn receive(&mut self, now: u64, report: &mut RunReport, events: &mut String) {
+        let Some(remote) = self.remote.as_mut() else {
+            return;
+        };
+        let mut got = Vec::new();
+        remote.poll(&mut got);
+        for (key, bytes) in got {
+            let Some((slot, want)) = self.incoming.get(&key) else {
+                continue;
+            };
+            match trocar_msg::validate(&bytes) {
+                Ok(t) if *want == raw::MSG_ANY || t == *want => {
+                    report.received += 1;
+                    self.bus.publish(*slot, &bytes);
+                }
+                Ok(t) => note_drop(
+                    report,
+                    &key,
+                    format!(
+                        "carries {}, not {}",
+                        trocar_msg::type_name(t),
+                        trocar_msg::type_name(*want)
+                    ),
+                ),
+                Err(e) => note_drop(report, &key, e.to_string()),
+            }
+        }
+        let mut changes = Vec::new();
+        remote.liveliness(&mut changes);
+        for (instance, alive) in changes {
+            for g in self.guards.iter_mut().filter(|g| g.watched.contains(&instance)) {
+                if alive {
+                    #[allow(clippy::cast_precision_loss)]
+                    let ts = now as f64 * 1e-9;
+                    events.push_str(&format!(
+                        "{ts},{SUPERVISOR}/{},info,\"{instance} is back; engage to resume\"\n",
+                        g.sup.robot()
+                    ));
+                } else {
+                    g.sup.external_hold(
+                        now,
+                        format!("{instance} is lost (its liveliness token is gone)"),
+                    );
+                }
+            }
+        }
     }
 
     /// Runs the loop: each cycle every live instance, in file order, gets
@@ -919,6 +1061,7 @@ impl Prepared {
             done = cycle + 1;
             let now = cycle * dt_ns;
             self.bus.set_time(now);
+            self.receive(now, &mut report, &mut events);
             for (k, (name, inst)) in self.instances.iter_mut().enumerate() {
                 if let Some(queue) = &mut replay[k] {
                     while queue.front().is_some_and(|(t, _, _)| *t <= now) {
@@ -929,7 +1072,17 @@ impl Prepared {
                     continue;
                 }
                 for g in self.guards.iter_mut().filter(|g| g.driver == k) {
-                    for t in g.run(&mut self.bus, now) {
+                    let transitions = g.run(&mut self.bus, now);
+                    if let Some(r) = self.remote.as_mut() {
+                        for slot in [g.out, g.metrics] {
+                            let (bytes, seq) = self.bus.latest(slot);
+                            if seq > 0 && g.forwarded_seq(slot) < seq {
+                                r.publish(self.bus.key(slot), bytes);
+                                g.set_forwarded(slot, seq);
+                            }
+                        }
+                    }
+                    for t in transitions {
                         #[allow(clippy::cast_precision_loss)]
                         let ts = now as f64 * 1e-9;
                         let text = format!("{} → {}: {}", t.from.name(), t.to.name(), t.reason);
@@ -945,7 +1098,11 @@ impl Prepared {
                             source: format!("{SUPERVISOR}/{}", t.robot),
                             text,
                         };
-                        self.bus.publish(self.events_slot, &e.encode());
+                        let bytes = e.encode();
+                        self.bus.publish(self.events_slot, &bytes);
+                        if let Some(r) = self.remote.as_mut() {
+                            r.publish(self.bus.key(self.events_slot), &bytes);
+                        }
                     }
                 }
                 if faulted[k] {
@@ -955,7 +1112,12 @@ impl Prepared {
                 let code = inst.step(now);
                 let log = inst.take_log();
                 if code == raw::STEP_OK {
-                    inst.ports_mut().push(&mut self.bus);
+                    match self.remote.as_mut() {
+                        Some(r) => inst
+                            .ports_mut()
+                            .push_forward(&mut self.bus, &mut |key, bytes| r.publish(key, bytes)),
+                        None => inst.ports_mut().push(&mut self.bus),
+                    }
                 } else {
                     inst.ports_mut().discard();
                     faulted[k] = true;

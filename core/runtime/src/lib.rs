@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod bus;
+pub mod distributed;
 #[expect(
     unsafe_code,
     reason = "loading plugin libraries and the ABI callbacks; every block has a SAFETY line"
@@ -16,7 +17,7 @@ use std::path::PathBuf;
 pub use ffi::{LoadError, PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use host::{
     Checked, Guard, InstanceFault, Prepared, Progress, RunOptions, RunReport, SafetySummary, check,
-    discover, find_plugin, plugin_file_name, plugin_search_path, prepare,
+    discover, prepare_node, find_plugin, plugin_file_name, plugin_search_path, prepare,
 };
 pub use workspace::{ClockMode, Location, Workspace};
 

@@ -1,0 +1,226 @@
+//! One workspace across several processes: which instances run here, what
+//! this process publishes and needs from the others, and the interface a
+//! network bus (the Zenoh bridge, `bridges/zenoh`) implements.
+//!
+//! The runtime knows no network: it hands a [`NodePlan`] to a [`Remote`],
+//! forwards every local publication to it, and each cycle takes what it
+//! received — validated like every other message: the wrong type, version,
+//! length, or a NaN is dropped and counted, never applied.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use trocar_msg::{Event, Message, SafetyCommand};
+use trocar_plugin_api::raw;
+
+use crate::host::Checked;
+use crate::workspace::SUPERVISOR;
+use crate::{Problem, Problems};
+
+/// A network bus as the runtime sees it.
+pub trait Remote {
+    /// Sends a local publication to the other processes.
+    fn publish(&mut self, key: &str, bytes: &[u8]);
+    /// Appends what arrived since the last call: `(key, bytes)`.
+    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>);
+    /// Appends the liveliness changes since the last call: `(instance,
+    /// alive)` for the instances of [`NodePlan::watch`].
+    fn liveliness(&mut self, out: &mut Vec<(String, bool)>);
+}
+
+/// What one process of a workspace does.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodePlan {
+    /// The workspace name (the second segment of every key).
+    pub workspace: String,
+    /// The nodes this process runs (empty: every instance runs here).
+    pub nodes: Vec<String>,
+    /// Per workspace instance: whether it runs here.
+    pub local: Vec<bool>,
+    /// The other nodes of the workspace (to wait for).
+    pub others: Vec<String>,
+    /// Keys this process publishes (its instances' outputs and its
+    /// supervisors' outputs).
+    pub publish: Vec<String>,
+    /// Keys this process reads that other processes (or outside programs)
+    /// publish, with the message type each must carry.
+    pub subscribe: Vec<(String, u8)>,
+    /// The local instances (each declares a liveliness token).
+    pub alive: Vec<String>,
+    /// The remote instances that local supervisors depend on (their
+    /// controller and its inputs): losing one holds the robot.
+    pub watch: Vec<String>,
+}
+
+impl NodePlan {
+    /// The node of every instance (`None` when not placed).
+    #[must_use]
+    pub fn node_names(checked: &Checked) -> BTreeSet<String> {
+        checked
+            .workspace
+            .instances
+            .iter()
+            .filter_map(|i| i.node.clone())
+            .collect()
+    }
+}
+
+/// Plans the process that runs `nodes` of a checked workspace (every
+/// instance when `nodes` is empty).
+///
+/// # Errors
+/// When `nodes` names a node no instance is placed on, or an instance has
+/// no node while nodes are asked for.
+pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
+    let ws = &checked.workspace;
+    let all = NodePlan::node_names(checked);
+    let mut problems = Vec::new();
+    if !nodes.is_empty() {
+        for n in nodes {
+            if !all.contains(n) {
+                problems.push(Problem {
+                    file: ws.path.clone(),
+                    at: None,
+                    message: format!(
+                        "--node {n}: no instance is placed on node `{n}` (nodes: {})",
+                        all.iter().cloned().collect::<Vec<_>>().join(", ")
+                    ),
+                });
+            }
+        }
+        for i in ws.instances.iter().filter(|i| i.node.is_none()) {
+            problems.push(Problem {
+                file: ws.path.clone(),
+                at: Some(i.at),
+                message: format!(
+                    "instance `{}` has no node: with --node every instance needs node = \"…\"",
+                    i.name
+                ),
+            });
+        }
+    }
+    if !problems.is_empty() {
+        return Err(Problems(problems));
+    }
+    let local: Vec<bool> = ws
+        .instances
+        .iter()
+        .map(|i| nodes.is_empty() || i.node.as_ref().is_some_and(|n| nodes.contains(n)))
+        .collect();
+    let index: BTreeMap<&str, usize> = ws
+        .instances
+        .iter()
+        .enumerate()
+        .map(|(k, i)| (i.name.as_str(), k))
+        .collect();
+    // The process that publishes a key: its instance's, or for the
+    // supervisor's outputs the robot's driver's.
+    let producer_local = |key: &str| -> Option<bool> {
+        let rest = key.strip_prefix(&format!("trocar/{}/", ws.name))?;
+        let (inst, port) = rest.split_once('/')?;
+        if inst == SUPERVISOR {
+            if port == "events" || port == "command" {
+                return None; // many publishers / outside
+            }
+            let g = checked.guards.iter().find(|g| {
+                port.strip_suffix("_joint_command") == Some(g.robot.as_str())
+                    || port.strip_suffix("_state") == Some(g.robot.as_str())
+            })?;
+            return Some(local[g.driver]);
+        }
+        index.get(inst).map(|k| local[*k])
+    };
+    let type_of = |key: &str| -> u8 {
+        let Some(rest) = key.strip_prefix(&format!("trocar/{}/", ws.name)) else {
+            return raw::MSG_ANY;
+        };
+        let Some((inst, port)) = rest.split_once('/') else {
+            return raw::MSG_ANY;
+        };
+        if inst == SUPERVISOR {
+            return match port {
+                "events" => Event::TYPE_ID,
+                "command" => SafetyCommand::TYPE_ID,
+                p if p.ends_with("_joint_command") => trocar_msg::JointCommand::TYPE_ID,
+                _ => trocar_msg::Metrics::TYPE_ID,
+            };
+        }
+        index
+            .get(inst)
+            .and_then(|k| {
+                checked.libraries[*k]
+                    .info()
+                    .ports
+                    .iter()
+                    .find(|p| !p.input && p.name == port)
+            })
+            .map_or(raw::MSG_ANY, |p| p.msg_type)
+    };
+    let mut publish = BTreeSet::new();
+    let mut subscribe = BTreeMap::new();
+    let mut watch = BTreeSet::new();
+    for (k, inst) in ws.instances.iter().enumerate() {
+        if !local[k] {
+            continue;
+        }
+        for p in checked.libraries[k].info().ports.iter().filter(|p| !p.input) {
+            publish.insert(ws.key(&inst.name, &p.name));
+        }
+        for key in checked.inputs[k].values() {
+            if producer_local(key) != Some(true) {
+                subscribe.insert(key.clone(), type_of(key));
+            }
+        }
+    }
+    for g in checked.guards.iter().filter(|g| local[g.driver]) {
+        publish.insert(g.safe_key.clone());
+        publish.insert(ws.key(SUPERVISOR, &format!("{}_state", g.robot)));
+        publish.insert(ws.key(SUPERVISOR, "events"));
+        for key in &g.sources {
+            if producer_local(key) != Some(true) {
+                subscribe.insert(key.clone(), type_of(key));
+                if let Some(inst) = key
+                    .strip_prefix(&format!("trocar/{}/", ws.name))
+                    .and_then(|r| r.split('/').next())
+                {
+                    watch.insert(inst.to_string());
+                }
+            }
+        }
+        subscribe.insert(ws.key(SUPERVISOR, "command"), SafetyCommand::TYPE_ID);
+        // Orders and e-stops from instances elsewhere.
+        for (j, inst) in ws.instances.iter().enumerate() {
+            if local[j] {
+                continue;
+            }
+            for p in checked.libraries[j].info().ports.iter().filter(|p| !p.input) {
+                if p.msg_type == SafetyCommand::TYPE_ID || p.msg_type == Event::TYPE_ID {
+                    subscribe.insert(ws.key(&inst.name, &p.name), p.msg_type);
+                }
+            }
+        }
+    }
+    for key in &publish {
+        subscribe.remove(key);
+    }
+    let others = all
+        .iter()
+        .filter(|n| !nodes.is_empty() && !nodes.contains(n))
+        .cloned()
+        .collect();
+    Ok(NodePlan {
+        workspace: ws.name.clone(),
+        nodes: nodes.to_vec(),
+        alive: ws
+            .instances
+            .iter()
+            .zip(&local)
+            .filter(|(_, l)| **l)
+            .map(|(i, _)| i.name.clone())
+            .collect(),
+        local,
+        others,
+        publish: publish.into_iter().collect(),
+        subscribe: subscribe.into_iter().collect(),
+        watch: watch.into_iter().collect(),
+    })
+}
