@@ -117,7 +117,57 @@ pub fn config(opts: &Options) -> Result<zenoh::Config, Error> {
 /// [`Error::Config`] or [`Error::Open`].
 pub fn open(opts: &Options) -> Result<zenoh::Session, Error> {
     let c = config(opts)?;
-    zenoh::open(c).wait().map_err(|e| Error::Open(e.to_string()))
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| Error::Open(e.to_string()))
+}
+
+/// Publishes `bytes` once on `key` as soon as a subscriber is known to
+/// the session (a supervisor's order must not be lost to discovery), or
+/// fails after `timeout`.
+///
+/// # Errors
+/// [`Error::Declare`] when nobody subscribes in time or the put fails.
+pub fn put_when_matched(
+    session: &zenoh::Session,
+    key: &str,
+    bytes: &[u8],
+    timeout: Duration,
+) -> Result<(), Error> {
+    let p = session
+        .declare_publisher(key.to_string())
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| declare_err(key, e))?;
+    let start = Instant::now();
+    loop {
+        let matched = p
+            .matching_status()
+            .wait()
+            .map(|m| m.matching())
+            .unwrap_or(false);
+        if matched {
+            break;
+        }
+        if start.elapsed() >= timeout {
+            return Err(Error::Declare {
+                what: key.to_string(),
+                message: format!(
+                    "no subscriber within {:.0} s: is the workspace running, and are the endpoints right?",
+                    timeout.as_secs_f64()
+                ),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    p.put(bytes.to_vec())
+        .wait()
+        .map_err(|e| declare_err(key, e))?;
+    // Let the message leave before the session closes.
+    std::thread::sleep(Duration::from_millis(100));
+    Ok(())
 }
 
 /// The liveliness token key of node `node` of workspace `ws`.

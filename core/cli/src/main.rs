@@ -26,6 +26,9 @@ enum Command {
     Kinematics(kinematics::Args),
     /// Run a workspace: load its robots and plugins, wire them, run the loop.
     Run(runtime::RunArgs),
+    /// Send an order to the safety supervisors of a running workspace over
+    /// Zenoh: engage, hold, reset or estop.
+    Safety(runtime::SafetyArgs),
     /// Run a Zenoh router in this process (for labs that route through one).
     Router(runtime::RouterArgs),
     /// Check a workspace file: robots, plugins, bindings; every problem with its line.
@@ -59,6 +62,7 @@ fn main() -> ExitCode {
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => runtime::run_check(&a),
         Command::Router(a) => runtime::run_router(&a),
+        Command::Safety(a) => runtime::run_safety(&a),
         Command::Plugins(a) => runtime::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),

@@ -83,6 +83,73 @@ pub(crate) struct RouterArgs {
     zenoh_config: Option<PathBuf>,
 }
 
+/// Arguments of `trocar safety`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct SafetyArgs {
+    /// engage, hold, reset or estop.
+    action: String,
+    /// The workspace's name (its `name`, not the file).
+    #[arg(long, value_name = "NAME")]
+    workspace: String,
+    /// The robot (default: every robot).
+    #[arg(long, value_name = "ROBOT", default_value = "")]
+    robot: String,
+    /// Connect to this endpoint (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// A Zenoh JSON5 configuration file.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// peer (default) or client.
+    #[arg(long, value_enum, default_value = "peer")]
+    mode: ZenohMode,
+}
+
+pub(crate) fn run_safety(a: &SafetyArgs) -> CliResult {
+    use trocar_msg::Message as _;
+    let action = trocar_msg::SafetyAction::from_name(&a.action).ok_or_else(|| {
+        CliError(format!(
+            "action `{}`: write engage, hold, reset or estop",
+            a.action
+        ))
+    })?;
+    let opts = trocar_zenoh::Options {
+        mode: match a.mode {
+            ZenohMode::Peer => trocar_zenoh::Mode::Peer,
+            ZenohMode::Client => trocar_zenoh::Mode::Client,
+        },
+        listen: Vec::new(),
+        connect: a.connect.clone(),
+        config_file: a.zenoh_config.clone(),
+        multicast: false,
+    };
+    let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
+    let key = format!("trocar/{}/supervisor/command", a.workspace);
+    let msg = trocar_msg::SafetyCommand {
+        time_ns: 0,
+        action,
+        robot: a.robot.clone(),
+        source: "trocar safety".into(),
+    };
+    trocar_zenoh::put_when_matched(
+        &session,
+        &key,
+        &msg.encode(),
+        std::time::Duration::from_secs(5),
+    )
+    .map_err(|e| CliError(e.to_string()))?;
+    println!(
+        "{key}: {} sent to {}",
+        action.name(),
+        if a.robot.is_empty() {
+            "every robot"
+        } else {
+            &a.robot
+        }
+    );
+    Ok(())
+}
+
 pub(crate) fn run_router(a: &RouterArgs) -> CliResult {
     let opts = trocar_zenoh::Options {
         mode: trocar_zenoh::Mode::Router,
@@ -259,18 +326,30 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     let mut checked = load_checked(&a.file)?;
     let name = checked.workspace.name.clone();
     let zenoh = a.bus == BusKind::Zenoh;
-    if !zenoh && (!a.node.is_empty() || !a.listen.is_empty() || !a.connect.is_empty() || a.zenoh_config.is_some()) {
+    if !zenoh
+        && (!a.node.is_empty()
+            || !a.listen.is_empty()
+            || !a.connect.is_empty()
+            || a.zenoh_config.is_some())
+    {
         return Err(CliError(
             "--node, --listen, --connect and --zenoh-config need --bus zenoh".into(),
         ));
     }
     if !(a.wait.is_finite() && a.wait >= 0.0) {
-        return Err(CliError(format!("--wait {}: must be a number of seconds ≥ 0", a.wait)));
+        return Err(CliError(format!(
+            "--wait {}: must be a number of seconds ≥ 0",
+            a.wait
+        )));
     }
-    let plan = trocar_runtime::distributed::plan(&checked, &a.node).map_err(|p| CliError(p.to_string()))?;
+    let plan = trocar_runtime::distributed::plan(&checked, &a.node)
+        .map_err(|p| CliError(p.to_string()))?;
     if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
         // Other processes cannot follow a simulated clock.
-        println!("{name}: on Zenoh the run uses the wall clock at {} Hz", checked.workspace.rate_hz);
+        println!(
+            "{name}: on Zenoh the run uses the wall clock at {} Hz",
+            checked.workspace.rate_hz
+        );
         checked.workspace.clock = trocar_runtime::ClockMode::Wall;
     }
     if a.realtime {
@@ -297,13 +376,31 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             multicast: a.multicast,
         };
         let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
-        let bus = trocar_zenoh::ZenohBus::new(session, &plan).map_err(|e| CliError(e.to_string()))?;
+        let bus =
+            trocar_zenoh::ZenohBus::new(session, &plan).map_err(|e| CliError(e.to_string()))?;
         if !plan.others.is_empty() {
-            let nodes = if a.node.len() == 1 { format!("node `{}`", a.node[0]) } else { format!("nodes {}", a.node.join(", ")) };
-            println!("{name}: {nodes} waiting up to {:.0} s for {}", a.wait, plan.others.join(", "));
-            bus.wait_for_nodes(&name, &plan.others, std::time::Duration::from_secs_f64(a.wait), |missing, waited| {
-                eprintln!("{name}: still waiting for {} ({:.1} s)", missing.join(", "), waited.as_secs_f64());
-            })
+            let nodes = if a.node.len() == 1 {
+                format!("node `{}`", a.node[0])
+            } else {
+                format!("nodes {}", a.node.join(", "))
+            };
+            println!(
+                "{name}: {nodes} waiting up to {:.0} s for {}",
+                a.wait,
+                plan.others.join(", ")
+            );
+            bus.wait_for_nodes(
+                &name,
+                &plan.others,
+                std::time::Duration::from_secs_f64(a.wait),
+                |missing, waited| {
+                    eprintln!(
+                        "{name}: still waiting for {} ({:.1} s)",
+                        missing.join(", "),
+                        waited.as_secs_f64()
+                    );
+                },
+            )
             .map_err(|e| CliError(e.to_string()))?;
             println!("{name}: every node is up");
         }

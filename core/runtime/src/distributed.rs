@@ -162,7 +162,12 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
         if !local[k] {
             continue;
         }
-        for p in checked.libraries[k].info().ports.iter().filter(|p| !p.input) {
+        for p in checked.libraries[k]
+            .info()
+            .ports
+            .iter()
+            .filter(|p| !p.input)
+        {
             publish.insert(ws.key(&inst.name, &p.name));
         }
         for key in checked.inputs[k].values() {
@@ -192,7 +197,12 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
             if local[j] {
                 continue;
             }
-            for p in checked.libraries[j].info().ports.iter().filter(|p| !p.input) {
+            for p in checked.libraries[j]
+                .info()
+                .ports
+                .iter()
+                .filter(|p| !p.input)
+            {
                 if p.msg_type == SafetyCommand::TYPE_ID || p.msg_type == Event::TYPE_ID {
                     subscribe.insert(ws.key(&inst.name, &p.name), p.msg_type);
                 }

@@ -636,7 +636,10 @@ pub struct RunReport {
 }
 
 fn note_drop(report: &mut RunReport, key: &str, reason: String) {
-    let e = report.dropped.entry(key.to_string()).or_insert((0, String::new()));
+    let e = report
+        .dropped
+        .entry(key.to_string())
+        .or_insert((0, String::new()));
     e.0 += 1;
     e.1 = reason;
 }
@@ -686,7 +689,11 @@ fn fresh(bus: &Bus, slot: &mut (usize, u64)) -> Option<Vec<u8>> {
 
 impl Guarded {
     fn forwarded_seq(&self, slot: usize) -> u64 {
-        if slot == self.out { self.sent[0] } else { self.sent[1] }
+        if slot == self.out {
+            self.sent[0]
+        } else {
+            self.sent[1]
+        }
     }
 
     fn set_forwarded(&mut self, slot: usize, seq: u64) {
@@ -810,7 +817,11 @@ pub fn prepare(checked: Checked, run_dir: &Path) -> Result<Prepared, Problems> {
 ///
 /// # Errors
 /// As [`prepare`].
-pub fn prepare_node(checked: Checked, run_dir: &Path, plan: &NodePlan) -> Result<Prepared, Problems> {
+pub fn prepare_node(
+    checked: Checked,
+    run_dir: &Path,
+    plan: &NodePlan,
+) -> Result<Prepared, Problems> {
     prepare_inner(checked, run_dir, Some(plan))
 }
 
@@ -897,7 +908,10 @@ fn prepare_inner(
         let Some(params) = checked.safety.get(&g.robot).cloned() else {
             continue;
         };
-        let sup = Supervisor::new(&g.robot, g.chain, params, period, g.sources.clone());
+        let mut sup = Supervisor::new(&g.robot, g.chain, params, period, g.sources.clone());
+        if let Some(r) = ws.robot(&g.robot) {
+            sup.set_start(&r.initial_joints);
+        }
         let metrics_key = ws.key(SUPERVISOR, &format!("{}_state", g.robot));
         let metrics = bus.slot(&metrics_key);
         metrics_keys.push((metrics_key, metrics));
@@ -991,7 +1005,11 @@ impl Prepared {
         let mut changes = Vec::new();
         remote.liveliness(&mut changes);
         for (instance, alive) in changes {
-            for g in self.guards.iter_mut().filter(|g| g.watched.contains(&instance)) {
+            for g in self
+                .guards
+                .iter_mut()
+                .filter(|g| g.watched.contains(&instance))
+            {
                 if alive {
                     #[allow(clippy::cast_precision_loss)]
                     let ts = now as f64 * 1e-9;
@@ -1000,9 +1018,14 @@ impl Prepared {
                         g.sup.robot()
                     ));
                 } else {
+                    let prefix = format!("trocar/{}/{instance}/", self.workspace.name);
+                    let age = g.sup.source_age_s(&prefix, now).map_or_else(
+                        || "nothing received from it yet".to_string(),
+                        |a| format!("its last message {:.1} ms ago", a * 1e3),
+                    );
                     g.sup.external_hold(
                         now,
-                        format!("{instance} is lost (its liveliness token is gone)"),
+                        format!("{instance} is lost (its liveliness token is gone; {age})"),
                     );
                 }
             }

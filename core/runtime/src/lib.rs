@@ -17,7 +17,7 @@ use std::path::PathBuf;
 pub use ffi::{LoadError, PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use host::{
     Checked, Guard, InstanceFault, Prepared, Progress, RunOptions, RunReport, SafetySummary, check,
-    discover, prepare_node, find_plugin, plugin_file_name, plugin_search_path, prepare,
+    discover, find_plugin, plugin_file_name, plugin_search_path, prepare, prepare_node,
 };
 pub use workspace::{ClockMode, Location, Workspace};
 

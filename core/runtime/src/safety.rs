@@ -30,8 +30,8 @@ use trocar_msg::{CommandMode, EventKind, JointCommand, JointState, SafetyAction,
 pub enum RcmSetting {
     /// No RCM check (an arm that holds nothing through a trocar).
     Off,
-    /// The effector origin at the first joint state (what the RCM
-    /// controllers take as `x_rcm`).
+    /// The effector origin at the robot's `initial_joints` (what the RCM
+    /// controllers take as `x_rcm`); without them, at the first joint state.
     Start,
     /// A fixed point in the robot's base frame, m.
     Point([f64; 3]),
@@ -310,6 +310,16 @@ impl Supervisor {
         self.stale_ns as f64 * 1e-9
     }
 
+    /// Sets the RCM point of [`RcmSetting::Start`] from the workspace's
+    /// initial joints (so that a restart anywhere keeps the same trocar).
+    pub fn set_start(&mut self, initial_joints: &[f64]) {
+        if self.params.rcm == RcmSetting::Start
+            && let Ok(x) = self.chain.fkm(initial_joints)
+        {
+            self.p_rcm = Some(x.translation());
+        }
+    }
+
     /// The RCM point in use, once known.
     #[must_use]
     pub fn rcm_point(&self) -> Option<[f64; 3]> {
@@ -361,6 +371,19 @@ impl Supervisor {
         }
         self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
         self.go(now, State::Fault, kind, reason);
+    }
+
+    /// Time since the freshest message of the sources whose name starts
+    /// with `prefix`, s (none seen yet: `None`).
+    #[must_use]
+    #[allow(clippy::cast_precision_loss)]
+    pub fn source_age_s(&self, prefix: &str, now: u64) -> Option<f64> {
+        self.sources
+            .iter()
+            .filter(|(n, _)| n.starts_with(prefix))
+            .filter_map(|(_, t)| *t)
+            .max()
+            .map(|t| now.saturating_sub(t) as f64 * 1e-9)
     }
 
     /// A source named `name` published a fresh message at `now`.

@@ -2,7 +2,8 @@
 //! (`trocar_control::qp`) as a plugin, with the same ports as
 //! `controller-camera-rcm` so a workspace can swap one for the other.
 //!
-//! The RCM is the effector pose at the first joint state. Configuration,
+//! The RCM is the effector pose at the robot's `initial_joints` (so that a
+//! restarted controller keeps the same trocar). Configuration,
 //! with defaults: `gain` (η, 1/s; 30), `damping` (λ; 1e-4), `rcm_radius`
 //! (m; 5e-4), `vfi_gain` (η_d, 1/s; 10). When the QP is infeasible the arm
 //! holds (the last command is repeated) and `metrics.halted` is 1.
@@ -33,6 +34,7 @@ pub struct CameraQp {
     chain: SerialChain,
     config: QpConfig,
     ctrl: Option<(QpController, UnitDualQuaternion)>,
+    initial: Vec<f64>,
     next: Vec<f64>,
     warned: bool,
 }
@@ -62,6 +64,7 @@ impl Plugin for CameraQp {
             .map_err(|e| e.to_string())?;
         Ok(Self {
             next: vec![0.0; chain.dof()],
+            initial: robot.initial_joints,
             chain,
             config,
             ctrl: None,
@@ -83,8 +86,8 @@ impl Plugin for CameraQp {
         let (ctrl, x_rcm) = match &mut self.ctrl {
             Some(c) => c,
             None => {
-                let x_rcm = self.chain.fkm(&state.position).map_err(|e| e.to_string())?;
-                let c = QpController::new(self.chain.clone(), &state.position, self.config.clone())
+                let x_rcm = self.chain.fkm(&self.initial).map_err(|e| e.to_string())?;
+                let c = QpController::new(self.chain.clone(), &self.initial, self.config.clone())
                     .map_err(|e| e.to_string())?;
                 self.ctrl.insert((c, x_rcm))
             }

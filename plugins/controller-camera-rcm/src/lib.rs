@@ -2,8 +2,11 @@
 //! (`trocar_control::rcm`) as a plugin. A thin adapter: camera commands and
 //! the robot's joint state in, joint position commands out.
 //!
-//! The RCM pose is the effector pose at the first joint state received
-//! (`x_rcm = x(0)`). Configuration, with defaults: `gain` (K per second;
+//! The RCM pose is the effector pose at the robot's `initial_joints` of the
+//! workspace (`x_rcm = x(q0)`, where the arm starts), not at the first joint
+//! state received: a controller restarted mid-run (its node lost and
+//! started again) keeps the same trocar instead of taking wherever the arm
+//! stands as a new one. Configuration, with defaults: `gain` (K per second;
 //! default 0.3 per iteration, i.e. 0.3 × rate), `interpolation_points` (5),
 //! `interpolation_threshold` (0.01), `step_tolerance` (0.001),
 //! `singularity_threshold` (0.001), `evasion_gain` (0: off), and the robot
@@ -37,6 +40,7 @@ pub struct CameraRcm {
     chain: SerialChain,
     config: RcmConfig,
     ctrl: Option<RcmController>,
+    initial: Vec<f64>,
     next: Vec<f64>,
     reported_fault: bool,
 }
@@ -75,6 +79,7 @@ impl Plugin for CameraRcm {
             .map_err(|e| e.to_string())?;
         Ok(Self {
             next: vec![0.0; chain.dof()],
+            initial: robot.initial_joints,
             chain,
             config,
             ctrl: None,
@@ -96,7 +101,7 @@ impl Plugin for CameraRcm {
         let ctrl = match &mut self.ctrl {
             Some(c) => c,
             None => self.ctrl.insert(
-                RcmController::new(self.chain.clone(), &state.position, self.config)
+                RcmController::new(self.chain.clone(), &self.initial, self.config)
                     .map_err(|e| e.to_string())?,
             ),
         };

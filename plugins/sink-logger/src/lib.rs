@@ -60,6 +60,10 @@ pub struct Logger {
     dir: PathBuf,
     keys: BTreeMap<u32, String>,
     files: BTreeMap<u32, Port>,
+    /// Per Metrics port: the CSV's columns (the first message's names).
+    columns: BTreeMap<u32, Vec<String>>,
+    /// Metrics values left out of a CSV (a name not among its columns).
+    csv_extra: u64,
     header: Line,
     row: Line,
     csv: bool,
@@ -126,7 +130,18 @@ impl Line {
 }
 
 /// Writes the header (when `header` is set) and the row of one message.
-fn csv(bytes: &[u8], header: Option<&mut Line>, row: &mut Line) -> Result<(), String> {
+///
+/// A Metrics file's columns are the names of its first message; later rows
+/// are written by name into them (an empty cell for a name missing from the
+/// message), and names not among the columns are left out of the CSV (they
+/// stay in the MCAP) and counted in `*extra`.
+fn csv(
+    bytes: &[u8],
+    header: Option<&mut Line>,
+    row: &mut Line,
+    columns: &mut Vec<String>,
+    extra: &mut u64,
+) -> Result<(), String> {
     let (t, _) = msg::peek(bytes).map_err(|e| e.to_string())?;
     let err = |e: msg::DecodeError| e.to_string();
     let mut h = header;
@@ -193,10 +208,18 @@ fn csv(bytes: &[u8], header: Option<&mut Line>, row: &mut Line) -> Result<(), St
                     h.text(k);
                 }
             });
-            row.num(secs(m.time_ns));
-            for (_, v) in &m.values {
-                row.num(*v);
+            if columns.is_empty() {
+                columns.extend(m.values.iter().map(|(k, _)| k.clone()));
             }
+            row.num(secs(m.time_ns));
+            for c in columns.iter() {
+                match m.values.iter().find(|(k, _)| k == c) {
+                    Some((_, v)) => row.num(*v),
+                    None => row.text(""),
+                }
+            }
+            let known = m.values.iter().filter(|(k, _)| columns.contains(k)).count();
+            *extra += (m.values.len() - known) as u64;
         }
         Event::TYPE_ID => {
             let m = Event::decode(bytes).map_err(err)?;
@@ -299,6 +322,8 @@ impl Plugin for Logger {
             dir,
             keys,
             files: BTreeMap::new(),
+            columns: BTreeMap::new(),
+            csv_extra: 0,
             header: Line::default(),
             row: Line::default(),
             csv: c.csv.unwrap_or(true),
@@ -327,7 +352,9 @@ impl Plugin for Logger {
             }
             let needs_header = !self.files.get(port).is_some_and(|p| p.header);
             let header = needs_header.then_some(&mut self.header);
-            csv(bytes, header, &mut self.row).map_err(|e| format!("{key}: {e}"))?;
+            let columns = self.columns.entry(*port).or_default();
+            csv(bytes, header, &mut self.row, columns, &mut self.csv_extra)
+                .map_err(|e| format!("{key}: {e}"))?;
             let p = match self.files.get_mut(port) {
                 Some(p) => p,
                 None => {
@@ -362,6 +389,7 @@ impl Plugin for Logger {
                     m.written.load(std::sync::atomic::Ordering::Relaxed) as f64,
                 ),
                 ("mcap_dropped".to_string(), m.dropped as f64),
+                ("csv_values_left_out".to_string(), self.csv_extra as f64),
             ];
             ctx.write(
                 INPUTS,

@@ -170,6 +170,9 @@ impl Plugin for Tracker {
             ("tip_y_m".to_string(), tip[1]),
             ("tip_z_m".to_string(), tip[2]),
         ];
+        // The same names in every message (a CSV's columns are fixed by the
+        // first one): 0 until there is a camera command to compare with.
+        let (mut te_now, mut kappa, mut sigma) = (0.0, 0.0, 0.0);
         if let Some(cmd) = ctx.read::<CameraCommandMsg>(1)?.latest() {
             let u = CameraCommand {
                 u_alpha: cmd.u_alpha,
@@ -180,7 +183,7 @@ impl Plugin for Tracker {
             let xd = (x_rcm * u.motion()).renormalize();
             let te = tip_error(&x, &xd, 0.0);
             self.tip.add(te);
-            values.push(("tip_error_m".into(), te));
+            te_now = te;
             if let Some(task) = PoseTask::new_warm(
                 &invariant_factor(&x, &xd),
                 &self.w,
@@ -190,12 +193,17 @@ impl Plugin for Tracker {
                 let spectrum = task.spectrum();
                 let s = spectrum.sigma_min;
                 if spectrum.kappa().is_finite() {
-                    values.push(("kappa_n".into(), spectrum.kappa()));
+                    kappa = spectrum.kappa();
                 }
                 self.min_sigma = self.min_sigma.min(s);
-                values.push(("sigma_min_n".into(), s));
+                sigma = s;
             }
         }
+        values.extend([
+            ("tip_error_m".into(), te_now),
+            ("kappa_n".into(), kappa),
+            ("sigma_min_n".into(), sigma),
+        ]);
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
         values.extend([
             ("rcm_error_max_m".into(), self.rcm.max),
