@@ -462,3 +462,150 @@ fn a_missing_node_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// Runs the three nodes on TLS with the role certificates of
+/// `scripts/make-test-certs.sh`, the robot with `robot_config`, while an
+/// `intruder` certificate publishes joint commands on the controller's key.
+/// Returns the robot's output and run directory, and how many it sent.
+fn run_with_intruder(dir: &Path, certs: &Path, robot_config: &Path) -> (String, PathBuf, u64) {
+    let (pr, pc, pk) = (free_port(), free_port(), free_port());
+    let tls = |p: u16| format!("tls/localhost:{p}");
+    let spawn =
+        |tag: &str, node_name: &str, listen: Option<u16>, connect: &[u16], config: &Path| {
+            let mut c = Command::new(trocar());
+            c.arg("run")
+                .arg(repo_root().join(WS))
+                .args([
+                    "--bus",
+                    "zenoh",
+                    "-q",
+                    "--duration",
+                    "6",
+                    "--node",
+                    node_name,
+                ])
+                .arg("--zenoh-config")
+                .arg(config)
+                .arg("--runs-dir")
+                .arg(dir.join(tag));
+            if let Some(p) = listen {
+                c.args(["--listen", &tls(p)]);
+            }
+            for p in connect {
+                c.args(["--connect", &tls(*p)]);
+            }
+            let out = std::fs::File::create(dir.join(format!("{tag}.out"))).unwrap();
+            c.stdout(out.try_clone().unwrap()).stderr(out);
+            c.spawn().unwrap()
+        };
+    let robot = spawn("robot", "robot", Some(pr), &[], robot_config);
+    let ctrl = spawn(
+        "controller",
+        "controller",
+        Some(pc),
+        &[pr],
+        &certs.join("controller.json5"),
+    );
+    // Every node listens on TLS only: a plain TCP listener anywhere would
+    // let a link without a certificate in (see workspaces/zenoh/robot-acl.json5).
+    let console = spawn(
+        "console",
+        "console",
+        Some(pk),
+        &[pr, pc],
+        &certs.join("console.json5"),
+    );
+    wait_for_line(dir, "robot", "every node is up");
+    std::thread::sleep(Duration::from_millis(1000));
+    let intruder = Command::new(python())
+        .arg(repo_root().join("tests/python/zenoh_intruder.py"))
+        .arg("--config")
+        .arg(certs.join("intruder.json5"))
+        .args(["--connect", &tls(pr), "--seconds", "2"])
+        .args([
+            "--key",
+            &format!("trocar/{NAME}/camera_controller/joint_command"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        intruder.status.success(),
+        "{}",
+        String::from_utf8_lossy(&intruder.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&intruder.stdout).unwrap();
+    let out = finish(robot, dir, "robot");
+    finish(ctrl, dir, "controller");
+    finish(console, dir, "console");
+    (out, run_dir(dir, "robot"), v["sent"].as_u64().unwrap())
+}
+
+/// With the access-control example, a peer whose certificate is not the
+/// controller's cannot move the robot (the run is the undisturbed one),
+/// while the controller's commands do; with the same certificates and no
+/// access control, the same intruder reaches the supervisor (which refuses
+/// its step and holds) — so the test can tell the two apart.
+#[test]
+fn access_control_keeps_an_intruder_from_commanding_the_robot() {
+    let dir = temp_dir("dist-acl");
+    let certs = dir.join("certs");
+    let status = Command::new(repo_root().join("scripts/make-test-certs.sh"))
+        .arg(&certs)
+        .arg(NAME)
+        .status()
+        .expect("openssl and bash are installed");
+    assert!(status.success());
+    let single = Command::new(trocar())
+        .arg("run")
+        .arg(repo_root().join(WS))
+        .args(["-q", "--runs-dir"])
+        .arg(dir.join("single"))
+        .output()
+        .unwrap();
+    assert!(single.status.success());
+    let reference = tracker_last(&run_dir(&dir, "single"), &TRACKED[1..]);
+
+    let guarded = dir.join("acl");
+    std::fs::create_dir_all(&guarded).unwrap();
+    let (out, run, sent) = run_with_intruder(&guarded, &certs, &certs.join("robot.json5"));
+    let got = tracker_last(&run, &TRACKED[1..]);
+    let diff = reference
+        .iter()
+        .zip(&got)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let moved = {
+        let s = joint_states(&run);
+        max_motion_after(&s, 0.0, f64::INFINITY)
+    };
+    assert!(sent > 50, "the intruder published {sent}");
+    assert!(out.contains(" 0 refused,"), "{out}");
+    assert!(
+        diff <= 1e-6,
+        "the intruder changed the run: {got:?} vs {reference:?}"
+    );
+    assert!(moved > 0.3, "the controller moved the arm: {moved}");
+
+    // The same certificates, the robot without access control.
+    let open_cfg = certs.join("robot-open.json5");
+    let template =
+        std::fs::read_to_string(repo_root().join("workspaces/zenoh/peer-tls.json5")).unwrap();
+    std::fs::write(
+        &open_cfg,
+        template
+            .replace("@DIR@", &certs.display().to_string())
+            .replace("@ROLE@", "robot"),
+    )
+    .unwrap();
+    let open = dir.join("open");
+    std::fs::create_dir_all(&open).unwrap();
+    let (out_open, _, sent_open) = run_with_intruder(&open, &certs, &open_cfg);
+    let reached = !out_open.contains(" 0 refused,") || out_open.contains("RCM error would be");
+    println!(
+        "acl intruder_sent={sent} with_acl: refused=0 tip_vs_single_max_diff_m={diff:.3e} arm_moved_rad={moved:.3}; without_acl: intruder_sent={sent_open} reached_the_supervisor={reached}"
+    );
+    assert!(
+        reached,
+        "without access control the intruder must reach the robot:\n{out_open}"
+    );
+}
