@@ -184,14 +184,9 @@ fn largest_step(states: &[(f64, Vec<f64>)]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-const TRACKED: [&str; 4] = ["rcm_error_max_m", "tip_x_m", "tip_y_m", "tip_z_m"];
-
-/// The main camera workspace split over three processes (console;
-/// controller; robot with driver, tracker and logger) gives the tracker
-/// results of the single-process run within 1 µm.
-#[test]
-fn three_processes_give_the_single_process_results() {
-    let dir = temp_dir("dist-three");
+/// The tracker's last `names` of the workspace run in one process (on the
+/// in-process bus, simulated clock), in `dir/single`.
+fn single_process(dir: &Path, names: &[&str]) -> Vec<f64> {
     let single = Command::new(trocar())
         .arg("run")
         .arg(repo_root().join(WS))
@@ -204,7 +199,18 @@ fn three_processes_give_the_single_process_results() {
         "{}",
         String::from_utf8_lossy(&single.stderr)
     );
-    let reference = tracker_last(&run_dir(&dir, "single"), &TRACKED);
+    tracker_last(&run_dir(dir, "single"), names)
+}
+
+const TRACKED: [&str; 4] = ["rcm_error_max_m", "tip_x_m", "tip_y_m", "tip_z_m"];
+
+/// The main camera workspace split over three processes (console;
+/// controller; robot with driver, tracker and logger) gives the tracker
+/// results of the single-process run within 1 µm.
+#[test]
+fn three_processes_give_the_single_process_results() {
+    let dir = temp_dir("dist-three");
+    let reference = single_process(&dir, &TRACKED);
     let (pr, pc) = (free_port(), free_port());
     let robot = node(&dir, "robot", &["robot"], Some(pr), &[], 4.0);
     let ctrl = node(&dir, "controller", &["controller"], Some(pc), &[pr], 4.0);
@@ -347,15 +353,7 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
 #[test]
 fn a_python_zenoh_client_commands_the_arm_and_its_garbage_is_dropped() {
     let dir = temp_dir("dist-python");
-    let single = Command::new(trocar())
-        .arg("run")
-        .arg(repo_root().join(WS))
-        .args(["-q", "--runs-dir"])
-        .arg(dir.join("single"))
-        .output()
-        .unwrap();
-    assert!(single.status.success());
-    let reference = tracker_last(&run_dir(&dir, "single"), &TRACKED[1..]);
+    let reference = single_process(&dir, &TRACKED[1..]);
     let pr = free_port();
     let trocar_side = node(&dir, "robot", &["robot", "controller"], Some(pr), &[], 7.0);
     let client = Command::new(python())
@@ -555,15 +553,7 @@ fn access_control_keeps_an_intruder_from_commanding_the_robot() {
         .status()
         .expect("openssl and bash are installed");
     assert!(status.success());
-    let single = Command::new(trocar())
-        .arg("run")
-        .arg(repo_root().join(WS))
-        .args(["-q", "--runs-dir"])
-        .arg(dir.join("single"))
-        .output()
-        .unwrap();
-    assert!(single.status.success());
-    let reference = tracker_last(&run_dir(&dir, "single"), &TRACKED[1..]);
+    let reference = single_process(&dir, &TRACKED[1..]);
 
     let guarded = dir.join("acl");
     std::fs::create_dir_all(&guarded).unwrap();

@@ -252,18 +252,16 @@ impl ZenohBus {
             subscribers.push(s);
         }
         let mut tokens = Vec::new();
-        for node in &plan.nodes {
-            let k = node_token(&plan.workspace, node);
-            tokens.push(
-                session
-                    .liveliness()
-                    .declare_token(k.clone())
-                    .wait()
-                    .map_err(|e| declare_err(&k, e))?,
+        let keys = plan
+            .nodes
+            .iter()
+            .map(|n| node_token(&plan.workspace, n))
+            .chain(
+                plan.alive
+                    .iter()
+                    .map(|i| instance_token(&plan.workspace, i)),
             );
-        }
-        for inst in &plan.alive {
-            let k = instance_token(&plan.workspace, inst);
+        for k in keys {
             tokens.push(
                 session
                     .liveliness()

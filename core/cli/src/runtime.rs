@@ -31,6 +31,16 @@ pub(crate) struct RunArgs {
     /// Run only this node's instances (repeatable); wait for the others.
     #[arg(long, value_name = "NAME")]
     node: Vec<String>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// How long to wait for the other nodes, s.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    wait: f64,
+}
+
+/// How to reach the other Zenoh nodes.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ZenohArgs {
     /// Zenoh: listen on this endpoint (repeatable), e.g. tcp/0.0.0.0:7447.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
@@ -46,9 +56,25 @@ pub(crate) struct RunArgs {
     /// Zenoh: find peers by multicast scouting.
     #[arg(long)]
     multicast: bool,
-    /// How long to wait for the other nodes, s.
-    #[arg(long, value_name = "S", default_value_t = 30.0)]
-    wait: f64,
+}
+
+impl ZenohArgs {
+    fn given(&self) -> bool {
+        !self.listen.is_empty() || !self.connect.is_empty() || self.zenoh_config.is_some()
+    }
+
+    fn options(&self) -> trocar_zenoh::Options {
+        trocar_zenoh::Options {
+            mode: match self.mode {
+                ZenohMode::Peer => trocar_zenoh::Mode::Peer,
+                ZenohMode::Client => trocar_zenoh::Mode::Client,
+            },
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+            config_file: self.zenoh_config.clone(),
+            multicast: self.multicast,
+        }
+    }
 }
 
 /// Which bus a run uses.
@@ -94,15 +120,8 @@ pub(crate) struct SafetyArgs {
     /// The robot (default: every robot).
     #[arg(long, value_name = "ROBOT", default_value = "")]
     robot: String,
-    /// Connect to this endpoint (repeatable).
-    #[arg(long, value_name = "ENDPOINT")]
-    connect: Vec<String>,
-    /// A Zenoh JSON5 configuration file.
-    #[arg(long, value_name = "FILE")]
-    zenoh_config: Option<PathBuf>,
-    /// peer (default) or client.
-    #[arg(long, value_enum, default_value = "peer")]
-    mode: ZenohMode,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
 }
 
 pub(crate) fn run_safety(a: &SafetyArgs) -> CliResult {
@@ -113,17 +132,7 @@ pub(crate) fn run_safety(a: &SafetyArgs) -> CliResult {
             a.action
         ))
     })?;
-    let opts = trocar_zenoh::Options {
-        mode: match a.mode {
-            ZenohMode::Peer => trocar_zenoh::Mode::Peer,
-            ZenohMode::Client => trocar_zenoh::Mode::Client,
-        },
-        listen: Vec::new(),
-        connect: a.connect.clone(),
-        config_file: a.zenoh_config.clone(),
-        multicast: false,
-    };
-    let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
+    let session = trocar_zenoh::open(&a.zenoh.options()).map_err(|e| CliError(e.to_string()))?;
     let key = format!("trocar/{}/supervisor/command", a.workspace);
     let msg = trocar_msg::SafetyCommand {
         time_ns: 0,
@@ -326,12 +335,7 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     let mut checked = load_checked(&a.file)?;
     let name = checked.workspace.name.clone();
     let zenoh = a.bus == BusKind::Zenoh;
-    if !zenoh
-        && (!a.node.is_empty()
-            || !a.listen.is_empty()
-            || !a.connect.is_empty()
-            || a.zenoh_config.is_some())
-    {
+    if !zenoh && (!a.node.is_empty() || a.zenoh.given()) {
         return Err(CliError(
             "--node, --listen, --connect and --zenoh-config need --bus zenoh".into(),
         ));
@@ -365,17 +369,8 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         k += 1;
     }
     let bus = if zenoh {
-        let opts = trocar_zenoh::Options {
-            mode: match a.mode {
-                ZenohMode::Peer => trocar_zenoh::Mode::Peer,
-                ZenohMode::Client => trocar_zenoh::Mode::Client,
-            },
-            listen: a.listen.clone(),
-            connect: a.connect.clone(),
-            config_file: a.zenoh_config.clone(),
-            multicast: a.multicast,
-        };
-        let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
+        let session =
+            trocar_zenoh::open(&a.zenoh.options()).map_err(|e| CliError(e.to_string()))?;
         let bus =
             trocar_zenoh::ZenohBus::new(session, &plan).map_err(|e| CliError(e.to_string()))?;
         if !plan.others.is_empty() {

@@ -65,16 +65,6 @@ pub fn schema(type_id: u8) -> Value {
     json!({"title": schema_name(type_id), "description": desc, "type": "object", "properties": props})
 }
 
-fn kind_name(k: EventKind) -> &'static str {
-    match k {
-        EventKind::Info => "info",
-        EventKind::Hold => "hold",
-        EventKind::Fault => "fault",
-        EventKind::Watchdog => "watchdog",
-        EventKind::EStop => "estop",
-    }
-}
-
 /// The JSON of an encoded message.
 ///
 /// # Errors
@@ -105,7 +95,7 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
         }
         Event::TYPE_ID => {
             let m = Event::decode(bytes)?;
-            json!({"time_ns": m.time_ns, "kind": kind_name(m.kind), "source": m.source, "text": m.text})
+            json!({"time_ns": m.time_ns, "kind": m.kind.name(), "source": m.source, "text": m.text})
         }
         Metrics::TYPE_ID => {
             let m = Metrics::decode(bytes)?;

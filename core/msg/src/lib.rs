@@ -522,6 +522,21 @@ pub enum EventKind {
     EStop = 4,
 }
 
+impl EventKind {
+    /// The kind's name as written in logs and JSON (`info`, `hold`,
+    /// `fault`, `watchdog`, `estop`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Info => "info",
+            Self::Hold => "hold",
+            Self::Fault => "fault",
+            Self::Watchdog => "watchdog",
+            Self::EStop => "estop",
+        }
+    }
+}
+
 /// A state change or fault, with its reason.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {

@@ -764,16 +764,6 @@ pub struct Progress {
     pub total: u64,
 }
 
-fn event_name(k: EventKind) -> &'static str {
-    match k {
-        EventKind::Info => "info",
-        EventKind::Hold => "hold",
-        EventKind::Fault => "fault",
-        EventKind::Watchdog => "watchdog",
-        EventKind::EStop => "estop",
-    }
-}
-
 /// Messages to publish for a replayed instance: `(time ns, bus slot, bytes)`.
 type ReplayQueue = std::collections::VecDeque<(u64, usize, Vec<u8>)>;
 
@@ -1112,7 +1102,7 @@ impl Prepared {
                         events.push_str(&format!(
                             "{ts},{SUPERVISOR}/{},{},\"{}\"\n",
                             t.robot,
-                            event_name(t.kind),
+                            t.kind.name(),
                             text.replace('"', "'")
                         ));
                         let e = Event {
