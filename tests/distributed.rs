@@ -318,6 +318,16 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
         "{}",
         String::from_utf8_lossy(&engage.stderr)
     );
+    std::thread::sleep(Duration::from_millis(1000));
+    let estop = Command::new(trocar())
+        .args(["safety", "estop", "--workspace", NAME, "--connect", &ep(pr)])
+        .output()
+        .unwrap();
+    assert!(
+        estop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&estop.stderr)
+    );
     let out = finish(robot, &dir, "robot");
     finish(console, &dir, "console");
     finish(ctrl2, &dir, "controller2");
@@ -340,6 +350,16 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
         "controller_restart hold_at_s={:.3} engage_at_s={:.3} motion_while_held_rad={held:e} motion_after_engage_rad={after:.3e} largest_step_rad={largest:.4} speed_limit_step_rad=0.016",
         hold.0, back.0
     );
+    let fault = t
+        .iter()
+        .find(|(_, r)| r.contains("ENGAGED → FAULT") && r.contains("e-stop from trocar safety"))
+        .unwrap_or_else(|| panic!("no e-stop over the network: {t:?}"));
+    let after_estop = max_motion_after(&states, fault.0, f64::INFINITY);
+    println!(
+        "network_estop fault_at_s={:.3} motion_after_rad={after_estop:e}",
+        fault.0
+    );
+    assert_eq!(after_estop, 0.0);
     assert_eq!(held, 0.0);
     assert!(after < 1e-3, "resumed with a jump: {after}");
     assert!(largest <= 0.8 / 50.0 * (1.0 + 1e-9));

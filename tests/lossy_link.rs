@@ -27,10 +27,17 @@ type Inbox = Arc<Mutex<VecDeque<(String, Vec<u8>)>>>;
 /// loses it: `(seconds since start, key) → lost`.
 type Loss = Box<dyn FnMut(f64, &str) -> bool + Send>;
 
+/// Holds each message from the console/controller side back for this
+/// long, s, given the seconds since start (0: deliver at once).
+type Delay = Box<dyn Fn(f64) -> f64 + Send>;
+
 struct LossyLink {
     peer: Inbox,
     inbox: Inbox,
     loss: Option<Loss>,
+    delay: Option<Delay>,
+    /// Messages held back: when to deliver, key, bytes.
+    held: VecDeque<(f64, String, Vec<u8>)>,
     start: Instant,
     lost: Arc<Mutex<u64>>,
 }
@@ -44,12 +51,26 @@ impl Remote for LossyLink {
             *self.lost.lock().unwrap() += 1;
             return;
         }
-        self.peer
-            .lock()
-            .unwrap()
-            .push_back((key.to_string(), bytes.to_vec()));
+        match &self.delay {
+            Some(d) if d(t) > 0.0 => {
+                self.held
+                    .push_back((t + d(t), key.to_string(), bytes.to_vec()));
+            }
+            _ => self
+                .peer
+                .lock()
+                .unwrap()
+                .push_back((key.to_string(), bytes.to_vec())),
+        }
     }
     fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>) {
+        // Release what is due: this side's held messages go to the peer.
+        let t = self.start.elapsed().as_secs_f64();
+        while self.held.front().is_some_and(|(due, _, _)| *due <= t) {
+            if let Some((_, k, b)) = self.held.pop_front() {
+                self.peer.lock().unwrap().push_back((k, b));
+            }
+        }
         out.extend(self.inbox.lock().unwrap().drain(..));
     }
     fn liveliness(&mut self, _: &mut Vec<(String, bool)>) {}
@@ -59,6 +80,11 @@ impl Remote for LossyLink {
 /// what the console/controller side sends. The robot's report and the
 /// number of messages lost.
 fn run_split(tag: &str, duration: f64, loss: Loss) -> (RunReport, u64) {
+    run_split_with(tag, duration, loss, None)
+}
+
+/// [`run_split`] with a delay on the console/controller side's messages.
+fn run_split_with(tag: &str, duration: f64, loss: Loss, delay: Option<Delay>) -> (RunReport, u64) {
     let _ = built_plugins_dir();
     let dir = temp_dir(tag);
     let a: Inbox = Arc::default();
@@ -86,6 +112,8 @@ fn run_split(tag: &str, duration: f64, loss: Loss) -> (RunReport, u64) {
             peer: b.clone(),
             inbox: a.clone(),
             loss: None,
+            delay: None,
+            held: VecDeque::new(),
             start,
             lost: lost.clone(),
         },
@@ -97,6 +125,8 @@ fn run_split(tag: &str, duration: f64, loss: Loss) -> (RunReport, u64) {
             peer: a,
             inbox: b,
             loss: Some(loss),
+            delay,
+            held: VecDeque::new(),
             start,
             lost: lost.clone(),
         },
@@ -207,4 +237,38 @@ fn random_loss_never_moves_a_held_robot() {
     // Over 4 s at 50 Hz, losing 3 in a row (p = 0.027 per cycle) happens
     // with near certainty; either way nothing moves while held.
     assert!(holds >= 1, "{:#?}", s.transitions);
+}
+
+/// A delay spike: from 1.5 s on, every message from the console and the
+/// controller arrives 150 ms late. The gap it opens is longer than the
+/// stale period, so the robot holds; the late messages that follow do not
+/// move it (re-engaging needs an order). A constant delay without a gap is
+/// not detectable without a clock shared by the nodes (see docs/safety.md).
+#[test]
+fn a_delay_spike_holds_the_robot() {
+    let (r, _) = run_split_with(
+        "lossy-delay",
+        3.0,
+        Box::new(|_, _| false),
+        Some(Box::new(|t| if t > 1.5 { 0.15 } else { 0.0 })),
+    );
+    let s = &r.safety[0];
+    let hold = s
+        .transitions
+        .iter()
+        .find(|t| t.to == State::Hold)
+        .unwrap_or_else(|| panic!("{:#?}", s.transitions));
+    let still = motion_while_held(&r);
+    let resumed = s
+        .transitions
+        .iter()
+        .any(|t| t.time_ns > hold.time_ns && t.to == State::Engaged);
+    println!(
+        "delay_spike delay_ms=150 hold_at_s={:.3} motion_while_held_rad={still:e} resumed_by_itself={resumed} reason=\"{}\"",
+        hold.time_ns as f64 * 1e-9,
+        hold.reason
+    );
+    assert!(hold.time_ns as f64 * 1e-9 > 1.5);
+    assert_eq!(still, 0.0);
+    assert!(!resumed);
 }
