@@ -87,7 +87,7 @@ def main():
         "dqrobotics + numpy pinv pose step, LWA3": timeit(dq_pinv_step, n // 2, repeats),
         "pinocchio FK + frame Jacobian, Panda (URDF)": timeit(pin_fk_jacobian, n, repeats),
     }
-    cmd = ["target/release/trocar", "bench", "--json"] + (["--quick"] if args.quick else [])
+    cmd = ["target/release/trocar", "bench", "--json", "--zenoh"] + (["--quick"] if args.quick else [])
     ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
     fig = {f["name"]: f for f in ours["figures"]}
     pairs = [

@@ -27,6 +27,27 @@ def loop_lines(t):
     return out
 
 
+def zenoh_lines(t):
+    """Input → controller → driver across three processes, when measured."""
+    z = t.get("zenoh")
+    if not z:
+        return []
+    return [
+        "### Across three processes on Zenoh (loopback)",
+        "",
+        "Round trips A → B → C → A between the same three processes, alternating: raw Zenoh relays next to trocar's path (A's CameraCommand → B validates and runs one RCM controller step → C validates and runs the safety supervisor and the driver → A gets the JointState). The relays react to each message; a workspace's scheduler adds up to one control period per hop on top.",
+        "",
+        "| path | median | p99 |",
+        "|---|---|---|",
+        f"| raw Zenoh, 3 hops | {z['raw_us'][0]:.1f} µs | {z['raw_us'][1]:.1f} µs |",
+        f"| trocar input → controller → driver | {z['trocar_us'][0]:.1f} µs | {z['trocar_us'][1]:.1f} µs |",
+        f"| ratio (goal ≤ 1.2) | {z['ratio_median']:.2f} | {z['ratio_p99']:.2f} |",
+        "",
+        f"{z['samples']} round trips of each.",
+        "",
+    ]
+
+
 def fmt(ns):
     if ns >= 1e6:
         return f"{ns / 1e6:.3f} ms"
@@ -72,6 +93,7 @@ def main(src, dst):
         f"{t['main_workspace_real_time_factor_at_100hz']:.0f}× real time at 100 Hz (with MCAP + CSV logging and Foxglove frames).",
         "",
         *loop_lines(t),
+        *zenoh_lines(t),
         "## Side by side",
         "",
         "| comparison | trocar | other | ratio | goal |",

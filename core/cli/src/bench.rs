@@ -28,6 +28,10 @@ pub(crate) struct BenchArgs {
     /// Fewer samples (seconds instead of tens of seconds).
     #[arg(long)]
     quick: bool,
+    /// Also time input → controller → driver across three processes on
+    /// Zenoh (loopback), next to raw Zenoh hops between the same processes.
+    #[arg(long)]
+    zenoh: bool,
 }
 
 /// One measured figure.
@@ -55,6 +59,9 @@ struct Output {
     version: &'static str,
     machine: Machine,
     figures: Vec<Figure>,
+    /// With `--zenoh`: round trips across three processes, µs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    zenoh: Option<crate::bench_zenoh::ZenohLatency>,
     /// Simulated cycles per second of the main workspace, and the factor over
     /// real time at 100 Hz.
     main_workspace_cycles_per_s: f64,
@@ -342,6 +349,54 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         },
     ));
 
+    // The safety supervisor checking a small step (limits, speed, RCM,
+    // singularity: one FKM and one SVD of the twist Jacobian per step).
+    let params =
+        trocar_runtime::safety::resolve(&trocar_runtime::workspace::SafetySpec::default(), &endo)
+            .map_err(|e| fail(e.join("; ")))?;
+    let mut sup = trocar_runtime::safety::Supervisor::new(
+        "arm",
+        endo.clone(),
+        params,
+        0.001,
+        vec!["c".into()],
+    );
+    sup.set_start(&start);
+    let mut t_ns = 0u64;
+    let mut qs = start.to_vec();
+    let mut sign = 1.0;
+    figures.push(measure(
+        "supervisor step (checks + forward)",
+        batches,
+        2_000 * scale,
+        || {
+            t_ns += 1_000_000;
+            let state = trocar_msg::JointState {
+                time_ns: t_ns,
+                position: qs.clone(),
+                velocity: vec![0.0; 7],
+            };
+            sign = -sign;
+            let mut v = qs.clone();
+            v[6] += sign * 1e-4; // a wrist wiggle: keeps the RCM
+            let c = trocar_msg::JointCommand {
+                time_ns: t_ns,
+                mode: trocar_msg::CommandMode::Position,
+                values: v,
+            };
+            if let Some(out) = sup.cycle(t_ns, Some(&state), Some(&c)) {
+                qs = out.values;
+            }
+        },
+    ));
+    if sup.state() != trocar_runtime::safety::State::Engaged || sup.counts().refused > 0 {
+        return Err(fail(format!(
+            "the supervisor bench left ENGAGED ({:?}, {:?}): its figure would time standing commands",
+            sup.state(),
+            sup.counts()
+        )));
+    }
+
     // The plugin boundary and the bus.
     let dirs = plugin_search_path(&[]);
     let lib = trocar_runtime::find_plugin("template", &dirs)
@@ -414,11 +469,22 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         bare_loop(4000.0, loop_s),
         omega_loop(4000.0, loop_s).map_err(fail)?,
     ];
+    let zenoh = if a.zenoh {
+        let n = if a.quick { 500 } else { 5000 };
+        eprintln!("timing {n} round trips across three processes on Zenoh…");
+        Some(crate::bench_zenoh::measure(
+            n,
+            &repo_file("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        )?)
+    } else {
+        None
+    };
     let out = Output {
         tool: "trocar",
         version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         figures,
+        zenoh,
         main_workspace_cycles_per_s: cps,
         main_workspace_real_time_factor_at_100hz: cps / 100.0,
         loops,
@@ -460,6 +526,18 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         "main workspace: {:.0} cycles/s simulated = {:.0}× real time at 100 Hz",
         out.main_workspace_cycles_per_s, out.main_workspace_real_time_factor_at_100hz
     );
+    if let Some(z) = &out.zenoh {
+        println!(
+            "zenoh, 3 processes, {} round trips A → B → C → A: raw {:.1} µs median / {:.1} µs p99; trocar (input → RCM controller → supervisor + driver) {:.1} / {:.1} µs; ratio {:.2} / {:.2}",
+            z.samples,
+            z.raw_us.0,
+            z.raw_us.1,
+            z.trocar_us.0,
+            z.trocar_us.1,
+            z.ratio_median,
+            z.ratio_p99
+        );
+    }
     println!(
         "{:<64} {:>8} {:>10} {:>10} {:>10} {:>10} {:>9}",
         "wall-clock loop", "cycles", "period", "max", "jitter rms", "jitter max", "overruns"

@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod bench;
+mod bench_zenoh;
 mod error;
 mod experiment;
 mod kinematics;
@@ -41,6 +42,9 @@ enum Command {
     Report(runtime::ReportArgs),
     /// Measure trocar's figures (table, or JSON with --json).
     Bench(bench::BenchArgs),
+    /// A relay process of `trocar bench --zenoh` (started by it).
+    #[command(hide = true)]
+    BenchRelay(bench_zenoh::RelayArgs),
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
@@ -67,6 +71,7 @@ fn main() -> ExitCode {
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),
         Command::Bench(a) => bench::run_bench(&a),
+        Command::BenchRelay(a) => bench_zenoh::run_relay(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

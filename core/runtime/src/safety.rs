@@ -184,6 +184,10 @@ pub struct Supervisor {
     /// The velocity of the last forwarded step.
     last_velocity: Vec<f64>,
     mode: CommandMode,
+    /// σ_min at `target`, when known (saves one SVD per step).
+    sigma_target: Option<f64>,
+    /// σ_min at the step being checked.
+    sigma_computed: Option<f64>,
     p_rcm: Option<[f64; 3]>,
     /// Upstream sources watched for staleness: name and last fresh time.
     sources: Vec<(String, Option<u64>)>,
@@ -272,6 +276,8 @@ impl Supervisor {
             target: None,
             last_velocity: vec![0.0; n],
             mode: CommandMode::Position,
+            sigma_target: None,
+            sigma_computed: None,
             sources: sources.into_iter().map(|s| (s, None)).collect(),
             counts: SafetyCounts::default(),
             transitions: Vec::new(),
@@ -368,6 +374,7 @@ impl Supervisor {
             && let Some(m) = &self.measured
         {
             self.target = Some(m.clone());
+            self.sigma_target = None;
         }
         self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
         self.go(now, State::Fault, kind, reason);
@@ -485,6 +492,7 @@ impl Supervisor {
         // Start from where the robot is: no jump toward an old target.
         if let Some(m) = &self.measured {
             self.target = Some(m.clone());
+            self.sigma_target = None;
         }
         self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
         self.engaged_once = true;
@@ -634,6 +642,7 @@ impl Supervisor {
         self.measured = Some(s.position.clone());
         if self.target.is_none() {
             self.target = Some(s.position.clone());
+            self.sigma_target = None;
         }
         if self.state == State::Idle {
             self.go(
@@ -757,8 +766,12 @@ impl Supervisor {
             }
         }
         if self.params.singularity_sigma_min > 0.0 {
-            let now_s = self.sigma_min(&from).unwrap_or(0.0);
+            let now_s = match self.sigma_target {
+                Some(s) => s,
+                None => self.sigma_min(&from).unwrap_or(0.0),
+            };
             let next_s = self.sigma_min(&next).unwrap_or(0.0);
+            self.sigma_computed = Some(next_s);
             if next_s < self.params.singularity_sigma_min && next_s < now_s {
                 return Err(format!(
                     "step refused: singular configuration ahead (σ_min {next_s:.2e} < {:.1e}); reconfigure the arm",
@@ -766,6 +779,7 @@ impl Supervisor {
                 ));
             }
         }
+        self.sigma_target = self.sigma_computed.take();
         self.target = Some(next.clone());
         self.last_velocity = velocity.clone();
         self.mode = c.mode;
