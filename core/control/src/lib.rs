@@ -9,6 +9,7 @@ mod laws;
 mod nullspace;
 pub mod qp;
 pub mod rcm;
+pub mod tool;
 
 /// The linear algebra crate the decompositions use, for their warm-start bases.
 pub use nalgebra;
