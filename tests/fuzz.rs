@@ -262,6 +262,7 @@ fn wire(b: &[u8]) -> bool {
     let _ = Event::decode(b);
     let _ = Metrics::decode(b);
     let _ = SafetyCommand::decode(b);
+    let _ = ToolCommand::decode(b);
     match validate(b) {
         Ok(t) => {
             let v = json::to_json(b).expect("a valid message has JSON");

@@ -4,6 +4,7 @@
 mod controller;
 pub mod decomposition;
 mod error;
+pub mod geometry;
 mod inverse;
 mod laws;
 mod nullspace;

@@ -18,8 +18,27 @@ pub use jacobian::{
     rotation_jacobian, translation_jacobian, translation_jacobian_into,
 };
 pub use manipulability::Manipulability;
-pub use robot_file::{load_robot_file, parse_robot_file};
+pub use robot_file::{frame_from_table, load_robot_file, parse_robot_file};
 pub use urdf::{load_urdf, parse_urdf};
+
+/// [`load_robot`], then places the robot in the room: `room_base` (a frame
+/// table, see [`frame_from_table`]) goes before the model's own base.
+///
+/// # Errors
+/// As [`load_robot`], and [`Error::RobotFile`] for a bad `room_base`.
+pub fn load_robot_in_room(
+    path: &Path,
+    base: Option<&str>,
+    tip: Option<&str>,
+    room_base: Option<&toml::Table>,
+) -> Result<SerialChain> {
+    let mut chain = load_robot(path, base, tip)?;
+    if let Some(t) = room_base {
+        let room = frame_from_table(Path::new("the robot's base in the workspace"), t)?;
+        chain.set_base(room * chain.base());
+    }
+    Ok(chain)
+}
 
 /// Loads a robot model by its file name: a `.urdf` (or `.xml`) file with the
 /// optional `base`/`tip` links, or a trocar robot file (`.toml`, see

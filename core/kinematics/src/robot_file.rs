@@ -414,6 +414,29 @@ pub fn load_robot_file(path: &Path) -> Result<SerialChain> {
     parse_robot_file(path, &src)
 }
 
+/// A frame written as a TOML table (`translation = [x, y, z]` with `rpy =
+/// [r, p, y]` or `axis` + `angle`; numbers or expressions like `"pi/2"`),
+/// e.g. a robot's `base` in a workspace; `label` names it in errors.
+///
+/// # Errors
+/// [`Error::RobotFile`] naming the field at fault.
+pub fn frame_from_table(label: &Path, table: &toml::Table) -> Result<UnitDualQuaternion> {
+    #[derive(Deserialize)]
+    struct Wrap {
+        frame: Spanned<FrameSpec>,
+    }
+    let mut outer = toml::Table::new();
+    outer.insert("frame".into(), toml::Value::Table(table.clone()));
+    let src = toml::to_string(&outer).unwrap_or_default();
+    let ctx = Ctx {
+        path: label,
+        src: &src,
+    };
+    let w: Wrap = toml::from_str(&src)
+        .map_err(|e| ctx.err(e.span().unwrap_or(0..0), e.message().to_string()))?;
+    frame(&ctx, &w.frame, "base")
+}
+
 #[cfg(test)]
 mod tests {
     use super::parse_num;

@@ -7,7 +7,7 @@ use serde_json::{Map, Value, json};
 
 use crate::{
     CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, JointCommand, JointState,
-    Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, peek,
+    Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, ToolCommand, peek,
 };
 
 /// The schema name of a type id (`trocar.JointState`, …).
@@ -60,6 +60,10 @@ pub fn schema(type_id: u8) -> Value {
             json!({"time_ns": time, "action": {"type": "string", "enum": ["engage", "hold", "reset", "estop"]}, "robot": {"type": "string", "description": "empty: every robot"}, "source": {"type": "string"}}),
             "order to the safety supervisor",
         ),
+        ToolCommand::TYPE_ID => (
+            json!({"time_ns": time, "position": num_array("hand position in the device frame, m"), "roll": {"type": "number", "description": "wrist roll, rad"}, "grip": {"type": "number", "description": "0 closed … 1 open"}, "buttons": {"type": "integer"}}),
+            "surgeon's hand for an instrument",
+        ),
         _ => (json!({}), "unknown"),
     };
     json!({"title": schema_name(type_id), "description": desc, "type": "object", "properties": props})
@@ -102,6 +106,10 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
             let values: Map<String, Value> =
                 m.values.into_iter().map(|(k, v)| (k, json!(v))).collect();
             json!({"time_ns": m.time_ns, "values": values})
+        }
+        ToolCommand::TYPE_ID => {
+            let m = ToolCommand::decode(bytes)?;
+            json!({"time_ns": m.time_ns, "position": m.position, "roll": m.roll, "grip": m.grip, "buttons": m.buttons})
         }
         SafetyCommand::TYPE_ID => {
             let m = SafetyCommand::decode(bytes)?;
@@ -238,6 +246,28 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
                 })
                 .collect::<Result<_, DecodeError>>()?;
             Metrics { time_ns, values }.encode()
+        }
+        ToolCommand::TYPE_ID => {
+            let p = field_f64s(v, "position")?;
+            let [x, y, z] = p[..] else {
+                return Err(DecodeError::InvalidValue {
+                    field: "position",
+                    value: p.len() as u64,
+                });
+            };
+            ToolCommand {
+                time_ns,
+                position: [x, y, z],
+                roll: field_f64(v, "roll")?,
+                grip: field_f64(v, "grip")?,
+                buttons: u32::try_from(field_u64(v, "buttons")?).map_err(|_| {
+                    DecodeError::InvalidValue {
+                        field: "buttons",
+                        value: 0,
+                    }
+                })?,
+            }
+            .encode()
         }
         SafetyCommand::TYPE_ID => SafetyCommand {
             time_ns,

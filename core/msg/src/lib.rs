@@ -83,6 +83,7 @@ pub fn type_name(id: u8) -> &'static str {
         Event::TYPE_ID => "Event",
         Metrics::TYPE_ID => "Metrics",
         SafetyCommand::TYPE_ID => "SafetyCommand",
+        ToolCommand::TYPE_ID => "ToolCommand",
         _ => "unknown",
     }
 }
@@ -133,6 +134,7 @@ pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
         Event::TYPE_ID => Event::decode(bytes).map(|_| t),
         Metrics::TYPE_ID => Metrics::decode(bytes).map(|_| t),
         SafetyCommand::TYPE_ID => SafetyCommand::decode(bytes).map(|_| t),
+        ToolCommand::TYPE_ID => ToolCommand::decode(bytes).map(|_| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -690,6 +692,42 @@ impl Message for SafetyCommand {
             action,
             robot: r.str("robot")?,
             source: r.str("source")?,
+        })
+    }
+}
+
+/// The surgeon's hand for an instrument (haptic device frame): where it is,
+/// its wrist roll, the gripper, the buttons (bit 0: clutch held).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ToolCommand {
+    /// Time, ns.
+    pub time_ns: u64,
+    /// Hand position in the device frame, m.
+    pub position: [f64; 3],
+    /// Wrist roll, rad.
+    pub roll: f64,
+    /// Gripper opening, 0 (closed) … 1 (open).
+    pub grip: f64,
+    /// Buttons, one bit each (bit 0: clutch).
+    pub buttons: u32,
+}
+
+impl Message for ToolCommand {
+    const TYPE_ID: u8 = 8;
+    const VERSION: u8 = 1;
+    fn encode_payload(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.time_ns.to_le_bytes());
+        put_f64s(out, &self.position);
+        put_f64s(out, &[self.roll, self.grip]);
+        out.extend_from_slice(&self.buttons.to_le_bytes());
+    }
+    fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        Ok(Self {
+            time_ns: r.u64()?,
+            position: [r.f64("position")?, r.f64("position")?, r.f64("position")?],
+            roll: r.f64("roll")?,
+            grip: r.f64("grip")?,
+            buttons: r.u32()?,
         })
     }
 }

@@ -34,6 +34,7 @@ proptest! {
             Metrics { time_ns: t, values: q.iter().enumerate().map(|(i, v)| (format!("m{}", 9 - i), *v)).collect() }.encode(),
             PoseMsg { time_ns: t, vec8: [u[0], u[1], u[2], u[3], 0.0, 1.0, -1.0, 0.5] }.encode(),
             SafetyCommand { time_ns: t, action: SafetyAction::Reset, robot: format!("arm{b}"), source: "c\"1".into() }.encode(),
+            ToolCommand { time_ns: t, position: [u[0], u[1], u[2]], roll: u[3], grip: 0.5, buttons: b }.encode(),
         ];
         for m in msgs {
             let v = to_json(&m).unwrap();

@@ -35,6 +35,7 @@ proptest! {
         let _ = Metrics::decode(&bytes);
         let _ = PoseMsg::decode(&bytes);
         let _ = SafetyCommand::decode(&bytes);
+        let _ = ToolCommand::decode(&bytes);
         let _ = validate(&bytes);
     }
 
@@ -84,6 +85,21 @@ fn safety_commands_round_trip_and_unknown_actions_are_refused() {
             value: 9
         })
     ));
+}
+
+#[test]
+fn tool_commands_round_trip() {
+    let m = ToolCommand {
+        time_ns: 3,
+        position: [0.01, -0.02, 0.03],
+        roll: 0.4,
+        grip: 0.7,
+        buttons: 1,
+    };
+    let b = m.encode();
+    assert_eq!(b.len(), HEADER_LEN + 52);
+    assert_eq!(ToolCommand::decode(&b).unwrap(), m);
+    assert_eq!(validate(&b).unwrap(), 8);
 }
 
 #[test]

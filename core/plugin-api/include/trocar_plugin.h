@@ -56,6 +56,7 @@ extern "C" {
 #define TROCAR_MSG_EVENT 5
 #define TROCAR_MSG_METRICS 6
 #define TROCAR_MSG_SAFETY_COMMAND 7
+#define TROCAR_MSG_TOOL_COMMAND 8
 
 typedef struct TrocarPortDesc {
     const char *name;   /* NUL-terminated */

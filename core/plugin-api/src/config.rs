@@ -35,6 +35,10 @@ pub struct RunConfig {
     /// simulated clock (nothing real is waiting), never on the wall clock.
     #[serde(default)]
     pub clock: Option<String>,
+    /// Every robot of the workspace by name (for plugins that use another
+    /// robot's pose, e.g. a tool controller following the camera).
+    #[serde(default)]
+    pub robots: BTreeMap<String, RobotConfig>,
 }
 
 impl RunConfig {
@@ -66,6 +70,12 @@ pub struct RobotConfig {
     pub tip_link: Option<String>,
     /// Joint values at start.
     pub initial_joints: Vec<f64>,
+    /// Where the robot stands in the room (a frame table:
+    /// `translation`, `rpy` or `axis` + `angle`); see
+    /// `trocar_kinematics::load_robot_in_room`.
+    pub base: Option<toml::Table>,
+    /// Its trocar, as the workspace gives it.
+    pub trocar: Option<toml::Table>,
 }
 
 impl RobotConfig {

@@ -30,7 +30,7 @@ int main(void) {
   P(TROCAR_STEP_OK); P(TROCAR_STEP_FAULT); P(TROCAR_STEP_PANIC);
   P(TROCAR_LOG_ERROR); P(TROCAR_LOG_DEBUG);
   P(TROCAR_MSG_ANY); P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
-  P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS); P(TROCAR_MSG_SAFETY_COMMAND);
+  P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS); P(TROCAR_MSG_SAFETY_COMMAND); P(TROCAR_MSG_TOOL_COMMAND);
   P(sizeof(TrocarPortDesc)); P(offsetof(TrocarPortDesc, direction)); P(offsetof(TrocarPortDesc, msg_type));
   P(sizeof(TrocarHostApi)); P(offsetof(TrocarHostApi, read)); P(offsetof(TrocarHostApi, write));
   P(offsetof(TrocarHostApi, log)); P(offsetof(TrocarHostApi, now_ns));
@@ -94,6 +94,7 @@ int main(void) {
         ("TROCAR_MSG_EVENT", 5),
         ("TROCAR_MSG_METRICS", 6),
         ("TROCAR_MSG_SAFETY_COMMAND", 7),
+        ("TROCAR_MSG_TOOL_COMMAND", 8),
         ("sizeof(TrocarPortDesc)", size_of::<PortDesc>() as i64),
         (
             "offsetof(TrocarPortDesc, direction)",
@@ -170,7 +171,8 @@ int main(void) {
     }
     // The message ids of the header are trocar-msg's.
     use trocar_plugin_api::msg::{
-        CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg, SafetyCommand,
+        CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
+        SafetyCommand, ToolCommand,
     };
     assert_eq!(
         [
@@ -180,9 +182,10 @@ int main(void) {
             CameraCommandMsg::TYPE_ID,
             Event::TYPE_ID,
             Metrics::TYPE_ID,
-            SafetyCommand::TYPE_ID
+            SafetyCommand::TYPE_ID,
+            ToolCommand::TYPE_ID
         ],
-        [1, 2, 3, 4, 5, 6, 7]
+        [1, 2, 3, 4, 5, 6, 7, 8]
     );
     let _ = std::fs::remove_file(&src);
     let _ = std::fs::remove_file(&out);

@@ -192,6 +192,12 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
             }
         }
         subscribe.insert(ws.key(SUPERVISOR, "command"), SafetyCommand::TYPE_ID);
+        // The other robots' states, for the shaft distance check.
+        for o in checked.guards.iter().filter(|o| o.robot != g.robot) {
+            if !local[o.driver] {
+                subscribe.insert(o.state_key.clone(), trocar_msg::JointState::TYPE_ID);
+            }
+        }
         // Orders and e-stops from instances elsewhere.
         for (j, inst) in ws.instances.iter().enumerate() {
             if local[j] {

@@ -159,8 +159,12 @@ pub fn check(ws: Workspace) -> Result<Checked, Problems> {
     let mut chains = BTreeMap::new();
     let mut safety = BTreeMap::new();
     for r in &ws.robots {
-        match trocar_kinematics::load_robot(&r.model, r.base_link.as_deref(), r.tip_link.as_deref())
-        {
+        match trocar_kinematics::load_robot_in_room(
+            &r.model,
+            r.base_link.as_deref(),
+            r.tip_link.as_deref(),
+            r.base.as_ref(),
+        ) {
             Ok(chain) => {
                 if let Err(e) = chain.check_within_limits(&r.initial_joints) {
                     problems.push(problem(
@@ -677,6 +681,15 @@ struct Guarded {
     transitions: Vec<Transition>,
     /// Sequence numbers of `out` and `metrics` last sent to the network.
     sent: [u64; 2],
+    /// The other robots with instruments: name, model, JointState slot,
+    /// shaft length.
+    others: Vec<(String, SerialChain, usize, f64)>,
+    /// Per other robot: its shaft at the previous state (sequence number).
+    other_prev: Vec<Option<(u64, trocar_control::geometry::Segment)>>,
+    /// Measured distance of this shaft to the nearest other one, m (last,
+    /// and the smallest so far).
+    shaft_distance: Option<f64>,
+    shaft_distance_min: f64,
 }
 
 fn fresh(bus: &Bus, slot: &mut (usize, u64)) -> Option<Vec<u8>> {
@@ -727,6 +740,47 @@ impl Guarded {
                 self.sup.saw(i + 1, now);
             }
         }
+        if !self.others.is_empty() {
+            // Each other shaft where it is and where it will be next cycle
+            // if it keeps its last motion: both move in the same cycle.
+            let mut obstacles = Vec::new();
+            let mut nearest = f64::INFINITY;
+            for (k, (name, chain, slot, len)) in self.others.iter().enumerate() {
+                let (bytes, seq) = bus.latest(*slot);
+                let Some(now) = (seq > 0)
+                    .then(|| JointState::decode(bytes).ok())
+                    .flatten()
+                    .and_then(|st| crate::safety::shaft_of(chain, &st.position, *len))
+                else {
+                    continue;
+                };
+                let prev = self.other_prev[k].filter(|(s, _)| *s < seq).map(|(_, p)| p);
+                if let Some(p) = prev {
+                    let ahead = |c: [f64; 3], q: [f64; 3]| -> [f64; 3] {
+                        [2.0 * c[0] - q[0], 2.0 * c[1] - q[1], 2.0 * c[2] - q[2]]
+                    };
+                    obstacles.push((
+                        name.clone(),
+                        trocar_control::geometry::Segment {
+                            a: ahead(now.a, p.a),
+                            b: ahead(now.b, p.b),
+                        },
+                    ));
+                }
+                if self.other_prev[k].is_none_or(|(s, _)| s < seq) {
+                    self.other_prev[k] = Some((seq, now));
+                }
+                if let Some(own) = self.sup.measured().and_then(|q| self.sup.shaft(q)) {
+                    nearest = nearest.min(trocar_control::geometry::segment_distance(&own, &now).0);
+                }
+                obstacles.push((name.clone(), now));
+            }
+            if nearest.is_finite() {
+                self.shaft_distance = Some(nearest);
+                self.shaft_distance_min = self.shaft_distance_min.min(nearest);
+            }
+            self.sup.set_obstacles(obstacles);
+        }
         let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(&b).ok());
         let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(&b).ok());
         if let Some(out) = self.sup.cycle(now, state.as_ref(), command.as_ref()) {
@@ -748,6 +802,12 @@ impl Guarded {
                 ),
             ],
         };
+        let mut m = m;
+        if let Some(d) = self.shaft_distance {
+            m.values.push(("shaft_distance_m".into(), d));
+            m.values
+                .push(("shaft_distance_min_m".into(), self.shaft_distance_min));
+        }
         bus.publish(self.metrics, &m.encode());
         let t = self.sup.take_transitions();
         self.transitions.extend(t.iter().cloned());
@@ -890,6 +950,22 @@ fn prepare_inner(
     }
     let events_slot = bus.slot(&ws.key(SUPERVISOR, "events"));
     let period = 1.0 / ws.rate_hz;
+    // Each guarded robot with an instrument, for the others' shaft checks.
+    let shafts: Vec<(String, SerialChain, String, f64)> = checked
+        .guards
+        .iter()
+        .filter_map(|g| {
+            let p = checked.safety.get(&g.robot)?;
+            (p.rcm != crate::safety::RcmSetting::Off && p.shaft_margin_m >= 0.0).then(|| {
+                (
+                    g.robot.clone(),
+                    g.chain.clone(),
+                    g.state_key.clone(),
+                    p.shaft_length_m,
+                )
+            })
+        })
+        .collect();
     let mut guards = Vec::new();
     for g in checked.guards {
         if !local(g.driver) {
@@ -927,6 +1003,14 @@ fn prepare_inner(
             events: events.iter().map(|o| (*o, 0)).collect(),
             transitions: Vec::new(),
             sent: [0; 2],
+            others: shafts
+                .iter()
+                .filter(|(name, ..)| *name != g.robot)
+                .map(|(name, chain, key, len)| (name.clone(), chain.clone(), bus.slot(key), *len))
+                .collect(),
+            other_prev: vec![None; shafts.len()],
+            shaft_distance: None,
+            shaft_distance_min: f64::INFINITY,
         });
     }
     let mut incoming = std::collections::HashMap::new();

@@ -21,6 +21,7 @@
 //! nothing. Every transition is a [`Transition`] with its reason.
 
 use nalgebra::DMatrix;
+use trocar_control::geometry::{Segment, segment_distance};
 use trocar_control::rcm::rcm_error;
 use trocar_kinematics::{Matrix6xX, SerialChain};
 use trocar_msg::{CommandMode, EventKind, JointCommand, JointState, SafetyAction, SafetyCommand};
@@ -74,7 +75,17 @@ pub struct SafetyParams {
     pub singularity_sigma_min: f64,
     /// How the first engage happens.
     pub engage: EngageMode,
+    /// Length of the instrument shaft behind the effector tip, m (for the
+    /// inter-robot distance check; robots with `rcm = "off"` have none).
+    pub shaft_length_m: f64,
+    /// Smallest allowed distance between this shaft and another robot's, m.
+    pub shaft_margin_m: f64,
 }
+
+/// Default shaft length, m.
+pub const DEFAULT_SHAFT_LENGTH_M: f64 = 0.3;
+/// Default shaft margin, m.
+pub const DEFAULT_SHAFT_MARGIN_M: f64 = 0.01;
 
 /// Default stale-command period, ms.
 pub const DEFAULT_STALE_COMMAND_MS: f64 = 50.0;
@@ -194,6 +205,27 @@ pub struct Supervisor {
     counts: SafetyCounts,
     transitions: Vec<Transition>,
     w: Matrix6xX,
+    /// Other robots' shafts (name, segment), as last measured.
+    obstacles: Vec<(String, Segment)>,
+    /// The closest other shaft seen in a checked step: distance, m, and whose.
+    closest: Option<(f64, String)>,
+}
+
+/// The shaft of an instrument held by `chain` at `q`: from `length` behind
+/// the effector tip (along its −z) to the tip, room frame.
+#[must_use]
+pub fn shaft_of(chain: &SerialChain, q: &[f64], length: f64) -> Option<Segment> {
+    let x = chain.fkm(q).ok()?;
+    let tip = x.translation();
+    let z = x.rotation().rotate([0.0, 0.0, 1.0]);
+    Some(Segment {
+        a: [
+            tip[0] - length * z[0],
+            tip[1] - length * z[1],
+            tip[2] - length * z[2],
+        ],
+        b: tip,
+    })
 }
 
 /// The largest factor `s` in [0, 1] by which a step `dq` can be scaled so
@@ -282,7 +314,38 @@ impl Supervisor {
             counts: SafetyCounts::default(),
             transitions: Vec::new(),
             w: Matrix6xX::zeros(n),
+            obstacles: Vec::new(),
+            closest: None,
         }
+    }
+
+    /// This robot's instrument shaft at `q`: the effector tip and the point
+    /// `shaft_length` behind it along the effector's −z (`None` without an
+    /// RCM, i.e. without an instrument).
+    #[must_use]
+    pub fn shaft(&self, q: &[f64]) -> Option<Segment> {
+        if self.params.rcm == RcmSetting::Off {
+            return None;
+        }
+        shaft_of(&self.chain, q, self.params.shaft_length_m)
+    }
+
+    /// The last measured joint positions.
+    #[must_use]
+    pub fn measured(&self) -> Option<&[f64]> {
+        self.measured.as_deref()
+    }
+
+    /// The other robots' shafts, as last measured (room frame).
+    pub fn set_obstacles(&mut self, obstacles: Vec<(String, Segment)>) {
+        self.obstacles = obstacles;
+    }
+
+    /// The smallest distance to another robot's shaft seen in a checked
+    /// step, m, and whose (`None` before any check with obstacles).
+    #[must_use]
+    pub fn closest_shaft(&self) -> Option<(f64, &str)> {
+        self.closest.as_ref().map(|(d, n)| (*d, n.as_str()))
     }
 
     /// The robot's name.
@@ -765,6 +828,24 @@ impl Supervisor {
                 ));
             }
         }
+        if !self.obstacles.is_empty()
+            && let (Some(cur), Some(nxt)) = (self.shaft(&from), self.shaft(&next))
+        {
+            for (name, o) in &self.obstacles {
+                let d_next = segment_distance(&nxt, o).0;
+                let d_now = segment_distance(&cur, o).0;
+                if self.closest.as_ref().is_none_or(|(d, _)| d_next < *d) {
+                    self.closest = Some((d_next, name.clone()));
+                }
+                if d_next < self.params.shaft_margin_m && d_next < d_now {
+                    return Err(format!(
+                        "step refused: the shaft would come within {:.1} mm of {name}'s (margin {:.1} mm)",
+                        d_next * 1e3,
+                        self.params.shaft_margin_m * 1e3
+                    ));
+                }
+            }
+        }
         if self.params.singularity_sigma_min > 0.0 {
             let now_s = match self.sigma_target {
                 Some(s) => s,
@@ -899,6 +980,18 @@ pub fn resolve(
         DEFAULT_SINGULARITY_SIGMA_MIN,
         true,
     );
+    let shaft_length = positive(
+        "shaft_length_mm",
+        spec.shaft_length_mm,
+        DEFAULT_SHAFT_LENGTH_M * 1e3,
+        false,
+    );
+    let shaft_margin = positive(
+        "shaft_margin_mm",
+        spec.shaft_margin_mm,
+        DEFAULT_SHAFT_MARGIN_M * 1e3,
+        true,
+    );
     let rcm = match &spec.rcm {
         None => RcmSetting::Start,
         Some(crate::workspace::RcmSpec::Word(w)) if w == "start" => RcmSetting::Start,
@@ -943,6 +1036,8 @@ pub fn resolve(
         tracking_bound_m: tracking * 1e-3,
         singularity_sigma_min: sigma,
         engage,
+        shaft_length_m: shaft_length * 1e-3,
+        shaft_margin_m: shaft_margin * 1e-3,
     })
 }
 
@@ -989,6 +1084,14 @@ impl std::fmt::Display for SafetyParams {
             self.tracking_bound_m * 1e3,
             self.singularity_sigma_min
         )?;
+        if self.rcm != RcmSetting::Off {
+            writeln!(
+                f,
+                "shaft {:.0} mm behind the tip, kept {:.1} mm from other shafts",
+                self.shaft_length_m * 1e3,
+                self.shaft_margin_m * 1e3
+            )?;
+        }
         write!(
             f,
             "engage {}",

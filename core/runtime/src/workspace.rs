@@ -80,6 +80,10 @@ pub struct SafetySpec {
     pub singularity_sigma_min: Option<f64>,
     /// `"auto"` or `"command"`.
     pub engage: Option<String>,
+    /// Instrument shaft length behind the tip, mm.
+    pub shaft_length_mm: Option<f64>,
+    /// Smallest distance to another robot's shaft, mm (0: off).
+    pub shaft_margin_mm: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -464,6 +468,20 @@ pub fn instance_config(
 ) -> String {
     let mut t = inst.config.clone();
     if let Some(r) = inst.robot.as_deref().and_then(|n| ws.robot(n)) {
+        t.insert("robot".into(), toml::Value::Table(robot_table(r)));
+    }
+    let mut run = toml::Table::new();
+    let mut robots = toml::Table::new();
+    for r in &ws.robots {
+        robots.insert(r.name.clone(), toml::Value::Table(robot_table(r)));
+    }
+    run.insert("robots".into(), toml::Value::Table(robots));
+    run_table(ws, inst, run_dir, inputs, t, run)
+}
+
+/// A robot as the `[robot]` table plugins read.
+fn robot_table(r: &Robot) -> toml::Table {
+    {
         let mut rt = toml::Table::new();
         rt.insert("name".into(), r.name.clone().into());
         rt.insert("model".into(), r.model.display().to_string().into());
@@ -488,9 +506,18 @@ pub fn instance_config(
         if let Some(b) = &r.trocar {
             rt.insert("trocar".into(), toml::Value::Table(b.clone()));
         }
-        t.insert("robot".into(), toml::Value::Table(rt));
+        rt
     }
-    let mut run = toml::Table::new();
+}
+
+fn run_table(
+    ws: &Workspace,
+    inst: &Instance,
+    run_dir: &Path,
+    inputs: &BTreeMap<String, String>,
+    mut t: toml::Table,
+    mut run: toml::Table,
+) -> String {
     run.insert("workspace".into(), ws.name.clone().into());
     run.insert("instance".into(), inst.name.clone().into());
     run.insert("rate_hz".into(), ws.rate_hz.into());

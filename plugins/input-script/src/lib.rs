@@ -13,10 +13,16 @@
 //! "camera_arm" }, …]` publishes safety-supervisor orders (`engage`,
 //! `hold`, `reset`, `estop`; `robot` empty or left out: every robot) on the
 //! output `safety_command`, each once, at the first cycle at or after `t`.
+//!
+//! For instruments: `tool_keys = [{ t = 0.0, hand = [x, y, z], roll = 0.0,
+//! grip = 0.0, clutch = true, ramp = false }, …]` publishes a ToolCommand
+//! (a hand in the haptic device frame, m) every cycle on `tool_command`,
+//! stepping or ramping between keys like `keys` (the clutch and the grip
+//! follow the key reached).
 
 use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
-use trocar_plugin_api::msg::{CameraCommandMsg, SafetyAction, SafetyCommand};
+use trocar_plugin_api::msg::{CameraCommandMsg, SafetyAction, SafetyCommand, ToolCommand};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 /// One keyframe.
@@ -55,6 +61,32 @@ pub struct Order {
     pub robot: String,
 }
 
+/// One hand keyframe for an instrument.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolKey {
+    /// Time, s.
+    pub t: f64,
+    /// Hand position, device frame, m.
+    pub hand: [f64; 3],
+    /// Wrist roll, rad.
+    #[serde(default)]
+    pub roll: f64,
+    /// Gripper, 0 … 1.
+    #[serde(default)]
+    pub grip: f64,
+    /// Clutch held.
+    #[serde(default = "yes")]
+    pub clutch: bool,
+    /// Reach it linearly from the previous key.
+    #[serde(default)]
+    pub ramp: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
 #[derive(Debug, Deserialize)]
 struct Config {
     run: RunConfig,
@@ -64,6 +96,8 @@ struct Config {
     silent: Vec<Silent>,
     #[serde(default)]
     orders: Vec<Order>,
+    #[serde(default)]
+    tool_keys: Vec<ToolKey>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -80,6 +114,7 @@ pub struct Script {
     orders: Vec<(f64, SafetyAction, String)>,
     next_order: usize,
     name: String,
+    tool: Vec<ToolKey>,
 }
 
 impl Script {
@@ -106,6 +141,7 @@ impl Script {
             orders: Vec::new(),
             next_order: 0,
             name: String::new(),
+            tool: Vec::new(),
         })
     }
 
@@ -137,6 +173,59 @@ impl Script {
         self.silent = silent;
         self.orders = out;
         Ok(self)
+    }
+
+    /// Adds hand keyframes (checked: finite, times increasing).
+    ///
+    /// # Errors
+    /// A reason naming the key at fault.
+    pub fn with_tool(mut self, keys: Vec<ToolKey>) -> Result<Self, String> {
+        for (i, k) in keys.iter().enumerate() {
+            let finite = k.t.is_finite()
+                && k.hand.iter().all(|v| v.is_finite())
+                && k.roll.is_finite()
+                && k.grip.is_finite();
+            if !finite {
+                return Err(format!(
+                    "tool_keys[{i}]: t, hand, roll and grip must be finite"
+                ));
+            }
+            if i > 0 && k.t < keys[i - 1].t {
+                return Err(format!("tool_keys[{i}]: t comes before the previous key's"));
+            }
+        }
+        self.tool = keys;
+        Ok(self)
+    }
+
+    /// The hand at `t` (`None` without tool keys).
+    #[must_use]
+    pub fn tool_at(&self, t: f64) -> Option<ToolCommand> {
+        let first = self.tool.first()?;
+        let mut prev = (0.0, [0.0; 5], first.clutch && t >= first.t);
+        let mut out = None;
+        for k in &self.tool {
+            let v = [k.hand[0], k.hand[1], k.hand[2], k.roll, k.grip];
+            if t < k.t {
+                let vals = if k.ramp && k.t > prev.0 && t >= prev.0 {
+                    let s = (t - prev.0) / (k.t - prev.0);
+                    std::array::from_fn(|i| prev.1[i] + s * (v[i] - prev.1[i]))
+                } else {
+                    prev.1
+                };
+                out = Some((vals, prev.2));
+                break;
+            }
+            prev = (k.t, v, k.clutch);
+        }
+        let (v, clutch) = out.unwrap_or((prev.1, prev.2));
+        Some(ToolCommand {
+            time_ns: 0,
+            position: [v[0], v[1], v[2]],
+            roll: v[3],
+            grip: v[4],
+            buttons: u32::from(clutch),
+        })
     }
 
     /// Whether the script is silent at `t`.
@@ -176,9 +265,12 @@ impl Plugin for Script {
                     .keys
             }
             (Some(_), Some(_)) => return Err("give either `keys` or `script`, not both".into()),
-            (None, None) => return Err("no commands: add `keys = [{ t = 0.0, u = [0, 0, 0, 0] }]` or `script = \"file.toml\"`".into()),
+            (None, None) if !c.tool_keys.is_empty() => Vec::new(),
+            (None, None) => return Err("no commands: add `keys = [{ t = 0.0, u = [0, 0, 0, 0] }]`, `script = \"file.toml\"` or `tool_keys = [...]`".into()),
         };
-        let mut s = Self::new(keys)?.with_safety(c.silent, c.orders)?;
+        let mut s = Self::new(keys)?
+            .with_safety(c.silent, c.orders)?
+            .with_tool(c.tool_keys)?;
         s.name = c.run.instance;
         Ok(s)
     }
@@ -207,6 +299,10 @@ impl Plugin for Script {
         if self.silent_at(t) {
             return Ok(());
         }
+        if let Some(mut h) = self.tool_at(t) {
+            h.time_ns = now;
+            ctx.write(2, &h)?;
+        }
         let u = self.at(t);
         ctx.write(0, &CameraCommandMsg::from_u(now, u, 0))
     }
@@ -219,6 +315,7 @@ export_plugin! {
     ports: [
         output "camera_command": CameraCommandMsg,
         output "safety_command": SafetyCommand,
+        output "tool_command": ToolCommand,
     ],
 }
 

@@ -18,7 +18,7 @@ use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
 use trocar_plugin_api::msg::{
     self, CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
-    SafetyCommand,
+    SafetyCommand, ToolCommand,
 };
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
@@ -232,6 +232,18 @@ fn csv(
             row.text(&(m.kind as u8).to_string());
             row.text(&m.source);
             row.text(&format!("\"{}\"", m.text.replace('"', "'")));
+        }
+        ToolCommand::TYPE_ID => {
+            let m = ToolCommand::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["x", "y", "z", "roll", "grip", "buttons"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.nums(&m.position);
+            row.nums(&[m.roll, m.grip]);
+            row.text(&m.buttons.to_string());
         }
         SafetyCommand::TYPE_ID => {
             let m = SafetyCommand::decode(bytes).map_err(err)?;
