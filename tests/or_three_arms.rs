@@ -1,0 +1,323 @@
+//! The three-arm operating room (`workspaces/or-three-arms.toml`): the
+//! instruments move in the endoscope image, the shaft distance check holds
+//! the arms before their shafts come closer than the margin (measured here
+//! independently from the logged joint states), and the distributed variant
+//! — console, controllers and each robot in its own process — gives the
+//! same per-arm results. Each test prints its figures.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::cast_precision_loss,
+    reason = "tests: a panic is a failed test; figures are printed as floats"
+)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+
+use trocar_control::geometry::segment_distance;
+use trocar_control::rcm::rcm_error;
+use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir, write_workspace};
+use trocar_integration_tests::repo_root;
+use trocar_kinematics::SerialChain;
+use trocar_msg::{JointState, Message};
+use trocar_runtime::safety::{State, shaft_of};
+use trocar_runtime::{RunOptions, RunReport, Workspace, check, prepare};
+
+const ARMS: [&str; 3] = ["camera_arm", "tool_left", "tool_right"];
+const MARGIN: f64 = 0.010;
+const SHAFT: f64 = 0.30;
+
+fn workspace_text() -> String {
+    std::fs::read_to_string(repo_root().join("workspaces/or-three-arms.toml"))
+        .unwrap()
+        .replace("\"robots/", "\"@ROBOTS@/")
+}
+
+/// Every robot's chain in the room, and its trocar (the effector at its
+/// initial joints).
+fn chains(ws: &Workspace) -> BTreeMap<String, (SerialChain, [f64; 3])> {
+    ws.robots
+        .iter()
+        .map(|r| {
+            let c = trocar_kinematics::load_robot_in_room(
+                &r.model,
+                r.base_link.as_deref(),
+                r.tip_link.as_deref(),
+                r.base.as_ref(),
+            )
+            .unwrap();
+            let p = c.fkm(&r.initial_joints).unwrap().translation();
+            (r.name.clone(), (c, p))
+        })
+        .collect()
+}
+
+fn run(text: &str, tag: &str) -> (RunReport, Workspace) {
+    let _ = built_plugins_dir();
+    let dir = temp_dir(tag);
+    let file = write_workspace(&dir, "or.toml", text);
+    let ws = Workspace::load(&file).unwrap_or_else(|p| panic!("{p}"));
+    let prepared = prepare(
+        check(ws.clone()).unwrap_or_else(|p| panic!("{p}")),
+        &dir.join("run"),
+    )
+    .unwrap();
+    let mut o = RunOptions::new(dir.join("run"));
+    o.record = true;
+    let r = prepared.run(&o, |_| {});
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    (r, ws)
+}
+
+/// Per cycle (time ns): each arm's joint positions.
+fn states(r: &RunReport) -> BTreeMap<u64, BTreeMap<String, Vec<f64>>> {
+    let mut out: BTreeMap<u64, BTreeMap<String, Vec<f64>>> = BTreeMap::new();
+    for (k, t, b) in &r.recorded {
+        for (arm, driver) in ARMS
+            .iter()
+            .zip(["camera_driver", "left_driver", "right_driver"])
+        {
+            if k.ends_with(&format!("/{driver}/joint_state")) {
+                out.entry(*t)
+                    .or_default()
+                    .insert((*arm).to_string(), JointState::decode(b).unwrap().position);
+            }
+        }
+    }
+    out
+}
+
+struct Summary {
+    min_distance: f64,
+    pair: String,
+    rcm_max: BTreeMap<String, f64>,
+}
+
+fn summarize(ws: &Workspace, s: &BTreeMap<u64, BTreeMap<String, Vec<f64>>>) -> Summary {
+    let c = chains(ws);
+    let mut min_distance = f64::INFINITY;
+    let mut pair = String::new();
+    let mut rcm_max: BTreeMap<String, f64> = BTreeMap::new();
+    for arms in s.values() {
+        for (name, q) in arms {
+            let (chain, p) = &c[name];
+            let e = rcm_error(&chain.fkm(q).unwrap(), *p);
+            let m = rcm_max.entry(name.clone()).or_default();
+            *m = m.max(e);
+        }
+        for (i, a) in ARMS.iter().enumerate() {
+            for b in &ARMS[i + 1..] {
+                let (Some(qa), Some(qb)) = (arms.get(*a), arms.get(*b)) else {
+                    continue;
+                };
+                let sa = shaft_of(&c[*a].0, qa, SHAFT).unwrap();
+                let sb = shaft_of(&c[*b].0, qb, SHAFT).unwrap();
+                let d = segment_distance(&sa, &sb).0;
+                if d < min_distance {
+                    min_distance = d;
+                    pair = format!("{a}–{b}");
+                }
+            }
+        }
+    }
+    Summary {
+        min_distance,
+        pair,
+        rcm_max,
+    }
+}
+
+/// The scripted handover brings the instrument tips toward each other: both
+/// arms are held before their shafts come closer than the 10 mm margin
+/// (minimum measured from the logged states ≥ 10 mm), every arm keeps its
+/// RCM, and without the check the same motion does bring the shafts closer.
+#[test]
+fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
+    let (r, ws) = run(&workspace_text(), "or3-guarded");
+    let s = summarize(&ws, &states(&r));
+    for a in &r.safety {
+        let hold = a
+            .transitions
+            .iter()
+            .find(|t| t.to == State::Hold)
+            .map(|t| (t.time_ns as f64 * 1e-9, t.reason.clone()));
+        println!(
+            "or_three_arms arm={} rcm_error_max_mm={:.3} final={} hold={hold:?}",
+            a.robot,
+            s.rcm_max[&a.robot] * 1e3,
+            a.state.name()
+        );
+    }
+    println!(
+        "or_three_arms min_shaft_distance_mm={:.3} between={} margin_mm=10",
+        s.min_distance * 1e3,
+        s.pair
+    );
+    assert!(
+        s.min_distance >= MARGIN - 1e-9,
+        "{} mm",
+        s.min_distance * 1e3
+    );
+    for tool in ["tool_left", "tool_right"] {
+        let a = r.safety.iter().find(|a| a.robot == tool).unwrap();
+        assert_eq!(a.state, State::Hold, "{tool}");
+        assert!(
+            a.transitions
+                .iter()
+                .any(|t| t.reason.contains("shaft would come within")),
+            "{:?}",
+            a.transitions
+        );
+    }
+    for (arm, e) in &s.rcm_max {
+        assert!(*e < 1e-3, "{arm}: RCM error {e}");
+    }
+
+    // The same motion without the check.
+    let open = workspace_text().replace(
+        "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]",
+        "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]\nsafety = { shaft_margin_mm = 0 }",
+    );
+    let (r2, ws2) = run(&open, "or3-open");
+    let s2 = summarize(&ws2, &states(&r2));
+    println!(
+        "or_three_arms without_check min_shaft_distance_mm={:.3} between={}",
+        s2.min_distance * 1e3,
+        s2.pair
+    );
+    assert!(
+        s2.min_distance < MARGIN,
+        "the scenario must need the check: {}",
+        s2.min_distance
+    );
+}
+
+/// The surgeon's hands move the instrument tips in the camera image: the
+/// left hand moving left (device −y) moves the left tip left in the image
+/// (camera frame −x), the right hand right → right tip +x.
+#[test]
+fn the_instruments_move_in_the_image_frame() {
+    let (r, ws) = run(&workspace_text(), "or3-image");
+    let s = states(&r);
+    let c = chains(&ws);
+    let at = |t: u64| s.range(t..).next().unwrap().1;
+    let (a, b) = (at(3_000_000_000), at(6_000_000_000));
+    let cam = c["camera_arm"].0.fkm(&b["camera_arm"]).unwrap();
+    for (tool, sign) in [("tool_left", -1.0), ("tool_right", 1.0)] {
+        let chain = &c[tool].0;
+        let p0 = chain.fkm(&a[tool]).unwrap().translation();
+        let p1 = chain.fkm(&b[tool]).unwrap().translation();
+        let d = cam
+            .rotation()
+            .conjugate()
+            .rotate([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]);
+        println!(
+            "or_three_arms image_motion tool={tool} d_image_mm=[{:.2}, {:.2}, {:.2}]",
+            d[0] * 1e3,
+            d[1] * 1e3,
+            d[2] * 1e3
+        );
+        assert!(sign * d[0] > 0.02, "{tool}: {d:?}");
+        assert!(
+            d[0].abs() > 3.0 * d[1].abs(),
+            "{tool}: mostly sideways in the image: {d:?}"
+        );
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The distributed variant: console, controllers, and each robot (camera,
+/// left, right) in its own process on Zenoh give the per-arm results of the
+/// single process: both tools held by the shaft check, the same minimum
+/// shaft distance and RCM errors within the stated tolerance.
+#[test]
+fn the_distributed_room_gives_the_single_process_results() {
+    let trocar: PathBuf = built_plugins_dir().join("trocar");
+    let dir = temp_dir("or3-dist");
+    let file = write_workspace(&dir, "or.toml", &workspace_text());
+    let (single, ws) = run(&workspace_text(), "or3-dist-single");
+    let reference = summarize(&ws, &states(&single));
+    let nodes = ["camera", "left", "right", "controllers", "console"];
+    let ports: Vec<u16> = nodes.iter().map(|_| free_port()).collect();
+    let mut children: Vec<(String, Child)> = Vec::new();
+    for (i, n) in nodes.iter().enumerate() {
+        let mut c = Command::new(&trocar);
+        c.arg("run")
+            .arg(&file)
+            .args(["--bus", "zenoh", "-q", "--node", n, "--listen"]);
+        c.arg(format!("tcp/127.0.0.1:{}", ports[i]));
+        for p in &ports[..i] {
+            c.arg("--connect").arg(format!("tcp/127.0.0.1:{p}"));
+        }
+        c.arg("--runs-dir").arg(dir.join(n));
+        let out = std::fs::File::create(dir.join(format!("{n}.out"))).unwrap();
+        c.stdout(out.try_clone().unwrap()).stderr(out);
+        children.push(((*n).to_string(), c.spawn().unwrap()));
+    }
+    let mut outs = BTreeMap::new();
+    for (n, mut c) in children {
+        let ok = c.wait().unwrap().success();
+        let out = std::fs::read_to_string(dir.join(format!("{n}.out"))).unwrap();
+        assert!(ok, "{n} failed:\n{out}");
+        outs.insert(n, out);
+    }
+    // The console's logger has every arm's states (over Zenoh).
+    let run_dir = std::fs::read_dir(dir.join("console"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let mut s: BTreeMap<u64, BTreeMap<String, Vec<f64>>> = BTreeMap::new();
+    for (arm, driver) in ARMS
+        .iter()
+        .zip(["camera_driver", "left_driver", "right_driver"])
+    {
+        let text =
+            std::fs::read_to_string(run_dir.join(format!("{driver}.joint_state.csv"))).unwrap();
+        for line in text.lines().skip(1) {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let t = (v[0] * 1e9).round() as u64;
+            s.entry(t)
+                .or_default()
+                .insert((*arm).to_string(), v[1..8].to_vec());
+        }
+    }
+    let got = summarize(&ws, &s);
+    for tool in ["left", "right"] {
+        assert!(
+            outs[tool].contains("HOLD at the end"),
+            "{tool}:\n{}",
+            outs[tool]
+        );
+        assert!(
+            outs[tool].contains("shaft would come within"),
+            "{tool}:\n{}",
+            outs[tool]
+        );
+    }
+    let d_min = (got.min_distance - reference.min_distance).abs();
+    let d_rcm = ARMS
+        .iter()
+        .map(|a| (got.rcm_max[*a] - reference.rcm_max[*a]).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "or_three_arms distributed processes=5 min_shaft_distance_mm={:.3} (single {:.3}) rcm_max_diff_mm={:.4} tolerance: distance 1 mm, rcm 0.1 mm",
+        got.min_distance * 1e3,
+        reference.min_distance * 1e3,
+        d_rcm * 1e3
+    );
+    assert!(got.min_distance >= MARGIN - 1e-9);
+    assert!(d_min < 1e-3, "{d_min}");
+    assert!(d_rcm < 1e-4, "{d_rcm}");
+    let _ = Path::new(&run_dir);
+}
