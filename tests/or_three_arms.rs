@@ -321,3 +321,61 @@ fn the_distributed_room_gives_the_single_process_results() {
     assert!(d_rcm < 1e-4, "{d_rcm}");
     let _ = Path::new(&run_dir);
 }
+
+/// The room with the surgeon's devices (`or-three-arms-omega7.toml`): the
+/// camera from the joystick recording, each instrument from an Omega 7 —
+/// here the SDK double, whose device 1 mirrors device 0's hand left–right:
+/// the two tips move to opposite sides of the image, every arm keeps its
+/// RCM, and nothing faults.
+#[test]
+fn the_omega7_room_moves_both_instruments_in_the_image() {
+    let root = repo_root();
+    let text = std::fs::read_to_string(root.join("workspaces/or-three-arms-omega7.toml"))
+        .unwrap()
+        .replace("\"robots/", "\"@ROBOTS@/")
+        .replace(
+            "\"recordings/",
+            &format!("\"{}/workspaces/recordings/", root.display()),
+        )
+        .replace(
+            "\"../target/release/libdhd.so\"",
+            &format!("\"{}\"", built_plugins_dir().join("libdhd.so").display()),
+        );
+    let (r, ws) = run(&text, "or3-omega7");
+    let s = states(&r);
+    let c = chains(&ws);
+    // From the end of the insertion (the demo hands start moving at 1 s).
+    let first = s.range(1_000_000_000..).next().unwrap().1;
+    let last = s.values().last().unwrap();
+    let cam = c["camera_arm"].0.fkm(&last["camera_arm"]).unwrap();
+    let mut sides = Vec::new();
+    for tool in ["tool_left", "tool_right"] {
+        let chain = &c[tool].0;
+        let p0 = chain.fkm(&first[tool]).unwrap().translation();
+        let p1 = chain.fkm(&last[tool]).unwrap().translation();
+        let d = cam
+            .rotation()
+            .conjugate()
+            .rotate([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]);
+        println!(
+            "or_three_arms_omega7 tool={tool} d_image_mm=[{:.2}, {:.2}, {:.2}]",
+            d[0] * 1e3,
+            d[1] * 1e3,
+            d[2] * 1e3
+        );
+        sides.push(d[0]);
+    }
+    let sum = summarize(&ws, &s);
+    println!(
+        "or_three_arms_omega7 rcm_error_max_mm={:?} min_shaft_distance_mm={:.2}",
+        sum.rcm_max.values().map(|e| e * 1e3).collect::<Vec<_>>(),
+        sum.min_distance * 1e3
+    );
+    assert!(
+        sides[0] * sides[1] < 0.0,
+        "mirrored hands, opposite sides: {sides:?}"
+    );
+    assert!(sides.iter().all(|x| x.abs() > 1e-3), "{sides:?}");
+    assert!(sum.rcm_max.values().all(|e| *e < 1e-3));
+    assert!(sum.min_distance >= MARGIN);
+}

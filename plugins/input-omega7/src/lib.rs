@@ -26,12 +26,19 @@
 //! a fresh press of the clutch), and at shutdown (forces then disabled,
 //! device closed).
 //!
+//! **Instruments.** The output `tool_command` carries the hand itself every
+//! cycle (ToolCommand: position in the device frame, the gripper opening
+//! as 0 … 1 of `grip_range`, bit 0 set while engaged) for
+//! `controller-tool-rcm`, which maps it into the endoscope image; bind
+//! whichever output the workspace needs.
+//!
 //! **Configuration** (all optional): `sdk_path`, `sdk_fallback`, `device_id` (−128…127;
 //! default: the first device), `clutch_button` (0), `k_alpha`, `k_beta`
 //! (rad/m, default 10: 1 cm → 0.1 rad), `k_gamma` (rad/rad, 1), `k_z` (m/m,
 //! 1), `deadband` (m, 0.002), `deadband_gripper` (rad, 0.02), `tau` (s,
 //! 0.01), `viscosity` (N·s/m, 5), `max_force` (N, 3), `max_angle` (rad,
-//! 60°), `max_depth` (m, 0.15).
+//! 60°), `max_depth` (m, 0.15), `grip_range` (rad of gripper opening that
+//! reads as fully open, 0.5).
 
 pub mod ffi;
 
@@ -39,7 +46,7 @@ use std::os::raw::c_char;
 
 use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
-use trocar_plugin_api::msg::{CameraCommandMsg, Event, EventKind};
+use trocar_plugin_api::msg::{CameraCommandMsg, Event, EventKind, ToolCommand};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 /// The hand-to-camera mapping and the force law.
@@ -238,6 +245,7 @@ struct Config {
     max_force: Option<f64>,
     max_angle: Option<f64>,
     max_depth: Option<f64>,
+    grip_range: Option<f64>,
 }
 
 fn mapping(c: &Config) -> Result<Mapping, String> {
@@ -297,6 +305,9 @@ pub struct Omega7Plugin {
     id: c_char,
     hand: Hand,
     period: f64,
+    /// The last good sample (position, gripper), for `tool_command`.
+    last: ([f64; 3], f64),
+    grip_range: f64,
 }
 
 impl Omega7Plugin {
@@ -342,12 +353,21 @@ impl Plugin for Omega7Plugin {
                 dhd.last_error()
             ));
         }
+        let grip_range = c.grip_range.unwrap_or(0.5);
+        if !(grip_range.is_finite() && grip_range > 0.0) {
+            dhd.close(id);
+            return Err(format!(
+                "grip_range = {grip_range}: must be a positive number of rad"
+            ));
+        }
         ctx.info(&format!("Omega 7 SDK {}", dhd.path.display()));
         Ok(Self {
             dhd,
             id,
             hand: Hand::new(m),
             period: c.run.period(),
+            last: ([0.0; 3], 0.0),
+            grip_range,
         })
     }
 
@@ -366,6 +386,7 @@ impl Plugin for Omega7Plugin {
                 if !(s.p.iter().all(|v| v.is_finite()) && s.grip.is_finite()) {
                     self.fault(ctx, "the Omega 7 sent NaN")?;
                 } else {
+                    self.last = (s.p, s.grip);
                     let (_, force) = self.hand.step(&s, self.period);
                     if self.dhd.set_force(force, self.id) < 0 {
                         let why = format!(
@@ -378,10 +399,18 @@ impl Plugin for Omega7Plugin {
             }
         }
         let u = self.hand.u();
+        let engaged = u32::from(self.hand.engaged());
         ctx.write(
-            0,
-            &CameraCommandMsg::from_u(now, u, u32::from(self.hand.engaged())),
-        )
+            2,
+            &ToolCommand {
+                time_ns: now,
+                position: self.last.0,
+                roll: 0.0,
+                grip: (self.last.1 / self.grip_range).clamp(0.0, 1.0),
+                buttons: engaged,
+            },
+        )?;
+        ctx.write(0, &CameraCommandMsg::from_u(now, u, engaged))
     }
 }
 
@@ -398,7 +427,11 @@ export_plugin! {
     plugin: Omega7Plugin,
     name: "input-omega7",
     kind: Input,
-    ports: [output "camera_command": CameraCommandMsg, output "events": Event],
+    ports: [
+        output "camera_command": CameraCommandMsg,
+        output "events": Event,
+        output "tool_command": ToolCommand,
+    ],
 }
 
 #[cfg(test)]

@@ -2,18 +2,20 @@
 //! `input-omega7` uses, with the SDK's C signatures, playing a scripted
 //! hand and recording the forces it is sent.
 //!
-//! At `dhdOpen`/`dhdOpenID` it reads the file named by `TROCAR_DHD_SCRIPT`:
+//! It has two devices, IDs 0 and 1 (`dhdOpen` opens 0). At
+//! `dhdOpen`/`dhdOpenID(id)` it reads the file named by
+//! `TROCAR_DHD_SCRIPT_<id>`, else `TROCAR_DHD_SCRIPT`:
 //! one line per `dhdGetPosition` call, `x y z gripper buttons [fault]` (m,
 //! rad, button mask), `#` comments; the last line repeats. `fault` is `err`
 //! (that call returns −1), `nan` (the position is NaN), `stuck` (the
 //! previous position again) or `lost` (this and every later call return
 //! −1: the device is gone). With `TROCAR_DHD_SCRIPT` unset it plays a
 //! built-in demo (clutch held, the hand draws a slow 1 cm circle and moves
-//! 1 cm forward) and says so on stderr; a script that cannot be read or
+//! 1 cm forward; device 1 mirrored left–right) and says so on stderr; a script that cannot be read or
 //! parsed is "no device" (`dhdOpen` returns −1). Every force call appends
 //! `call fx fy fz gripper_force enabled` to the file named by
-//! `TROCAR_DHD_FORCES`, if set; `call` is the number of position reads so
-//! far.
+//! `TROCAR_DHD_FORCES` (device 0) or `TROCAR_DHD_FORCES_<id>`, if set;
+//! `call` is the number of position reads so far.
 #![expect(
     unsafe_code,
     reason = "exports C symbols and writes through the caller's pointers"
@@ -51,7 +53,10 @@ struct State {
     forces: Option<std::fs::File>,
 }
 
-static STATE: Mutex<Option<State>> = Mutex::new(None);
+/// How many devices the double has.
+const DEVICES: usize = 2;
+
+static STATE: Mutex<[Option<State>; DEVICES]> = Mutex::new([None, None]);
 
 const ERROR_COM: c_int = 4;
 const ERROR_NO_DEVICE: c_int = 13;
@@ -84,13 +89,18 @@ fn parse(text: &str) -> Option<Vec<Line>> {
 
 /// 10 s at 100 reads per second: still for 1 s, then a 1 cm circle in
 /// the y–z plane while moving 1 cm forward (−x), gripper opening slowly.
-fn demo() -> Vec<Line> {
+fn demo(mirror: bool) -> Vec<Line> {
+    let side = if mirror { -1.0 } else { 1.0 };
     (0..1000)
         .map(|k| {
             let t = (f64::from(k) / 100.0 - 1.0).max(0.0);
             let w = std::f64::consts::TAU * t / 9.0;
             Line {
-                p: [-0.01 * t / 9.0, 0.01 * w.sin(), 0.01 * (1.0 - w.cos())],
+                p: [
+                    -0.01 * t / 9.0,
+                    side * 0.01 * w.sin(),
+                    0.01 * (1.0 - w.cos()),
+                ],
                 grip: 0.2 * t / 9.0,
                 buttons: 1,
                 fault: Fault::None,
@@ -99,27 +109,49 @@ fn demo() -> Vec<Line> {
         .collect()
 }
 
-fn with<T>(f: impl FnOnce(&mut State) -> T) -> Option<T> {
+fn with<T>(id: c_char, f: impl FnOnce(&mut State) -> T) -> Option<T> {
     let mut g = STATE
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    g.as_mut().map(f)
+    let i = usize::try_from(id).ok()?;
+    g.get_mut(i)?.as_mut().map(f)
 }
 
-/// Opens the (scripted) device; its ID, or −1.
+fn env_for(name: &str, id: usize) -> Option<std::ffi::OsString> {
+    std::env::var_os(format!("{name}_{id}")).or_else(|| {
+        if name == "TROCAR_DHD_FORCES" && id > 0 {
+            None
+        } else {
+            std::env::var_os(name)
+        }
+    })
+}
+
+/// Opens device 0; its ID, or −1.
 #[unsafe(no_mangle)]
 pub extern "C" fn dhdOpen() -> c_int {
-    let lines = match std::env::var_os("TROCAR_DHD_SCRIPT") {
+    dhdOpenID(0)
+}
+
+/// Opens device `id` (0 or 1); `id`, or −1.
+#[unsafe(no_mangle)]
+pub extern "C" fn dhdOpenID(id: c_char) -> c_int {
+    let Some(i) = usize::try_from(id).ok().filter(|i| *i < DEVICES) else {
+        return -1;
+    };
+    let lines = match env_for("TROCAR_DHD_SCRIPT", i) {
         Some(p) => std::fs::read_to_string(p).ok().and_then(|t| parse(&t)),
         None => {
-            eprintln!("libdhd test double: no TROCAR_DHD_SCRIPT, playing the built-in hand demo");
-            Some(demo())
+            eprintln!(
+                "libdhd test double: no TROCAR_DHD_SCRIPT, device {i} plays the built-in hand demo"
+            );
+            Some(demo(i % 2 == 1))
         }
     };
     let Some(lines) = lines else {
         return -1;
     };
-    let forces = std::env::var_os("TROCAR_DHD_FORCES").and_then(|p| {
+    let forces = env_for("TROCAR_DHD_FORCES", i).and_then(|p| {
         std::fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -127,9 +159,9 @@ pub extern "C" fn dhdOpen() -> c_int {
             .ok()
     });
     let first = lines[0];
-    *STATE
+    STATE
         .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(State {
+        .unwrap_or_else(std::sync::PoisonError::into_inner)[i] = Some(State {
         lines,
         reads: 0,
         current: first,
@@ -139,25 +171,19 @@ pub extern "C" fn dhdOpen() -> c_int {
         error: 0,
         forces,
     });
-    0
-}
-
-/// Opens device `id` (only 0 exists).
-#[unsafe(no_mangle)]
-pub extern "C" fn dhdOpenID(id: c_char) -> c_int {
-    if id == 0 { dhdOpen() } else { -1 }
+    c_int::from(id)
 }
 
 /// Closes the device.
 #[unsafe(no_mangle)]
-pub extern "C" fn dhdClose(_id: c_char) -> c_int {
-    with(|s| s.enabled = false).map_or(-1, |()| 0)
+pub extern "C" fn dhdClose(id: c_char) -> c_int {
+    with(id, |s| s.enabled = false).map_or(-1, |()| 0)
 }
 
 /// Enables or disables forces.
 #[unsafe(no_mangle)]
-pub extern "C" fn dhdEnableForce(val: c_uchar, _id: c_char) -> c_int {
-    with(|s| {
+pub extern "C" fn dhdEnableForce(val: c_uchar, id: c_char) -> c_int {
+    with(id, |s| {
         if s.lost {
             s.error = ERROR_NO_DEVICE;
             return -1;
@@ -177,9 +203,9 @@ pub unsafe extern "C" fn dhdGetPosition(
     px: *mut c_double,
     py: *mut c_double,
     pz: *mut c_double,
-    _id: c_char,
+    id: c_char,
 ) -> c_int {
-    let r = with(|s| {
+    let r = with(id, |s| {
         let line = s.lines[s.reads.min(s.lines.len() - 1)];
         s.reads += 1;
         if line.fault == Fault::Lost {
@@ -219,8 +245,8 @@ pub unsafe extern "C" fn dhdGetPosition(
 /// # Safety
 /// `a` is valid for a write of one `double`.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn dhdGetGripperAngleRad(a: *mut c_double, _id: c_char) -> c_int {
-    match with(|s| (!s.lost).then_some(s.current.grip)).flatten() {
+pub unsafe extern "C" fn dhdGetGripperAngleRad(a: *mut c_double, id: c_char) -> c_int {
+    match with(id, |s| (!s.lost).then_some(s.current.grip)).flatten() {
         Some(g) => {
             // SAFETY: the caller passes a valid `double` pointer.
             unsafe { *a = g };
@@ -232,8 +258,8 @@ pub unsafe extern "C" fn dhdGetGripperAngleRad(a: *mut c_double, _id: c_char) ->
 
 /// The button mask of the current sample.
 #[unsafe(no_mangle)]
-pub extern "C" fn dhdGetButtonMask(_id: c_char) -> c_uint {
-    with(|s| if s.lost { 0 } else { s.current.buttons }).unwrap_or(0)
+pub extern "C" fn dhdGetButtonMask(id: c_char) -> c_uint {
+    with(id, |s| if s.lost { 0 } else { s.current.buttons }).unwrap_or(0)
 }
 
 /// Records a force (torques are ignored: the Omega 7 has none).
@@ -247,9 +273,9 @@ pub extern "C" fn dhdSetForceAndTorqueAndGripperForce(
     _ty: c_double,
     _tz: c_double,
     fg: c_double,
-    _id: c_char,
+    id: c_char,
 ) -> c_int {
-    with(|s| {
+    with(id, |s| {
         let reads = s.reads;
         let enabled = s.enabled;
         if let Some(f) = &mut s.forces {
@@ -272,5 +298,14 @@ pub extern "C" fn dhdSetForceAndTorqueAndGripperForce(
 /// The last error code.
 #[unsafe(no_mangle)]
 pub extern "C" fn dhdErrorGetLast() -> c_int {
-    with(|s| s.error).unwrap_or(ERROR_NO_DEVICE)
+    // The SDK's last error is per thread, not per device: the double
+    // reports the first device's that has one.
+    let g = STATE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let open: Vec<&State> = g.iter().flatten().collect();
+    if open.is_empty() {
+        return ERROR_NO_DEVICE;
+    }
+    open.iter().map(|s| s.error).find(|e| *e != 0).unwrap_or(0)
 }
