@@ -173,6 +173,15 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
     for (arm, e) in &s.rcm_max {
         assert!(*e < 1e-3, "{arm}: RCM error {e}");
     }
+    // The plots of the run: per-arm RCM and tip errors, shaft distances.
+    let log = trocar_experiments::report::read_log(&r.run_dir.join("run.mcap")).unwrap();
+    let files = trocar_experiments::report::write_report(&log, &r.run_dir.join("report")).unwrap();
+    for want in ["rcm-and-tracking-error.png", "shaft-distances.png"] {
+        assert!(
+            files.iter().any(|f| f.ends_with(want)),
+            "{want} in {files:?}"
+        );
+    }
 
     // The same motion without the check.
     let open = workspace_text().replace(

@@ -194,7 +194,10 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
         )?;
         files.push(f);
         let mut path_panels = Vec::new();
-        for (k, v) in &trackers {
+        for (k, v) in trackers.iter().filter(|(_, v)| {
+            v.first()
+                .is_some_and(|(_, m)| m["values"]["tip_x_m"].is_number())
+        }) {
             for (a, b, name) in [("tip_x_m", "tip_y_m", "x–y"), ("tip_x_m", "tip_z_m", "x–z")] {
                 let pts = v
                     .iter()
@@ -219,8 +222,37 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
                 });
             }
         }
-        let f = dir.join("tip-path.png");
-        write_panels(&f, "tip path", &path_panels, 2, (560, 440))?;
+        if !path_panels.is_empty() {
+            let f = dir.join("tip-path.png");
+            write_panels(&f, "tip path", &path_panels, 2, (560, 440))?;
+            files.push(f);
+        }
+    }
+    // Several robots: each supervisor's distance to the nearest other shaft.
+    let shafts: Vec<Series> = log
+        .topics
+        .iter()
+        .filter(|(_, v)| {
+            v.iter()
+                .any(|(_, m)| m["values"]["shaft_distance_m"].is_number())
+        })
+        .map(|(k, v)| series_of(v, metric("shaft_distance_m"), 1e3, &short(k)))
+        .collect();
+    if !shafts.is_empty() {
+        let f = dir.join("shaft-distances.png");
+        let mut p = panel(
+            "distance to the nearest other robot's shaft",
+            "[mm]",
+            shafts,
+        );
+        p.guides = vec![10.0];
+        write_panels(
+            &f,
+            "instrument shafts (dashed: the default 10 mm margin)",
+            &[p],
+            1,
+            (1000, 360),
+        )?;
         files.push(f);
     }
     for (k, v) in log
