@@ -173,6 +173,24 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
     for (arm, e) in &s.rcm_max {
         assert!(*e < 1e-3, "{arm}: RCM error {e}");
     }
+    // The gripper reaches the driver: the left hand opens it from 3 s to 9 s.
+    let jaw: Vec<f64> = r
+        .recorded
+        .iter()
+        .filter(|(k, _, _)| k.ends_with("/left_driver/gripper_state"))
+        .map(|(_, _, b)| trocar_msg::Metrics::decode(b).unwrap().values[0].1)
+        .collect();
+    let fastest = jaw
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "or_three_arms gripper final={:.3} samples={} fastest_step={fastest:.4} (limit 0.02 per cycle)",
+        jaw.last().unwrap(),
+        jaw.len()
+    );
+    assert!((jaw.last().unwrap() - 1.0).abs() < 1e-12);
+    assert!(fastest <= 2.0 / 100.0 + 1e-12);
     // The plots of the run: per-arm RCM and tip errors, shaft distances.
     let log = trocar_experiments::report::read_log(&r.run_dir.join("run.mcap")).unwrap();
     let files = trocar_experiments::report::write_report(&log, &r.run_dir.join("report")).unwrap();

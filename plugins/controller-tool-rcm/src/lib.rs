@@ -6,7 +6,9 @@
 //! Ports: in `tool_command` (ToolCommand: the hand, clutch on bit 0), in
 //! `joint_state` (its arm), in `camera_state` (the camera arm's JointState:
 //! the image frame is the camera arm's effector); out `joint_command`, out
-//! `metrics` (RCM error, tip target and tip error, engaged, grip).
+//! `metrics` (RCM error, tip target and tip error, engaged, grip), out
+//! `gripper` (Metrics `grip`, 0 closed … 1 open: bind it to the driver's
+//! `gripper` input).
 //!
 //! Configuration, with defaults: `camera` (the camera robot's name,
 //! required), `scale` (0.3 tip m per hand m), `insertion` (m past the
@@ -194,6 +196,13 @@ impl Plugin for ToolRcm {
                     ),
                 ],
             },
+        )?;
+        ctx.write(
+            5,
+            &Metrics {
+                time_ns: now,
+                values: vec![("grip".into(), self.teleop.grip())],
+            },
         )
     }
 }
@@ -208,5 +217,6 @@ export_plugin! {
         input "camera_state": JointState,
         output "joint_command": JointCommand,
         output "metrics": Metrics,
+        output "gripper": Metrics,
     ],
 }

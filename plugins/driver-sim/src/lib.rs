@@ -4,14 +4,20 @@
 //! and publishes the JointState every cycle. With no command it holds.
 //!
 //! Configuration: `latency_cycles = 0`, `quantization = 0.0` (rad or m; 0
-//! is off); the robot comes from `[robot]`.
+//! is off), `gripper_speed = 2.0` (opening fraction per second); the robot
+//! comes from `[robot]`.
+//!
+//! An instrument's gripper: the optional input `gripper` takes a Metrics
+//! message with `grip` (0 closed … 1 open, from `controller-tool-rcm`); the
+//! simulated jaw moves toward it at `gripper_speed` and is reported on
+//! `gripper_state` (Metrics `grip`) every cycle once commanded.
 
 use std::collections::VecDeque;
 
 use serde::Deserialize;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CommandMode, JointCommand, JointState};
+use trocar_plugin_api::msg::{CommandMode, JointCommand, JointState, Message, Metrics};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -22,6 +28,7 @@ struct Config {
     latency_cycles: usize,
     #[serde(default)]
     quantization: f64,
+    gripper_speed: Option<f64>,
 }
 
 /// The simulated driver.
@@ -34,6 +41,9 @@ pub struct SimDriver {
     delay: VecDeque<Option<JointCommand>>,
     quantization: f64,
     active: Option<JointCommand>,
+    /// The jaw: (commanded, actual), once commanded.
+    grip: Option<(f64, f64)>,
+    gripper_speed: f64,
 }
 
 impl Plugin for SimDriver {
@@ -53,8 +63,14 @@ impl Plugin for SimDriver {
         if !(c.quantization.is_finite() && c.quantization >= 0.0) {
             return Err(format!("quantization = {}: must be ≥ 0", c.quantization));
         }
+        let gripper_speed = c.gripper_speed.unwrap_or(2.0);
+        if !(gripper_speed.is_finite() && gripper_speed > 0.0) {
+            return Err(format!("gripper_speed = {gripper_speed}: must be > 0"));
+        }
         let n = chain.dof();
         Ok(Self {
+            grip: None,
+            gripper_speed,
             q: robot.initial_joints,
             qdot: vec![0.0; n],
             period: c.run.period(),
@@ -109,6 +125,26 @@ impl Plugin for SimDriver {
         } else {
             self.q.clone()
         };
+        if let Some(m) = ctx
+            .read_bytes(2)?
+            .filter(|(_, new)| *new)
+            .and_then(|(b, _)| Metrics::decode(b).ok())
+            && let Some((_, g)) = m.values.iter().find(|(k, _)| k == "grip")
+        {
+            let actual = self.grip.map_or(0.0, |(_, a)| a);
+            self.grip = Some((g.clamp(0.0, 1.0), actual));
+        }
+        if let Some((want, actual)) = &mut self.grip {
+            let step = self.gripper_speed * self.period;
+            *actual += (*want - *actual).clamp(-step, step);
+            ctx.write(
+                3,
+                &Metrics {
+                    time_ns: ctx.now_ns(),
+                    values: vec![("grip".into(), *actual)],
+                },
+            )?;
+        }
         ctx.write(
             1,
             &JointState {
@@ -124,5 +160,10 @@ export_plugin! {
     plugin: SimDriver,
     name: "driver-sim",
     kind: Driver,
-    ports: [input "joint_command": JointCommand, output "joint_state": JointState],
+    ports: [
+        input "joint_command": JointCommand,
+        output "joint_state": JointState,
+        input "gripper": Any,
+        output "gripper_state": Metrics,
+    ],
 }
