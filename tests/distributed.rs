@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir};
+use trocar_integration_tests::plugins::{built_plugins_dir, free_port, temp_dir};
 use trocar_integration_tests::{python, repo_root};
 
 const WS: &str = "workspaces/lwa3-camera-3nodes.toml";
@@ -27,14 +27,6 @@ fn trocar() -> PathBuf {
         "build the CLI first: cargo build --release --workspace"
     );
     p
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn ep(port: u16) -> String {

@@ -17,7 +17,7 @@ use std::process::{Child, Command};
 
 use trocar_control::geometry::segment_distance;
 use trocar_control::rcm::rcm_error;
-use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir, write_workspace};
+use trocar_integration_tests::plugins::{built_plugins_dir, free_port, temp_dir, write_workspace};
 use trocar_integration_tests::repo_root;
 use trocar_kinematics::SerialChain;
 use trocar_msg::{JointState, Message};
@@ -251,14 +251,6 @@ fn the_instruments_move_in_the_image_frame() {
             "{tool}: mostly sideways in the image: {d:?}"
         );
     }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// The distributed variant: console, controllers, and each robot (camera,

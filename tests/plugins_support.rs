@@ -5,6 +5,16 @@ use std::process::Command;
 
 use crate::repo_root;
 
+/// A TCP port on loopback that was free a moment ago (for a test's Zenoh
+/// endpoints).
+#[must_use]
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free loopback port")
+        .port()
+}
+
 /// A fresh temporary directory for one test.
 #[must_use]
 pub fn temp_dir(name: &str) -> PathBuf {

@@ -23,47 +23,14 @@ pub struct Segment {
 }
 
 /// The smallest distance between two segments, and the closest points
-/// (on `s`, on `t`). Degenerate (zero-length) segments are points.
+/// (on `s`, on `t`). Degenerate (zero-length) segments are points. The
+/// closest-point parameters are the kinematics crate's (the ones the QP
+/// controller's shaft–shaft constraints use).
 #[must_use]
 pub fn segment_distance(s: &Segment, t: &Segment) -> (f64, [f64; 3], [f64; 3]) {
-    let d1 = sub(s.b, s.a);
-    let d2 = sub(t.b, t.a);
-    let r = sub(s.a, t.a);
-    let a = dot(d1, d1);
-    let e = dot(d2, d2);
-    let f = dot(d2, r);
-    let eps = 1e-18;
-    let (u, v) = if a <= eps && e <= eps {
-        (0.0, 0.0)
-    } else if a <= eps {
-        (0.0, (f / e).clamp(0.0, 1.0))
-    } else {
-        let c = dot(d1, r);
-        if e <= eps {
-            ((-c / a).clamp(0.0, 1.0), 0.0)
-        } else {
-            let b = dot(d1, d2);
-            let denom = a * e - b * b;
-            // Closest point on the infinite lines, clamped to the first
-            // segment (any point if parallel), then the second recomputed.
-            let mut u = if denom > eps * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut v = (b * u + f) / e;
-            if v < 0.0 {
-                v = 0.0;
-                u = (-c / a).clamp(0.0, 1.0);
-            } else if v > 1.0 {
-                v = 1.0;
-                u = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            (u, v)
-        }
-    };
-    let p = at(s.a, d1, u);
-    let q = at(t.a, d2, v);
+    let (u, v) = trocar_kinematics::distance::closest_parameters(s.a, s.b, t.a, t.b);
+    let p = at(s.a, sub(s.b, s.a), u);
+    let q = at(t.a, sub(t.b, t.a), v);
     let w = sub(p, q);
     (dot(w, w).sqrt(), p, q)
 }
