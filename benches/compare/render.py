@@ -112,9 +112,9 @@ def main(src, dst):
         "cargo bench --workspace       # the criterion benchmarks behind them",
         "```",
         "",
-        "Not measured here yet: Zenoh end-to-end latency against raw Zenoh hops (the Zenoh",
-        "bridge), and the 4 kHz wall-clock Omega 7 run against a bare clock_nanosleep loop",
-        "(the input-device plugins).",
+        "The Zenoh round trips vary several-fold between runs on this shared VM (raw medians",
+        "from about 60 µs to 300 µs); the ratio, measured on the same processes in the same",
+        "run with the two kinds alternating, is the figure to compare.",
         "",
     ]
     open(dst, "w").write("\n".join(lines))
