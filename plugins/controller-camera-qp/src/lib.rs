@@ -43,13 +43,7 @@ impl Plugin for CameraQp {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let robot = RobotConfig::required(c.robot, "controller-camera-qp")?;
-        let chain = trocar_kinematics::load_robot_in_room(
-            &robot.model,
-            robot.base_link.as_deref(),
-            robot.tip_link.as_deref(),
-            robot.base.as_ref(),
-        )
-        .map_err(|e| e.to_string())?;
+        let chain = trocar_plugin_support::load_chain(&robot)?;
         let d = QpConfig::default();
         let config = QpConfig {
             gain: c.gain.unwrap_or(d.gain),

@@ -49,30 +49,21 @@ impl Plugin for CameraRcm {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let robot = RobotConfig::required(c.robot, "controller-camera-rcm")?;
-        let chain = trocar_kinematics::load_robot_in_room(
-            &robot.model,
-            robot.base_link.as_deref(),
-            robot.tip_link.as_deref(),
-            robot.base.as_ref(),
-        )
-        .map_err(|e| e.to_string())?;
-        let d = RcmConfig::default();
-        let period = c.run.period();
+        let chain = trocar_plugin_support::load_chain(&robot)?;
         let config = RcmConfig {
-            gain: c.gain.unwrap_or(0.3 / period),
-            period,
-            interpolation_points: c.interpolation_points.unwrap_or(d.interpolation_points),
-            interpolation_threshold: c
-                .interpolation_threshold
-                .unwrap_or(d.interpolation_threshold),
-            step_tolerance: c.step_tolerance.unwrap_or(d.step_tolerance),
-            singularity_threshold: c.singularity_threshold.unwrap_or(d.singularity_threshold),
             evasion: c.evasion_gain.filter(|g| *g > 0.0).map(|gain| Evasion {
                 measure: Measure::InverseKappa,
                 desired: 1.0,
                 gain,
             }),
-            rcm_tolerance: d.rcm_tolerance,
+            ..trocar_plugin_support::RcmSettings {
+                gain: c.gain,
+                interpolation_points: c.interpolation_points,
+                interpolation_threshold: c.interpolation_threshold,
+                step_tolerance: c.step_tolerance,
+                singularity_threshold: c.singularity_threshold,
+            }
+            .config(&c.run)
         };
         // Validate the parameters now, at the initial joints, so that a bad
         // configuration fails at create, before anything moves.

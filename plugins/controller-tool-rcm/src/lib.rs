@@ -20,7 +20,7 @@
 //! camera), in the room frame of the robot's `base`.
 
 use serde::Deserialize;
-use trocar_control::rcm::{RcmConfig, RcmController, rcm_error};
+use trocar_control::rcm::{RcmController, rcm_error};
 use trocar_control::tool::{Hand, ToolMapping, ToolTeleop};
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
@@ -58,21 +58,11 @@ pub struct ToolRcm {
     tip_max: f64,
 }
 
-fn load(r: &RobotConfig) -> Result<SerialChain, String> {
-    trocar_kinematics::load_robot_in_room(
-        &r.model,
-        r.base_link.as_deref(),
-        r.tip_link.as_deref(),
-        r.base.as_ref(),
-    )
-    .map_err(|e| e.to_string())
-}
-
 impl Plugin for ToolRcm {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let robot = RobotConfig::required(c.robot, "controller-tool-rcm")?;
-        let chain = load(&robot)?;
+        let chain = trocar_plugin_support::load_chain(&robot)?;
         let camera_name = c.camera.ok_or_else(|| {
             "controller-tool-rcm needs `camera = \"<robot>\"`: the robot holding the endoscope whose image the surgeon sees".to_string()
         })?;
@@ -85,19 +75,15 @@ impl Plugin for ToolRcm {
         if camera_name == robot.name {
             return Err("camera: the instrument's own arm cannot be the camera".into());
         }
-        let camera = load(cam)?;
-        let d = RcmConfig::default();
-        let period = c.run.period();
-        let config = RcmConfig {
-            gain: c.gain.unwrap_or(0.3 / period),
-            period,
-            interpolation_points: c.interpolation_points.unwrap_or(d.interpolation_points),
-            interpolation_threshold: c
-                .interpolation_threshold
-                .unwrap_or(d.interpolation_threshold),
-            step_tolerance: c.step_tolerance.unwrap_or(d.step_tolerance),
-            ..d
-        };
+        let camera = trocar_plugin_support::load_chain(cam)?;
+        let config = trocar_plugin_support::RcmSettings {
+            gain: c.gain,
+            interpolation_points: c.interpolation_points,
+            interpolation_threshold: c.interpolation_threshold,
+            step_tolerance: c.step_tolerance,
+            singularity_threshold: None,
+        }
+        .config(&c.run);
         let ctrl = RcmController::new(chain.clone(), &robot.initial_joints, config)
             .map_err(|e| e.to_string())?;
         let dm = ToolMapping::default();

@@ -50,13 +50,7 @@ impl Plugin for SimDriver {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let robot = RobotConfig::required(c.robot, "driver-sim")?;
-        let chain = trocar_kinematics::load_robot_in_room(
-            &robot.model,
-            robot.base_link.as_deref(),
-            robot.tip_link.as_deref(),
-            robot.base.as_ref(),
-        )
-        .map_err(|e| e.to_string())?;
+        let chain = trocar_plugin_support::load_chain(&robot)?;
         chain
             .check_within_limits(&robot.initial_joints)
             .map_err(|e| format!("initial_joints: {e}"))?;

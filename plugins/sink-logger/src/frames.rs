@@ -32,13 +32,7 @@ impl Frames {
     /// # Errors
     /// When the robot model does not load.
     pub fn new(robot: &RobotConfig, source: u32) -> Result<Self, String> {
-        let chain = trocar_kinematics::load_robot_in_room(
-            &robot.model,
-            robot.base_link.as_deref(),
-            robot.tip_link.as_deref(),
-            robot.base.as_ref(),
-        )
-        .map_err(|e| e.to_string())?;
+        let chain = trocar_plugin_support::load_chain(robot)?;
         Ok(Self {
             source,
             chain,

@@ -89,13 +89,7 @@ impl Plugin for Tracker {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let robot = RobotConfig::required(c.robot, "sink-tracker")?;
-        let chain = trocar_kinematics::load_robot_in_room(
-            &robot.model,
-            robot.base_link.as_deref(),
-            robot.tip_link.as_deref(),
-            robot.base.as_ref(),
-        )
-        .map_err(|e| e.to_string())?;
+        let chain = trocar_plugin_support::load_chain(&robot)?;
         let every = match c.rate_hz {
             None => 1,
             Some(r) if r.is_finite() && r > 0.0 => {

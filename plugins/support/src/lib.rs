@@ -1,0 +1,61 @@
+#![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
+
+use serde::Deserialize;
+use trocar_control::rcm::RcmConfig;
+use trocar_kinematics::SerialChain;
+use trocar_plugin_api::config::{RobotConfig, RunConfig};
+
+/// The robot of a `[robot]` table as a chain, placed in the room by its
+/// `base`.
+///
+/// # Errors
+/// The model's or the base's error, as text for the instance's `create`.
+pub fn load_chain(robot: &RobotConfig) -> Result<SerialChain, String> {
+    trocar_kinematics::load_robot_in_room(
+        &robot.model,
+        robot.base_link.as_deref(),
+        robot.tip_link.as_deref(),
+        robot.base.as_ref(),
+    )
+    .map_err(|e| e.to_string())
+}
+
+/// The RCM controller's settings as a plugin's configuration gives them;
+/// flatten it into the plugin's `Config` (`#[serde(flatten)]`).
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct RcmSettings {
+    /// K per second (default 0.3 per iteration, i.e. 0.3 × rate).
+    pub gain: Option<f64>,
+    /// Interpolation points N (5).
+    pub interpolation_points: Option<usize>,
+    /// Interpolation threshold e_a (0.01).
+    pub interpolation_threshold: Option<f64>,
+    /// Step tolerance (0.001).
+    pub step_tolerance: Option<f64>,
+    /// Singularity threshold (0.001).
+    pub singularity_threshold: Option<f64>,
+}
+
+impl RcmSettings {
+    /// The controller configuration at the run's rate, defaults filled in
+    /// (no singularity evasion).
+    #[must_use]
+    pub fn config(&self, run: &RunConfig) -> RcmConfig {
+        let d = RcmConfig::default();
+        let period = run.period();
+        RcmConfig {
+            gain: self.gain.unwrap_or(0.3 / period),
+            period,
+            interpolation_points: self.interpolation_points.unwrap_or(d.interpolation_points),
+            interpolation_threshold: self
+                .interpolation_threshold
+                .unwrap_or(d.interpolation_threshold),
+            step_tolerance: self.step_tolerance.unwrap_or(d.step_tolerance),
+            singularity_threshold: self
+                .singularity_threshold
+                .unwrap_or(d.singularity_threshold),
+            ..d
+        }
+    }
+}
