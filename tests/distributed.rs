@@ -18,6 +18,18 @@ use trocar_integration_tests::plugins::{built_plugins_dir, free_port, temp_dir};
 use trocar_integration_tests::{python, repo_root};
 
 const WS: &str = "workspaces/lwa3-camera-3nodes.toml";
+
+/// One multi-process test at a time: each starts three or more `trocar`
+/// processes on the wall clock, and several at once on two cores starve
+/// them into stale-command holds (the supervisor doing its job, but not
+/// what these tests measure).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 const NAME: &str = "lwa3-camera-3nodes";
 
 fn trocar() -> PathBuf {
@@ -201,6 +213,7 @@ const TRACKED: [&str; 4] = ["rcm_error_max_m", "tip_x_m", "tip_y_m", "tip_z_m"];
 /// results of the single-process run within 1 µm.
 #[test]
 fn three_processes_give_the_single_process_results() {
+    let _serial = serial();
     let dir = temp_dir("dist-three");
     let reference = single_process(&dir, &TRACKED);
     let (pr, pc) = (free_port(), free_port());
@@ -228,6 +241,7 @@ fn three_processes_give_the_single_process_results() {
 /// afterwards, and its logs stay complete and readable.
 #[test]
 fn killing_the_console_holds_the_robot() {
+    let _serial = serial();
     let dir = temp_dir("dist-kill-console");
     let (pr, pc) = (free_port(), free_port());
     let robot = node(&dir, "robot", &["robot"], Some(pr), &[], 5.0);
@@ -281,6 +295,7 @@ fn killing_the_console_holds_the_robot() {
 /// an explicit `trocar safety engage` the arm resumes without a jump.
 #[test]
 fn a_restarted_controller_resumes_without_a_jump_after_engage() {
+    let _serial = serial();
     let dir = temp_dir("dist-restart");
     let (pr, pc, pc2) = (free_port(), free_port(), free_port());
     let robot = node(&dir, "robot", &["robot"], Some(pr), &[], 9.0);
@@ -364,6 +379,7 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
 /// messages it sends alongside are dropped and counted, never applied.
 #[test]
 fn a_python_zenoh_client_commands_the_arm_and_its_garbage_is_dropped() {
+    let _serial = serial();
     let dir = temp_dir("dist-python");
     let reference = single_process(&dir, &TRACKED[1..]);
     let pr = free_port();
@@ -434,6 +450,7 @@ fn a_python_zenoh_client_commands_the_arm_and_its_garbage_is_dropped() {
 /// A node that never appears is a clear, timed error, not a hang.
 #[test]
 fn a_missing_node_is_a_clear_error() {
+    let _serial = serial();
     let dir = temp_dir("dist-missing");
     let out = Command::new(trocar())
         .arg("run")
@@ -557,6 +574,7 @@ fn run_with_intruder(dir: &Path, certs: &Path, robot_config: &Path) -> (String, 
 /// its step and holds) — so the test can tell the two apart.
 #[test]
 fn access_control_keeps_an_intruder_from_commanding_the_robot() {
+    let _serial = serial();
     let dir = temp_dir("dist-acl");
     let certs = dir.join("certs");
     let status = Command::new(repo_root().join("scripts/make-test-certs.sh"))
