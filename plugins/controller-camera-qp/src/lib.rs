@@ -71,13 +71,7 @@ impl Plugin for CameraQp {
         let Some(state) = ctx.read::<JointState>(1)?.latest() else {
             return Ok(());
         };
-        if state.position.len() != self.chain.dof() {
-            return Err(format!(
-                "joint state with {} joints for a {}-joint robot",
-                state.position.len(),
-                self.chain.dof()
-            ));
-        }
+        trocar_plugin_support::check_joint_count(&state, self.chain.dof())?;
         let (ctrl, x_rcm) = match &mut self.ctrl {
             Some(c) => c,
             None => {

@@ -83,13 +83,7 @@ impl Plugin for CameraRcm {
         let Some(state) = ctx.read::<JointState>(1)?.latest() else {
             return Ok(()); // No robot yet: nothing to command.
         };
-        if state.position.len() != self.chain.dof() {
-            return Err(format!(
-                "joint state with {} joints for a {}-joint robot",
-                state.position.len(),
-                self.chain.dof()
-            ));
-        }
+        trocar_plugin_support::check_joint_count(&state, self.chain.dof())?;
         let ctrl = match &mut self.ctrl {
             Some(c) => c,
             None => self.ctrl.insert(

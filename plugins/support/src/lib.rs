@@ -21,6 +21,24 @@ pub fn load_chain(robot: &RobotConfig) -> Result<SerialChain, String> {
     .map_err(|e| e.to_string())
 }
 
+/// Refuses a joint state whose length is not the robot's.
+///
+/// # Errors
+/// "joint state with n joints for a m-joint robot", for the instance's fault.
+pub fn check_joint_count(
+    state: &trocar_plugin_api::msg::JointState,
+    dof: usize,
+) -> Result<(), String> {
+    if state.position.len() == dof {
+        Ok(())
+    } else {
+        Err(format!(
+            "joint state with {} joints for a {dof}-joint robot",
+            state.position.len()
+        ))
+    }
+}
+
 /// The RCM controller's settings as a plugin's configuration gives them;
 /// flatten it into the plugin's `Config` (`#[serde(flatten)]`).
 #[derive(Debug, Clone, Copy, Default, Deserialize)]
