@@ -5,6 +5,7 @@ mod bench;
 mod bench_zenoh;
 mod error;
 mod experiment;
+mod fmu;
 mod kinematics;
 mod replay;
 mod runtime;
@@ -45,6 +46,9 @@ enum Command {
     /// A relay process of `trocar bench --zenoh` (started by it).
     #[command(hide = true)]
     BenchRelay(bench_zenoh::RelayArgs),
+    /// FMUs on their own: inspect, co-simulate, export a controller as an FMU.
+    #[command(subcommand)]
+    Fmu(fmu::Command),
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
@@ -63,6 +67,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Kinematics(args) => kinematics::run(&args),
         Command::Experiment(cmd) => experiment::run(&cmd),
+        Command::Fmu(cmd) => fmu::run(&cmd),
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => runtime::run_check(&a),
         Command::Router(a) => runtime::run_router(&a),

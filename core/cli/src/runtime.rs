@@ -209,9 +209,63 @@ fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
     check(ws).map_err(|p| CliError(p.to_string()))
 }
 
+/// FMU drivers, checked as far as possible without stepping: the FMU
+/// opened and loaded, its binding resolved against the model description,
+/// and one instance made, initialised and freed (a wrong guid or missing
+/// resources show here). Returns one summary line per FMU instance.
+fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
+    let mut lines = Vec::new();
+    let mut problems = Vec::new();
+    for inst in ws.instances.iter().filter(|i| i.plugin == "driver-fmu") {
+        let result = (|| -> Result<String, String> {
+            let binding: trocar_fmi::binding::DriverBinding =
+                toml::Value::Table(inst.config.clone())
+                    .try_into()
+                    .map_err(|e: toml::de::Error| format!("configuration: {}", e.message()))?;
+            let robot = inst
+                .robot
+                .as_ref()
+                .and_then(|r| ws.robots.iter().find(|x| &x.name == r))
+                .ok_or("driver-fmu needs a robot: set `robot = \"<name>\"` on the instance")?;
+            let chain = trocar_kinematics::load_robot(
+                &robot.model,
+                robot.base_link.as_deref(),
+                robot.tip_link.as_deref(),
+            )
+            .map_err(|e| e.to_string())?;
+            let dir = ws.path.parent().unwrap_or(Path::new("."));
+            let driver =
+                binding.resolve(dir, chain.dof(), 1.0 / ws.rate_hz, &robot.initial_joints)?;
+            let md = &driver.fmu().model;
+            let line = format!(
+                "FMU \"{}\" (FMI {}), {} step(s) per cycle: instantiated and initialised, bindings match",
+                md.model_name,
+                md.fmi_version.as_str(),
+                driver.substeps()
+            );
+            driver.start(&inst.name).map_err(|e| e.to_string())?;
+            Ok(line)
+        })();
+        match result {
+            Ok(l) => lines.push(format!("  {:<20} {l}", inst.name)),
+            Err(e) => problems.push(trocar_runtime::Problem {
+                file: ws.path.clone(),
+                at: Some(inst.at),
+                message: format!("instance `{}` (driver-fmu): {e}", inst.name),
+            }),
+        }
+    }
+    if problems.is_empty() {
+        Ok(lines)
+    } else {
+        Err(CliError(trocar_runtime::Problems(problems).to_string()))
+    }
+}
+
 pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
     let c = load_checked(&a.file)?;
     let ws = &c.workspace;
+    let fmu_lines = check_fmus(ws)?;
     println!(
         "{}: workspace `{}` is valid: {} robots, {} instances, {} bindings, {:?} clock at {} Hz",
         a.file.display(),
@@ -231,6 +285,9 @@ pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
             info.version,
             info.path.display()
         );
+    }
+    for l in &fmu_lines {
+        println!("{l}");
     }
     for (robot, params) in &c.safety {
         let guarded = c.guards.iter().find(|g| &g.robot == robot);
@@ -333,6 +390,8 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         )));
     }
     let mut checked = load_checked(&a.file)?;
+    // A bad FMU is found here, before a run directory exists.
+    check_fmus(&checked.workspace)?;
     let name = checked.workspace.name.clone();
     let zenoh = a.bus == BusKind::Zenoh;
     if !zenoh && (!a.node.is_empty() || a.zenoh.given()) {

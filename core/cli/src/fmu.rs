@@ -1,0 +1,425 @@
+//! `trocar fmu info | simulate | export`: FMUs on their own.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use trocar_fmi::package::camera_rcm;
+use trocar_fmi::simulate::{InputTable, Options};
+use trocar_fmi::{Fmu, ModelDescription};
+
+use crate::error::{CliError, CliResult};
+
+impl From<trocar_fmi::Error> for CliError {
+    fn from(e: trocar_fmi::Error) -> Self {
+        Self(e.to_string())
+    }
+}
+
+/// `trocar fmu …`.
+#[derive(Debug, Subcommand)]
+pub(crate) enum Command {
+    /// Version, interfaces, platforms, default experiment and every variable of an FMU.
+    Info(InfoArgs),
+    /// Co-simulate an FMU on its own and write a CSV in FMPy's layout.
+    Simulate(SimulateArgs),
+    /// Build an FMI 2.0 co-simulation FMU of a trocar controller.
+    Export(ExportArgs),
+}
+
+/// `trocar fmu info`.
+#[derive(Debug, Args)]
+pub(crate) struct InfoArgs {
+    /// The `.fmu` file.
+    file: PathBuf,
+}
+
+/// `trocar fmu simulate`.
+#[derive(Debug, Args)]
+pub(crate) struct SimulateArgs {
+    /// The `.fmu` file.
+    file: PathBuf,
+    /// Start time [s] (default: the FMU's default experiment, else 0).
+    #[arg(long)]
+    start: Option<f64>,
+    /// Stop time [s] (default: the default experiment, else start + 1).
+    #[arg(long)]
+    stop: Option<f64>,
+    /// Communication step [s] (default: the default experiment's step, as FMPy).
+    #[arg(long)]
+    step: Option<f64>,
+    /// A start value, `NAME=VALUE` (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
+    /// Input signals: a CSV with a `time` column and one column per input.
+    #[arg(long)]
+    input: Option<PathBuf>,
+    /// Relative tolerance passed to the FMU.
+    #[arg(long)]
+    tolerance: Option<f64>,
+    /// The CSV to write.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+}
+
+/// `trocar fmu export`.
+#[derive(Debug, Args)]
+pub(crate) struct ExportArgs {
+    /// The controller to export (only `camera-rcm`, the thesis' RCM camera controller).
+    #[arg(long, value_name = "NAME")]
+    controller: String,
+    /// The robot: a trocar robot file (`.toml`) or a URDF.
+    #[arg(long)]
+    robot: PathBuf,
+    /// URDF base link (default: the file's root).
+    #[arg(long)]
+    base_link: Option<String>,
+    /// URDF tip link (default: the file's single leaf).
+    #[arg(long)]
+    tip_link: Option<String>,
+    /// Start values of the joint inputs, comma separated [rad or m]; the
+    /// trocar is the effector pose at the joints set when initialisation
+    /// ends (default: these).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    initial_joints: Option<Vec<f64>>,
+    /// K [1/s] (default 0.3 per period).
+    #[arg(long)]
+    gain: Option<f64>,
+    /// The controller period = the communication step [s].
+    #[arg(long, default_value_t = 1.0)]
+    period: f64,
+    /// N, interpolation points.
+    #[arg(long, default_value_t = 5)]
+    interpolation_points: u32,
+    /// e_a, the interpolation threshold.
+    #[arg(long, default_value_t = 0.01)]
+    interpolation_threshold: f64,
+    /// Step tolerance.
+    #[arg(long, default_value_t = 0.001)]
+    step_tolerance: f64,
+    /// Singularity threshold.
+    #[arg(long, default_value_t = 0.001)]
+    singularity_threshold: f64,
+    /// The FMU to write.
+    #[arg(short = 'o', long = "output")]
+    output: PathBuf,
+}
+
+pub(crate) fn run(cmd: &Command) -> CliResult {
+    match cmd {
+        Command::Info(a) => info(a),
+        Command::Simulate(a) => simulate(a),
+        Command::Export(a) => export(a),
+    }
+}
+
+fn or_dash(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
+}
+
+fn describe(md: &ModelDescription) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "  {:<26} {:<8} {:<20} {:<11} {:<11} {:>5} {:<12} description",
+        "variable", "type", "causality", "variability", "initial", "vr", "start"
+    );
+    for v in &md.variables {
+        let _ = writeln!(
+            s,
+            "  {:<26} {:<8} {:<20} {:<11} {:<11} {:>5} {:<12} {}",
+            v.name,
+            v.ty.name(md.fmi_version),
+            format!("{:?}", v.causality).to_lowercase(),
+            format!("{:?}", v.variability).to_lowercase(),
+            v.initial
+                .map_or_else(|| "-".into(), |i| format!("{i:?}").to_lowercase()),
+            v.value_reference,
+            v.start
+                .as_ref()
+                .map_or_else(|| "-".into(), ToString::to_string),
+            v.description
+        );
+    }
+    s
+}
+
+fn info(a: &InfoArgs) -> CliResult {
+    let mut fmu = Fmu::open(&a.file)?;
+    let md = fmu.model.clone();
+    let cs = md.co_simulation.clone();
+    println!(
+        "{}: FMI {} FMU \"{}\"",
+        a.file.display(),
+        md.fmi_version.as_str(),
+        md.model_name
+    );
+    if !md.description.is_empty() {
+        println!("  description       {}", md.description);
+    }
+    println!("  guid              {}", md.guid);
+    if !md.generation_tool.is_empty() {
+        println!("  generation tool   {}", md.generation_tool);
+    }
+    let mut interfaces = Vec::new();
+    if let Some(c) = &cs {
+        interfaces.push(format!(
+            "co-simulation ({}{})",
+            c.model_identifier,
+            if c.can_handle_variable_step {
+                ", variable step"
+            } else {
+                ", fixed step"
+            }
+        ));
+    }
+    if let Some(m) = &md.model_exchange {
+        interfaces.push(format!("model exchange ({m}; not run by trocar)"));
+    }
+    if let Some(m) = &md.scheduled_execution {
+        interfaces.push(format!("scheduled execution ({m}; not run by trocar)"));
+    }
+    println!("  interfaces        {}", interfaces.join(", "));
+    let load = match fmu.load() {
+        Ok(()) => format!(
+            "loads here (the binary reports FMI {})",
+            fmu.binary_version().unwrap_or_default()
+        ),
+        Err(e) => format!("does not load here: {e}"),
+    };
+    println!(
+        "  platforms         {} — {load}",
+        if fmu.platforms.is_empty() {
+            "none".to_string()
+        } else {
+            fmu.platforms.join(", ")
+        }
+    );
+    let e = md.default_experiment;
+    println!(
+        "  default experiment  start {}, stop {}, step {}, tolerance {}",
+        or_dash(e.start_time),
+        or_dash(e.stop_time),
+        or_dash(e.step_size),
+        or_dash(e.tolerance)
+    );
+    println!("  {} variables:", md.variables.len());
+    print!("{}", describe(&md));
+    Ok(())
+}
+
+fn simulate(a: &SimulateArgs) -> CliResult {
+    let mut set = Vec::new();
+    for s in &a.set {
+        let (n, v) = s
+            .split_once('=')
+            .ok_or_else(|| CliError(format!("--set {s}: write NAME=VALUE")))?;
+        set.push((n.trim().to_string(), v.to_string()));
+    }
+    let input = a.input.as_deref().map(InputTable::read_csv).transpose()?;
+    let fmu = Fmu::open_and_load(&a.file)?;
+    let opts = Options {
+        start: a.start,
+        stop: a.stop,
+        step: a.step,
+        set,
+        input,
+        tolerance: a.tolerance,
+    };
+    let name = fmu.model.model_name.clone();
+    let mut progress = |f: f64| eprintln!("simulating {name}: {:>3.0} %", f * 100.0);
+    let started = std::time::Instant::now();
+    let r = trocar_fmi::simulate::simulate(&fmu, &opts, &mut progress)?;
+    std::fs::write(&a.output, r.to_csv())
+        .map_err(|e| CliError(format!("{}: cannot write: {e}", a.output.display())))?;
+    let (t0, t1) = (
+        r.rows.first().map_or(0.0, |r| r.0),
+        r.rows.last().map_or(0.0, |r| r.0),
+    );
+    println!(
+        "{}: {} rows, t = {t0} … {t1}, {} steps, {} outputs ({}), {:.3} s",
+        a.output.display(),
+        r.rows.len(),
+        r.steps,
+        r.names.len(),
+        r.names.join(", "),
+        started.elapsed().as_secs_f64()
+    );
+    if let Some(t) = r.terminated_at {
+        println!("the FMU ended its run at t = {t}");
+    }
+    if let Some(e) = r.error {
+        return Err(CliError(format!(
+            "{e} (the {} rows before it are in {})",
+            r.rows.len(),
+            a.output.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The exporter binary: next to `trocar`, or on `$TROCAR_PLUGIN_PATH`.
+fn exporter_library() -> CliResult<PathBuf> {
+    let file = format!(
+        "{}{}{}",
+        std::env::consts::DLL_PREFIX,
+        camera_rcm::LIBRARY,
+        std::env::consts::DLL_SUFFIX
+    );
+    let dirs = trocar_runtime::plugin_search_path(&[]);
+    dirs.iter()
+        .map(|d| d.join(&file))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            CliError(format!(
+                "the controller's FMU binary {file} is not in {}: build it with `cargo build --release -p trocar-fmu-camera-rcm` (or --workspace)",
+                dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+            ))
+        })
+}
+
+/// The robot's files for `resources/`: the robot file under a fixed name,
+/// and for a robot file that points at a URDF, that URDF (the copy's
+/// `urdf` key rewritten to it).
+fn robot_resources(robot: &Path) -> CliResult<(String, Vec<trocar_fmi::package::FmuFile>)> {
+    let read = |p: &Path| std::fs::read(p).map_err(|e| CliError(format!("{}: {e}", p.display())));
+    let ext = robot
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "urdf" || ext == "xml" {
+        let name = format!("robot.{ext}");
+        return Ok((
+            name.clone(),
+            vec![(format!("resources/{name}"), read(robot)?)],
+        ));
+    }
+    let text = String::from_utf8(read(robot)?)
+        .map_err(|_| CliError(format!("{}: not UTF-8", robot.display())))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| CliError(format!("{}: {e}", robot.display())))?;
+    let mut files = Vec::new();
+    if let Some(toml::Value::String(u)) = table.get("urdf").cloned() {
+        let src = robot.parent().unwrap_or(Path::new(".")).join(&u);
+        files.push(("resources/robot.urdf".to_string(), read(&src)?));
+        table.insert("urdf".into(), toml::Value::String("robot.urdf".into()));
+    }
+    let text =
+        toml::to_string(&table).map_err(|e| CliError(format!("{}: {e}", robot.display())))?;
+    files.push(("resources/robot.toml".to_string(), text.into_bytes()));
+    Ok(("robot.toml".into(), files))
+}
+
+fn export(a: &ExportArgs) -> CliResult {
+    if a.controller != "camera-rcm" {
+        return Err(CliError(format!(
+            "--controller {}: the controller that can be exported is camera-rcm (the RCM camera controller)",
+            a.controller
+        )));
+    }
+    let chain =
+        trocar_kinematics::load_robot(&a.robot, a.base_link.as_deref(), a.tip_link.as_deref())?;
+    let n = chain.dof();
+    let q0 = a.initial_joints.clone().unwrap_or_else(|| vec![0.0; n]);
+    if q0.len() != n {
+        return Err(CliError(format!(
+            "--initial-joints: {} values for the {n}-joint robot {}",
+            q0.len(),
+            chain.name()
+        )));
+    }
+    let gain = a.gain.unwrap_or(0.3 / a.period);
+    let config = trocar_control::rcm::RcmConfig {
+        gain,
+        period: a.period,
+        interpolation_points: a.interpolation_points as usize,
+        interpolation_threshold: a.interpolation_threshold,
+        step_tolerance: a.step_tolerance,
+        singularity_threshold: a.singularity_threshold,
+        ..trocar_control::rcm::RcmConfig::default()
+    };
+    // The same checks the FMU makes when it initialises, made now.
+    trocar_control::rcm::RcmController::new(chain.clone(), &q0, config)?;
+    let lib = exporter_library()?;
+    let binary = std::fs::read(&lib).map_err(|e| CliError(format!("{}: {e}", lib.display())))?;
+    let (robot_file, mut files) = robot_resources(&a.robot)?;
+    let settings = camera_rcm::Settings {
+        joint_names: chain.joints().iter().map(|j| j.name.clone()).collect(),
+        initial_joints: q0.clone(),
+        gain,
+        period: a.period,
+        interpolation_points: a.interpolation_points,
+        interpolation_threshold: a.interpolation_threshold,
+        step_tolerance: a.step_tolerance,
+        singularity_threshold: a.singularity_threshold,
+        robot_name: chain.name().to_string(),
+    };
+    // The guid is a digest of everything in the FMU but itself.
+    let mut digest = camera_rcm::model_description(&settings, "{GUID}").into_bytes();
+    digest.extend_from_slice(&binary);
+    for (_, b) in &files {
+        digest.extend_from_slice(b);
+    }
+    let guid = trocar_fmi::package::content_guid(&digest);
+    let md = camera_rcm::model_description(&settings, &guid);
+    let mut s = toml::Table::new();
+    s.insert("guid".into(), guid.clone().into());
+    s.insert("robot".into(), robot_file.into());
+    if let Some(b) = &a.base_link {
+        s.insert("base_link".into(), b.clone().into());
+    }
+    if let Some(t) = &a.tip_link {
+        s.insert("tip_link".into(), t.clone().into());
+    }
+    s.insert(
+        "initial_joints".into(),
+        toml::Value::Array(q0.iter().map(|v| (*v).into()).collect()),
+    );
+    s.insert("gain".into(), gain.into());
+    s.insert("period".into(), a.period.into());
+    s.insert(
+        "interpolation_points".into(),
+        i64::from(a.interpolation_points).into(),
+    );
+    s.insert(
+        "interpolation_threshold".into(),
+        a.interpolation_threshold.into(),
+    );
+    s.insert("step_tolerance".into(), a.step_tolerance.into());
+    s.insert(
+        "singularity_threshold".into(),
+        a.singularity_threshold.into(),
+    );
+    let s = toml::to_string(&s).map_err(|e| CliError(e.to_string()))?;
+    files.push((
+        format!("resources/{}", camera_rcm::SETTINGS_FILE),
+        s.into_bytes(),
+    ));
+    let platform = match std::env::consts::ARCH {
+        "x86_64" => "linux64",
+        "aarch64" => "aarch64-linux",
+        other => return Err(CliError(format!("exporting on {other} is not supported"))),
+    };
+    files.push((
+        format!(
+            "binaries/{platform}/{}{}",
+            camera_rcm::MODEL_IDENTIFIER,
+            std::env::consts::DLL_SUFFIX
+        ),
+        binary,
+    ));
+    trocar_fmi::package::write_fmu(&a.output, &md, &files)?;
+    println!(
+        "{}: FMI 2.0 co-simulation FMU of the RCM camera controller for {} ({n} joints, period {} s, K = {gain}/s, N = {}), guid {guid}",
+        a.output.display(),
+        chain.name(),
+        a.period,
+        a.interpolation_points
+    );
+    println!(
+        "  inputs u_alpha u_beta u_gamma u_z q_1…q_{n}; outputs q_cmd_1…q_cmd_{n} rcm_error task_error halted; see `trocar fmu info {}`",
+        a.output.display()
+    );
+    Ok(())
+}
