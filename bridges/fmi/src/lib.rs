@@ -6,18 +6,13 @@ pub mod binding;
     reason = "the FMI C interface: library loading, symbols, callbacks; every block has a SAFETY line"
 )]
 pub mod ffi;
-#[expect(
-    unsafe_code,
-    reason = "calls through the FMI function table; every block has a SAFETY line"
-)]
-mod instance;
 pub mod model;
 pub mod package;
 pub mod simulate;
 
 use std::path::PathBuf;
 
-pub use instance::{Fmu, Instance, StepOutcome};
+pub use ffi::instance::{Fmu, Instance, StepOutcome};
 pub use model::{Causality, FmiVersion, ModelDescription, Value, VarType, Variable};
 
 /// Why an FMU could not be opened, loaded or run.

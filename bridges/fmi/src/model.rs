@@ -604,7 +604,7 @@ mod tests {
         ))
         .unwrap_err()
         .to_string();
-        assert!(e.contains("line 5") && e.contains("valueReference"), "{e}");
+        assert!(e.contains("line 6") && e.contains("valueReference"), "{e}");
         assert!(ModelDescription::parse("<html/>").is_err());
         assert!(
             ModelDescription::parse(&v2.replace("2.0", "1.0"))

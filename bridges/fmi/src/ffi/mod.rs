@@ -5,13 +5,16 @@
 //! (`trocar-fmu-camera-rcm`) implements the same signatures, so importer
 //! and exporter share this one module.
 //!
-//! All `unsafe` of the importer is here: loading the library, looking the
-//! symbols up, and the logger callbacks.
+//! All `unsafe` of the importer is in this module: loading the library,
+//! looking the symbols up, the logger callbacks, and (in [`instance`]) the
+//! calls through the function table.
 
 use std::ffi::{CStr, c_char, c_int, c_uint, c_void};
 use std::path::Path;
 
 use crate::Error;
+
+pub mod instance;
 
 // ---------------------------------------------------------------- FMI 2.0
 
