@@ -58,6 +58,26 @@ fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("the command runs")
 }
 
+/// `trocar run WS --quiet --runs-dir RUNS`.
+fn trocar_run(ws: &Path, runs: &Path) -> Output {
+    run(Command::new(trocar())
+        .arg("run")
+        .arg(ws)
+        .arg("--quiet")
+        .arg("--runs-dir")
+        .arg(runs))
+}
+
+/// `trocar fmu simulate FMU ARGS… -o OUT`.
+fn simulate(fmu: &Path, args: &[&str], out: &Path) -> Output {
+    run(Command::new(trocar())
+        .args(["fmu", "simulate"])
+        .arg(fmu)
+        .args(args)
+        .arg("-o")
+        .arg(out))
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -111,12 +131,7 @@ fn compare(a: &Path, b: &Path, tol: f64) -> f64 {
 fn both(fmu: &Path, args: &[&str], dir: &Path, tag: &str) -> (Output, Output, PathBuf, PathBuf) {
     let ours = dir.join(format!("{tag}-trocar.csv"));
     let theirs = dir.join(format!("{tag}-fmpy.csv"));
-    let o = run(Command::new(trocar())
-        .args(["fmu", "simulate"])
-        .arg(fmu)
-        .args(args)
-        .arg("-o")
-        .arg(&ours));
+    let o = simulate(fmu, args, &ours);
     let f = run(Command::new(python())
         .arg(repo_root().join("tests/python/fmpy_run.py"))
         .arg(fmu)
@@ -214,11 +229,11 @@ fn the_lag_follows_its_analytic_solution() {
     let dir = temp_dir("fmi-lag");
     for version in [2u8, 3] {
         let out = dir.join(format!("lag{version}.csv"));
-        let o = run(Command::new(trocar())
-            .args(["fmu", "simulate"])
-            .arg(fmu(version, "lag"))
-            .args(["--set", "T=0.5", "--set", "x0=0.0", "-o"])
-            .arg(&out));
+        let o = simulate(
+            &fmu(version, "lag"),
+            &["--set", "T=0.5", "--set", "x0=0.0"],
+            &out,
+        );
         assert!(o.status.success(), "{}", text(&o));
         let (_, rows) = read_csv(&out);
         assert_eq!(rows.len(), 201, "t = 0, 0.01, …, 2");
@@ -323,11 +338,7 @@ fn broken_fmus_are_refused_with_a_clear_error() {
         ("no-resources.fmu", "cannot open"),
     ] {
         let out = dir.join(format!("{file}.csv"));
-        let o = run(Command::new(trocar())
-            .args(["fmu", "simulate"])
-            .arg(bad.join(file))
-            .arg("-o")
-            .arg(&out));
+        let o = simulate(&bad.join(file), &[], &out);
         assert!(!o.status.success(), "{file}: refused");
         assert!(
             text(&o).contains(says),
@@ -345,22 +356,14 @@ fn broken_fmus_are_refused_with_a_clear_error() {
     }
     // Options that name things the FMU does not have change nothing.
     let out = dir.join("unknown.csv");
-    let o = run(Command::new(trocar())
-        .args(["fmu", "simulate"])
-        .arg(fmu(2, "lag"))
-        .args(["--set", "Tau=1", "-o"])
-        .arg(&out));
+    let o = simulate(&fmu(2, "lag"), &["--set", "Tau=1"], &out);
     assert!(
         !o.status.success() && text(&o).contains("no variable \"Tau\"") && text(&o).contains('T'),
         "{}",
         text(&o)
     );
     assert!(!out.exists());
-    let o = run(Command::new(trocar())
-        .args(["fmu", "simulate"])
-        .arg(fmu(2, "lag"))
-        .args(["--set", "T=fast", "-o"])
-        .arg(&out));
+    let o = simulate(&fmu(2, "lag"), &["--set", "T=fast"], &out);
     assert!(
         !o.status.success() && text(&o).contains("not a real number"),
         "{}",
@@ -550,12 +553,7 @@ fn a_workspace_with_an_fmu_driver_runs_and_reports_its_rcm_error() {
             "",
         );
         let runs = dir.join(format!("runs{version}"));
-        let o = run(Command::new(trocar())
-            .arg("run")
-            .arg(&w)
-            .arg("--quiet")
-            .arg("--runs-dir")
-            .arg(&runs));
+        let o = trocar_run(&w, &runs);
         let out = text(&o);
         assert!(o.status.success(), "{out}");
         let rcm = figure(&out, "rcm_error_max");
@@ -583,12 +581,7 @@ fn a_failing_fmu_faults_its_driver_and_a_bad_one_stops_check() {
     // the robot (its driver is silent), the run goes on without it.
     let w = workspace_with(&dir, "fails", &fmu(2, "joint_servo"), ", fail_at = 2.0");
     let runs = dir.join("runs");
-    let o = run(Command::new(trocar())
-        .arg("run")
-        .arg(&w)
-        .arg("--quiet")
-        .arg("--runs-dir")
-        .arg(&runs));
+    let o = trocar_run(&w, &runs);
     let out = text(&o);
     assert!(
         out.contains("simulated servo failure"),
@@ -642,12 +635,7 @@ fn a_failing_fmu_faults_its_driver_and_a_bad_one_stops_check() {
             "{name}: {t}"
         );
         let runs = dir.join(format!("runs-{name}"));
-        let o = run(Command::new(trocar())
-            .arg("run")
-            .arg(&ws)
-            .arg("--quiet")
-            .arg("--runs-dir")
-            .arg(&runs));
+        let o = trocar_run(&ws, &runs);
         assert!(
             !o.status.success() && text(&o).contains(says),
             "{name}: {}",
