@@ -253,7 +253,7 @@ fn the_lag_follows_its_analytic_solution() {
 #[test]
 fn fmpy_validates_the_test_fmus_and_the_export() {
     let dir = temp_dir("fmi-validate");
-    let exported = export_camera(&dir);
+    let exported = [export_camera(&dir, 2), export_camera(&dir, 3)];
     let mut files: Vec<PathBuf> = [
         "lag",
         "vanderpol",
@@ -266,7 +266,7 @@ fn fmpy_validates_the_test_fmus_and_the_export() {
     .iter()
     .flat_map(|m| [fmu(2, m), fmu(3, m)])
     .collect();
-    files.push(exported);
+    files.extend(exported);
     for f in &files {
         let o = run(Command::new(python())
             .args(["-m", "fmpy.cli", "validate"])
@@ -373,8 +373,8 @@ fn broken_fmus_are_refused_with_a_clear_error() {
 
 /// `trocar fmu export` of the camera controller for the LWA3 at the §3.3
 /// start, period 1 s, K = 0.3 /s, N = 5 (the thesis' setup).
-fn export_camera(dir: &Path) -> PathBuf {
-    let out = dir.join("camera-rcm.fmu");
+fn export_camera(dir: &Path, version: u8) -> PathBuf {
+    let out = dir.join(format!("camera-rcm-fmi{version}.fmu"));
     let o = run(Command::new(trocar())
         .args(["fmu", "export", "--controller", "camera-rcm", "--robot"])
         .arg(robot_file("schunk-lwa3-endoscope.toml"))
@@ -385,6 +385,8 @@ fn export_camera(dir: &Path) -> PathBuf {
             "1",
             "--gain",
             "0.3",
+            "--fmi-version",
+            &version.to_string(),
             "-o",
         ])
         .arg(&out));
@@ -431,12 +433,17 @@ fn native(steps: usize) -> Vec<Vec<f64>> {
 #[test]
 fn the_exported_controller_follows_the_native_trajectory_in_fmpy() {
     let dir = temp_dir("fmi-export");
-    let f = export_camera(&dir);
+    for version in [2u8, 3] {
+        exported_follows_native(&export_camera(&dir, version), &dir, version);
+    }
+}
+
+fn exported_follows_native(f: &Path, dir: &Path, version: u8) {
     let steps = 100;
-    let csv = dir.join("closed-loop.csv");
+    let csv = dir.join(format!("closed-loop-{version}.csv"));
     let o = run(Command::new(python())
         .arg(repo_root().join("tests/python/fmpy_closed_loop.py"))
-        .arg(&f)
+        .arg(f)
         .arg(steps.to_string())
         .args(U.map(|u| u.to_string()))
         .arg(&csv));
@@ -460,7 +467,7 @@ fn the_exported_controller_follows_the_native_trajectory_in_fmpy() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     println!(
-        "exported_fmu_vs_native steps={steps} max_joint_diff={max:e} rad rcm_error_max={:.6} mm joints_moved_max={moved:.4} rad",
+        "exported_fmu_vs_native fmi{version} steps={steps} max_joint_diff={max:e} rad rcm_error_max={:.6} mm joints_moved_max={moved:.4} rad",
         max_rcm * 1e3
     );
     assert!(moved > 0.1, "the §3.3 step moves the arm");
@@ -468,7 +475,7 @@ fn the_exported_controller_follows_the_native_trajectory_in_fmpy() {
 
     // trocar's own importer runs the exported FMU the same way.
     use trocar_fmi::{Fmu, Value};
-    let fm = Fmu::open_and_load(&f).expect("opens");
+    let fm = Fmu::open_and_load(f).expect("opens");
     let md = fm.model.clone();
     let v = |n: &str| md.require(n).expect("variable").clone();
     let mut inst = fm.instantiate("camera").expect("instantiates");
@@ -494,7 +501,7 @@ fn the_exported_controller_follows_the_native_trajectory_in_fmpy() {
             .map(|(a, b)| (a - b).abs())
             .fold(max2, f64::max);
     }
-    println!("exported_fmu_in_trocar_vs_native max_joint_diff={max2:e}");
+    println!("exported_fmu_in_trocar_vs_native fmi{version} max_joint_diff={max2:e}");
     assert!(max2 <= 1e-9, "{max2}");
     // A step that is not the controller's period is an Error, said clearly.
     let e = inst.do_step(100.0, 0.5).expect_err("wrong step refused");

@@ -51,6 +51,8 @@ pub struct Controller {
     ctrl: Option<RcmController>,
     phase: Phase,
     next: Vec<f64>,
+    /// The communication point reached (FMI 3.0's `time`).
+    time: f64,
 }
 
 /// Turns `file:///a%20b/` into `/a b/`.
@@ -136,6 +138,7 @@ impl Controller {
             interpolation_points: i32::try_from(s.interpolation_points).unwrap_or(i32::MAX),
             ctrl: None,
             phase: Phase::Instantiated,
+            time: 0.0,
         })
     }
 
@@ -178,7 +181,7 @@ impl Controller {
     }
 
     /// One controller step from the inputs at `t` to the outputs at `t + h`.
-    fn do_step(&mut self, h: f64) -> Result<(), String> {
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         let period = self.param(1);
         if (h - period).abs() > 1e-9 * period.max(1e-9) {
             return Err(format!(
@@ -206,6 +209,7 @@ impl Controller {
         self.reals[l.rcm_error() as usize] = step.rcm_error;
         self.reals[l.task_error() as usize] = step.report.error_norm;
         self.reals[l.halted() as usize] = if step.fault.is_some() { 1.0 } else { 0.0 };
+        self.time = t + h;
         Ok(())
     }
 

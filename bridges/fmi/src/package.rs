@@ -153,6 +153,17 @@ pub mod camera_rcm {
         pub fn reals(self) -> u32 {
             self.real_parameter(5)
         }
+        /// FMI 3.0: `interpolation_points` (Int32; value references are
+        /// unique across types there, so it follows the reals).
+        #[must_use]
+        pub fn interpolation_points_v3(self) -> u32 {
+            self.reals()
+        }
+        /// FMI 3.0: the independent variable `time`.
+        #[must_use]
+        pub fn time_v3(self) -> u32 {
+            self.reals() + 1
+        }
     }
 
     /// What the exported controller starts with.
@@ -183,84 +194,82 @@ pub mod camera_rcm {
         crate::simulate::python_float(v)
     }
 
-    /// The FMI 2.0 `modelDescription.xml` of the exported controller
-    /// (`guid` is left as `{GUID}` for [`super::content_guid`]).
+    /// The FMI 2.0 `modelDescription.xml` of the exported controller.
     #[must_use]
     pub fn model_description(s: &Settings, guid: &str) -> String {
+        description(s, guid, crate::FmiVersion::V2)
+    }
+
+    /// One variable: `(name, value reference, type (2.0 name), causality,
+    /// variability, initial, start, description)`.
+    type Var = (
+        String,
+        u32,
+        &'static str,
+        &'static str,
+        &'static str,
+        Option<&'static str>,
+        Option<String>,
+        String,
+    );
+
+    /// The `modelDescription.xml` of the exported controller for FMI 2.0 or
+    /// 3.0 (the same variables; 3.0 adds `time` and numbers the integer
+    /// after the reals).
+    #[must_use]
+    pub fn description(s: &Settings, guid: &str, version: crate::FmiVersion) -> String {
+        let v3 = version == crate::FmiVersion::V3;
         let n = u32::try_from(s.joint_names.len()).unwrap_or(0);
         let l = Layout { joints: n };
-        let mut x = String::new();
-        let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-        let _ = writeln!(
-            x,
-            r#"<fmiModelDescription fmiVersion="2.0" modelName="trocar_camera_rcm" guid="{guid}" description="trocar's RCM camera controller (thesis ch. 3) for {robot}: camera commands and joint positions in, joint position commands out" generationTool="trocar {ver}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
-            robot = s.robot_name.replace('"', "'"),
-            ver = env!("CARGO_PKG_VERSION")
-        );
-        let _ = writeln!(
-            x,
-            r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false" canSerializeFMUstate="false" canNotUseMemoryManagementFunctions="true"/>"#
-        );
-        let _ = writeln!(
-            x,
-            r#"  <DefaultExperiment startTime="0.0" stopTime="{}" stepSize="{}"/>"#,
-            real(100.0 * s.period),
-            real(s.period)
-        );
-        let _ = writeln!(x, "  <ModelVariables>");
-        let mut index = 0u32;
-        let mut outputs = Vec::new();
-        let mut var = |x: &mut String, body: String, output: bool| {
-            index += 1;
-            if output {
-                outputs.push(index);
-            }
-            let _ = writeln!(x, "    {body}");
-        };
         let what = [
             "rotation about the image x axis",
             "rotation about the image y axis",
             "rotation about the optical axis",
             "insertion along the shaft",
         ];
-        for (k, c) in COMMANDS.iter().enumerate() {
-            var(
-                &mut x,
-                format!(
-                    r#"<ScalarVariable name="{c}" valueReference="{k}" causality="input" variability="continuous" description="camera command: {}"><Real start="0.0"/></ScalarVariable>"#,
-                    what[k]
-                ),
-                false,
-            );
+        let mut vars: Vec<Var> = Vec::new();
+        for (k, c) in (0u32..).zip(COMMANDS) {
+            vars.push((
+                c.into(),
+                k,
+                "Real",
+                "input",
+                "continuous",
+                None,
+                Some("0.0".into()),
+                format!("camera command: {}", what[k as usize]),
+            ));
         }
         for (i, name) in (0..n).zip(&s.joint_names) {
-            var(
-                &mut x,
-                format!(
-                    r#"<ScalarVariable name="q_{}" valueReference="{}" causality="input" variability="continuous" description="measured position of {name}"><Real start="{}"/></ScalarVariable>"#,
-                    i + 1,
-                    l.q(i),
-                    real(s.initial_joints.get(i as usize).copied().unwrap_or(0.0))
-                ),
-                false,
-            );
+            let q = s.initial_joints.get(i as usize).copied().unwrap_or(0.0);
+            vars.push((
+                format!("q_{}", i + 1),
+                l.q(i),
+                "Real",
+                "input",
+                "continuous",
+                None,
+                Some(real(q)),
+                format!("measured position of {name}"),
+            ));
         }
         for (i, name) in (0..n).zip(&s.joint_names) {
-            var(
-                &mut x,
-                format!(
-                    r#"<ScalarVariable name="q_cmd_{}" valueReference="{}" causality="output" variability="discrete" initial="calculated" description="position command for {name}"><Real/></ScalarVariable>"#,
-                    i + 1,
-                    l.q_cmd(i)
-                ),
-                true,
-            );
+            vars.push((
+                format!("q_cmd_{}", i + 1),
+                l.q_cmd(i),
+                "Real",
+                "output",
+                "discrete",
+                Some("calculated"),
+                None,
+                format!("position command for {name}"),
+            ));
         }
         for (name, vr, desc) in [
             (
                 "rcm_error",
                 l.rcm_error(),
-                "distance of the trocar point from the shaft line at the measured joints [m]",
+                "distance of the trocar point from the shaft line at the joints the step started from [m]",
             ),
             (
                 "task_error",
@@ -273,13 +282,16 @@ pub mod camera_rcm {
                 "1 while the controller holds (singularity, invalid input), else 0",
             ),
         ] {
-            var(
-                &mut x,
-                format!(
-                    r#"<ScalarVariable name="{name}" valueReference="{vr}" causality="output" variability="discrete" initial="calculated" description="{desc}"><Real/></ScalarVariable>"#
-                ),
-                true,
-            );
+            vars.push((
+                name.into(),
+                vr,
+                "Real",
+                "output",
+                "discrete",
+                Some("calculated"),
+                None,
+                desc.into(),
+            ));
         }
         let values = [
             s.gain,
@@ -289,36 +301,114 @@ pub mod camera_rcm {
             s.singularity_threshold,
         ];
         for (k, ((name, desc), v)) in (0u32..).zip(REAL_PARAMETERS.iter().zip(values)) {
-            var(
-                &mut x,
-                format!(
-                    r#"<ScalarVariable name="{name}" valueReference="{}" causality="parameter" variability="fixed" initial="exact" description="{desc}"><Real start="{}"/></ScalarVariable>"#,
-                    l.real_parameter(k),
-                    real(v)
-                ),
-                false,
+            vars.push((
+                (*name).into(),
+                l.real_parameter(k),
+                "Real",
+                "parameter",
+                "fixed",
+                Some("exact"),
+                Some(real(v)),
+                (*desc).into(),
+            ));
+        }
+        vars.push((
+            "interpolation_points".into(),
+            if v3 { l.interpolation_points_v3() } else { 0 },
+            "Integer",
+            "parameter",
+            "fixed",
+            Some("exact"),
+            Some(s.interpolation_points.to_string()),
+            "N, points of the constrained interpolation".into(),
+        ));
+        let mut x = String::new();
+        let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+        let desc = format!(
+            "trocar's RCM camera controller (thesis ch. 3) for {}: camera commands and joint positions in, joint position commands out",
+            s.robot_name.replace(['"', '<', '&'], "'")
+        );
+        let tool = concat!("trocar ", env!("CARGO_PKG_VERSION"));
+        if v3 {
+            let _ = writeln!(
+                x,
+                r#"<fmiModelDescription fmiVersion="3.0" modelName="trocar_camera_rcm" instantiationToken="{guid}" description="{desc}" generationTool="{tool}" variableNamingConvention="flat">"#
+            );
+            let _ = writeln!(
+                x,
+                r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="false" canGetAndSetFMUState="false" canSerializeFMUState="false" providesIntermediateUpdate="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" fixedInternalStepSize="{}"/>"#,
+                real(s.period)
+            );
+        } else {
+            let _ = writeln!(
+                x,
+                r#"<fmiModelDescription fmiVersion="2.0" modelName="trocar_camera_rcm" guid="{guid}" description="{desc}" generationTool="{tool}" variableNamingConvention="flat" numberOfEventIndicators="0">"#
+            );
+            let _ = writeln!(
+                x,
+                r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false" canSerializeFMUstate="false" canNotUseMemoryManagementFunctions="true"/>"#
             );
         }
-        var(
-            &mut x,
-            format!(
-                r#"<ScalarVariable name="interpolation_points" valueReference="0" causality="parameter" variability="fixed" initial="exact" description="N, points of the constrained interpolation"><Integer start="{}"/></ScalarVariable>"#,
-                s.interpolation_points
-            ),
-            false,
+        let _ = writeln!(
+            x,
+            r#"  <DefaultExperiment startTime="0.0" stopTime="{}" stepSize="{}"/>"#,
+            real(100.0 * s.period),
+            real(s.period)
         );
+        let _ = writeln!(x, "  <ModelVariables>");
+        if v3 {
+            let _ = writeln!(
+                x,
+                r#"    <Float64 name="time" valueReference="{}" causality="independent" variability="continuous" description="simulation time [s]"/>"#,
+                l.time_v3()
+            );
+        }
+        for (name, vr, ty, caus, var, init, start, d) in &vars {
+            let init = init
+                .map(|i| format!(r#" initial="{i}""#))
+                .unwrap_or_default();
+            let attrs = format!(
+                r#"name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{init} description="{d}""#
+            );
+            let start = start
+                .as_ref()
+                .map(|v| format!(r#" start="{v}""#))
+                .unwrap_or_default();
+            if v3 {
+                let ty3 = if *ty == "Real" { "Float64" } else { "Int32" };
+                let _ = writeln!(x, "    <{ty3} {attrs}{start}/>");
+            } else {
+                let _ = writeln!(
+                    x,
+                    "    <ScalarVariable {attrs}><{ty}{start}/></ScalarVariable>"
+                );
+            }
+        }
         let _ = writeln!(x, "  </ModelVariables>");
         let _ = writeln!(x, "  <ModelStructure>");
-        let _ = writeln!(x, "    <Outputs>");
-        for i in &outputs {
-            let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+        // Indices (2.0: 1-based in ModelVariables) or value references (3.0).
+        let outputs: Vec<(usize, u32)> = vars
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.3 == "output")
+            .map(|(k, v)| (k + 1, v.1))
+            .collect();
+        if v3 {
+            for (_, vr) in &outputs {
+                let _ = writeln!(x, r#"    <Output valueReference="{vr}"/>"#);
+            }
+            for (_, vr) in &outputs {
+                let _ = writeln!(x, r#"    <InitialUnknown valueReference="{vr}"/>"#);
+            }
+        } else {
+            for tag in ["Outputs", "InitialUnknowns"] {
+                let _ = writeln!(x, "    <{tag}>");
+                for (i, _) in &outputs {
+                    let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+                }
+                let _ = writeln!(x, "    </{tag}>");
+            }
         }
-        let _ = writeln!(x, "    </Outputs>");
-        let _ = writeln!(x, "    <InitialUnknowns>");
-        for i in &outputs {
-            let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
-        }
-        let _ = writeln!(x, "    </InitialUnknowns>");
         let _ = writeln!(x, "  </ModelStructure>");
         let _ = writeln!(x, "</fmiModelDescription>");
         x
@@ -364,6 +454,30 @@ mod tests {
         assert_eq!(
             md.require("interpolation_points").unwrap().start,
             Some(crate::Value::Integer(5))
+        );
+        let v3 = crate::ModelDescription::parse(&camera_rcm::description(
+            &s,
+            "{g}",
+            crate::FmiVersion::V3,
+        ))
+        .unwrap();
+        assert_eq!(v3.fmi_version, crate::FmiVersion::V3);
+        assert_eq!(
+            v3.require("time").unwrap().causality,
+            crate::Causality::Independent
+        );
+        assert_eq!(
+            v3.require("interpolation_points").unwrap().value_reference,
+            l.interpolation_points_v3()
+        );
+        assert_eq!(v3.require("q_cmd_7").unwrap().value_reference, l.q_cmd(6));
+        let mut vrs: Vec<u32> = v3.variables.iter().map(|v| v.value_reference).collect();
+        vrs.sort_unstable();
+        vrs.dedup();
+        assert_eq!(
+            vrs.len(),
+            v3.variables.len(),
+            "FMI 3.0 value references are unique"
         );
     }
 }

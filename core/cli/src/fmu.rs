@@ -23,7 +23,7 @@ pub(crate) enum Command {
     Info(InfoArgs),
     /// Co-simulate an FMU on its own and write a CSV in FMPy's layout.
     Simulate(SimulateArgs),
-    /// Build an FMI 2.0 co-simulation FMU of a trocar controller.
+    /// Build an FMI 2.0 (or 3.0) co-simulation FMU of a trocar controller.
     Export(ExportArgs),
 }
 
@@ -100,6 +100,9 @@ pub(crate) struct ExportArgs {
     /// Singularity threshold.
     #[arg(long, default_value_t = 0.001)]
     singularity_threshold: f64,
+    /// The FMI version of the FMU: 2 (2.0) or 3 (3.0).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    fmi_version: u8,
     /// The FMU to write.
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
@@ -227,8 +230,13 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         tolerance: a.tolerance,
     };
     let name = fmu.model.model_name.clone();
-    let mut progress = |f: f64| eprintln!("simulating {name}: {:>3.0} %", f * 100.0);
     let started = std::time::Instant::now();
+    // Progress only for simulations long enough to wait for.
+    let mut progress = |f: f64| {
+        if started.elapsed().as_secs_f64() > 1.0 {
+            eprintln!("simulating {name}: {:>3.0} %", f * 100.0);
+        }
+    };
     let r = trocar_fmi::simulate::simulate(&fmu, &opts, &mut progress)?;
     std::fs::write(&a.output, r.to_csv())
         .map_err(|e| CliError(format!("{}: cannot write: {e}", a.output.display())))?;
@@ -356,13 +364,18 @@ fn export(a: &ExportArgs) -> CliResult {
         robot_name: chain.name().to_string(),
     };
     // The guid is a digest of everything in the FMU but itself.
-    let mut digest = camera_rcm::model_description(&settings, "{GUID}").into_bytes();
+    let version = if a.fmi_version == 3 {
+        trocar_fmi::FmiVersion::V3
+    } else {
+        trocar_fmi::FmiVersion::V2
+    };
+    let mut digest = camera_rcm::description(&settings, "{GUID}", version).into_bytes();
     digest.extend_from_slice(&binary);
     for (_, b) in &files {
         digest.extend_from_slice(b);
     }
     let guid = trocar_fmi::package::content_guid(&digest);
-    let md = camera_rcm::model_description(&settings, &guid);
+    let md = camera_rcm::description(&settings, &guid, version);
     let mut s = toml::Table::new();
     s.insert("guid".into(), guid.clone().into());
     s.insert("robot".into(), robot_file.into());
@@ -396,10 +409,11 @@ fn export(a: &ExportArgs) -> CliResult {
         format!("resources/{}", camera_rcm::SETTINGS_FILE),
         s.into_bytes(),
     ));
-    let platform = match std::env::consts::ARCH {
-        "x86_64" => "linux64",
-        "aarch64" => "aarch64-linux",
-        other => return Err(CliError(format!("exporting on {other} is not supported"))),
+    let platform = match (version, std::env::consts::ARCH) {
+        (trocar_fmi::FmiVersion::V2, "x86_64") => "linux64",
+        (trocar_fmi::FmiVersion::V3, "x86_64") => "x86_64-linux",
+        (_, "aarch64") => "aarch64-linux",
+        (_, other) => return Err(CliError(format!("exporting on {other} is not supported"))),
     };
     files.push((
         format!(
@@ -411,8 +425,9 @@ fn export(a: &ExportArgs) -> CliResult {
     ));
     trocar_fmi::package::write_fmu(&a.output, &md, &files)?;
     println!(
-        "{}: FMI 2.0 co-simulation FMU of the RCM camera controller for {} ({n} joints, period {} s, K = {gain}/s, N = {}), guid {guid}",
+        "{}: FMI {} co-simulation FMU of the RCM camera controller for {} ({n} joints, period {} s, K = {gain}/s, N = {}), guid {guid}",
         a.output.display(),
+        version.as_str(),
         chain.name(),
         a.period,
         a.interpolation_points

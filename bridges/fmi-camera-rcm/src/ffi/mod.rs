@@ -8,22 +8,36 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use trocar_fmi::ffi::{
     FMI2_DISCARD, FMI2_ERROR, FMI2_FATAL, FMI2_OK, Fmi2Boolean, Fmi2CallbackFunctions,
     Fmi2CallbackLogger, Fmi2Component, Fmi2ComponentEnvironment, Fmi2Real, Fmi2Status, Fmi2String,
-    Fmi2ValueReference,
+    Fmi2ValueReference, Fmi3LogMessageCallback,
 };
+
+pub mod fmi3;
 
 use crate::{Controller, Phase, uri_to_path};
 
-/// What the importer handed us, plus the controller.
-struct Component {
+/// The importer's logger, of the FMI version it instantiated us with.
+#[derive(Clone, Copy)]
+pub(crate) enum Logger {
+    V2(Option<Fmi2CallbackLogger>),
+    V3(Option<Fmi3LogMessageCallback>),
+}
+
+/// What the importer handed us, plus the controller. FMI 2.0 and 3.0
+/// statuses have the same numbers (OK 0 … Fatal 4), so the helpers serve
+/// both.
+pub(crate) struct Component {
     name: CString,
-    logger: Option<Fmi2CallbackLogger>,
+    logger: Logger,
     env: Fmi2ComponentEnvironment,
     ctrl: Controller,
 }
 
 impl Component {
     fn log(&self, status: Fmi2Status, category: &str, message: &str) {
-        log_to(self.logger, self.env, &self.name, status, category, message);
+        match self.logger {
+            Logger::V2(l) => log_to(l, self.env, &self.name, status, category, message),
+            Logger::V3(l) => fmi3::log_to(l, self.env, status, category, message),
+        }
     }
 
     fn fail(&mut self, message: &str) -> Fmi2Status {
@@ -61,7 +75,7 @@ fn log_to(
 
 /// Runs `f` on the component, catching panics and refusing a null or
 /// failed instance.
-fn with(c: Fmi2Component, f: impl FnOnce(&mut Component) -> Fmi2Status) -> Fmi2Status {
+pub(crate) fn with(c: Fmi2Component, f: impl FnOnce(&mut Component) -> Fmi2Status) -> Fmi2Status {
     if c.is_null() {
         return FMI2_ERROR;
     }
@@ -87,7 +101,7 @@ fn with(c: Fmi2Component, f: impl FnOnce(&mut Component) -> Fmi2Status) -> Fmi2S
 
 /// # Safety
 /// A valid array of `n` elements, or n = 0.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
     if n == 0 {
         Some(&[])
     } else if p.is_null() {
@@ -100,7 +114,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
 
 /// # Safety
 /// A valid writable array of `n` elements, or n = 0.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+pub(crate) unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     if n == 0 {
         Some(&mut [])
     } else if p.is_null() {
@@ -174,7 +188,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
     match catch_unwind(|| Controller::new(&guid, &resources)) {
         Ok(Ok(ctrl)) => Box::into_raw(Box::new(Component {
             name,
-            logger: cb.logger,
+            logger: Logger::V2(cb.logger),
             env: cb.component_environment,
             ctrl,
         }))
@@ -450,7 +464,7 @@ pub extern "C" fn fmi2SetString(
 #[unsafe(no_mangle)]
 pub extern "C" fn fmi2DoStep(
     c: Fmi2Component,
-    _t: Fmi2Real,
+    t: Fmi2Real,
     h: Fmi2Real,
     _no_set_prior: Fmi2Boolean,
 ) -> Fmi2Status {
@@ -459,7 +473,7 @@ pub extern "C" fn fmi2DoStep(
             return comp
                 .fail("fmi2DoStep outside step mode (call fmi2ExitInitializationMode first)");
         }
-        match comp.ctrl.do_step(h) {
+        match comp.ctrl.do_step(t, h) {
             Ok(()) => FMI2_OK,
             Err(e) => comp.fail(&e),
         }
