@@ -653,3 +653,101 @@ fn a_failing_fmu_faults_its_driver_and_a_bad_one_stops_check() {
         println!("fmu_check {name}: {}", t.lines().next().unwrap_or(""));
     }
 }
+
+/// The main workspace with a generic `fmu` instance: the lag FMU fed the
+/// surgeon's insertion command `u_z`, its state logged.
+fn lag_workspace(dir: &Path, name: &str, field: &str) -> PathBuf {
+    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml"))
+        .expect("workspace");
+    let robots = repo_root().join("workspaces/robots");
+    let text = format!(
+        r#"{}
+[[instances]]
+name = "lag_model"
+plugin = "fmu"
+[instances.config]
+fmu = {:?}
+step = 0.1
+inputs = [{{ port = "in0", field = "{field}", variable = "u" }}]
+parameters = {{ T = 50.0, x0 = 0.0 }}
+
+[[bindings]]
+from = "surgeon/camera_command"
+to = "lag_model/in0"
+
+[[bindings]]
+from = "lag_model/metrics"
+to = "logger/in5"
+"#,
+        src.replace("\"robots/", &format!("\"{}/", robots.display())),
+        fmu(2, "lag").display().to_string()
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).expect("write workspace");
+    p
+}
+
+#[test]
+fn a_generic_fmu_instance_is_fed_from_message_fields() {
+    let dir = temp_dir("fmi-generic");
+    let ws = lag_workspace(&dir, "lag", "u_z");
+    let o = run(Command::new(trocar()).arg("check").arg(&ws));
+    assert!(o.status.success(), "{}", text(&o));
+    let runs = dir.join("runs");
+    let o = trocar_run(&ws, &runs);
+    assert!(o.status.success(), "{}", text(&o));
+    let run_dir = std::fs::read_dir(&runs)
+        .expect("runs")
+        .next()
+        .expect("a run")
+        .expect("entry")
+        .path();
+    let (header, rows) = read_csv(&run_dir.join("lag_model.metrics.csv"));
+    assert!(header.contains('x'), "{header}");
+    // u_z = 0.05 from the first cycle: x = 0.05 (1 - e^{-(t - d)/T})
+    // exactly, ten 0.1 s steps per cycle. A row stamped t holds the state at
+    // the end of that cycle, so d = -1 s: the input applies from FMU time 0.
+    let t_x: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r[0].parse().expect("t"), r[1].parse().expect("x")))
+        .collect();
+    let first = t_x.iter().find(|(_, x)| *x > 0.0).expect("the lag moves").0;
+    let d = first - 1.0;
+    let mut max = 0.0f64;
+    for (t, x) in &t_x {
+        let expected = if *t < first {
+            0.0
+        } else {
+            0.05 * (1.0 - (-(t - d) / 50.0).exp())
+        };
+        max = max.max((x - expected).abs());
+    }
+    println!(
+        "generic_fmu_lag rows={} offset_s={d} x_final={:.12} max_error_vs_analytic={max:e}",
+        t_x.len(),
+        t_x.last().expect("rows").1
+    );
+    assert!(t_x.len() >= 99, "{}", t_x.len());
+    assert_eq!(d, -1.0, "the command of cycle 0 reaches the FMU in cycle 0");
+    assert!(max < 1e-12, "{max}");
+
+    // A field the message does not have faults the instance, and says so.
+    let bad = lag_workspace(&dir, "bad-field", "u_q");
+    let o = trocar_run(&bad, &dir.join("runs-bad"));
+    assert!(
+        text(&o).contains("a CameraCommand message has no field \"u_q\""),
+        "{}",
+        text(&o)
+    );
+    // A variable the FMU does not have is caught by check.
+    let t = std::fs::read_to_string(&bad)
+        .expect("ws")
+        .replace("variable = \"u\"", "variable = \"uu\"");
+    std::fs::write(&bad, t).expect("ws");
+    let o = run(Command::new(trocar()).arg("check").arg(&bad));
+    assert!(
+        !o.status.success() && text(&o).contains("no variable \"uu\""),
+        "{}",
+        text(&o)
+    );
+}

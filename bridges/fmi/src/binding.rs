@@ -72,6 +72,50 @@ fn value_of(var: &Variable, v: &toml::Value) -> Result<Value, String> {
     })
 }
 
+/// Start values from a `parameters` table, each checked against the
+/// description (exists, settable, the right type).
+fn parameters(
+    md: &crate::ModelDescription,
+    table: &toml::Table,
+) -> Result<Vec<(Variable, Value)>, String> {
+    let mut starts = Vec::new();
+    for (name, value) in table {
+        let v = md.require(name).map_err(|e| format!("parameters: {e}"))?;
+        if v.variability == Variability::Constant
+            || !matches!(v.causality, Causality::Parameter | Causality::Input)
+        {
+            return Err(format!(
+                "parameters.{name}: a {:?} {:?} variable cannot be set; only parameters and inputs",
+                v.variability, v.causality
+            ));
+        }
+        starts.push((v.clone(), value_of(v, value)?));
+    }
+    Ok(starts)
+}
+
+/// The communication step and the whole number of steps per cycle.
+fn steps_per_cycle(step: Option<f64>, period: f64) -> Result<(f64, u64), String> {
+    let h = step.unwrap_or(period);
+    if !(h.is_finite() && h > 0.0) {
+        return Err(format!("step = {h}: must be a positive number of seconds"));
+    }
+    let ratio = period / h;
+    let substeps = ratio.round();
+    if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio {
+        return Err(format!(
+            "step = {h} s: the run period {period} s must be a whole number of FMU steps (e.g. step = {})",
+            period / ratio.ceil().max(1.0)
+        ));
+    }
+    #[allow(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        reason = "a positive whole number"
+    )]
+    Ok((h, substeps as u64))
+}
+
 impl DriverBinding {
     /// Opens and loads the FMU and checks every name of the binding: that
     /// it exists, is a real of the right causality, that there is one per
@@ -151,36 +195,8 @@ impl DriverBinding {
         for (v, q) in commands.iter().zip(initial) {
             starts.push((v.clone(), Value::Real(*q)));
         }
-        for (name, value) in &self.parameters {
-            let v = md.require(name).map_err(|e| format!("parameters: {e}"))?;
-            if v.variability == Variability::Constant
-                || !matches!(v.causality, Causality::Parameter | Causality::Input)
-            {
-                return Err(format!(
-                    "parameters.{name}: a {:?} {:?} variable cannot be set; only parameters and inputs",
-                    v.variability, v.causality
-                ));
-            }
-            starts.push((v.clone(), value_of(v, value)?));
-        }
-        let h = self.step.unwrap_or(period);
-        if !(h.is_finite() && h > 0.0) {
-            return Err(format!("step = {h}: must be a positive number of seconds"));
-        }
-        let ratio = period / h;
-        let substeps = ratio.round();
-        if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio {
-            return Err(format!(
-                "step = {h} s: the run period {period} s must be a whole number of FMU steps (e.g. step = {})",
-                period / ratio.ceil().max(1.0)
-            ));
-        }
-        #[allow(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "a positive whole number"
-        )]
-        let substeps = substeps as u64;
+        starts.extend(parameters(md, &self.parameters)?);
+        let (h, substeps) = steps_per_cycle(self.step, period)?;
         Ok(Driver {
             fmu,
             commands,
@@ -193,126 +209,50 @@ impl DriverBinding {
     }
 }
 
-/// A running FMU driver.
+/// Instantiates `fmu`, sets the start values at the moments FMPy would,
+/// and initialises at t = 0.
+fn start(fmu: &Fmu, name: &str, starts: &[(Variable, Value)]) -> Result<Instance, Error> {
+    let mut inst = fmu.instantiate(name)?;
+    for (v, x) in starts.iter().filter(|(v, _)| v.settable_in_instantiated()) {
+        inst.set(v, x)?;
+    }
+    inst.enter_initialization(None, 0.0, None)?;
+    for (v, x) in starts.iter().filter(|(v, _)| !v.settable_in_instantiated()) {
+        inst.set(v, x)?;
+    }
+    inst.exit_initialization()?;
+    Ok(inst)
+}
+
+/// An initialised instance stepped in lock-step with the loop: each cycle
+/// `substeps` steps of `h` from `t_n = n·h` (counted, never accumulated).
 #[derive(Debug)]
-pub struct Running {
+pub struct Lockstep {
     inst: Instance,
     n: u64,
-    ended: Option<f64>,
-    /// The binding.
-    pub driver: DriverSpec,
-}
-
-/// The resolved variables of a running driver.
-#[derive(Debug)]
-pub struct DriverSpec {
-    commands: Vec<Variable>,
-    positions: Vec<Variable>,
-    velocities: Option<Vec<Variable>>,
     h: f64,
     substeps: u64,
+    ended: Option<f64>,
 }
 
-impl Driver {
-    /// The FMU.
-    #[must_use]
-    pub fn fmu(&self) -> &Fmu {
-        &self.fmu
+impl Lockstep {
+    /// The instance, to set inputs and read outputs between cycles.
+    pub fn instance(&mut self) -> &mut Instance {
+        &mut self.inst
     }
 
-    /// FMU steps per cycle.
-    #[must_use]
-    pub fn substeps(&self) -> u64 {
-        self.substeps
-    }
-
-    /// Instantiates, sets the start values, initialises at t = 0.
+    /// One cycle's steps.
     ///
     /// # Errors
-    /// The FMU's refusal (wrong guid, missing resources, a start value it
-    /// rejects), with what it logged.
-    pub fn start(self, name: &str) -> Result<Running, Error> {
-        let mut inst = self.fmu.instantiate(name)?;
-        for (v, x) in self
-            .starts
-            .iter()
-            .filter(|(v, _)| v.settable_in_instantiated())
-        {
-            inst.set(v, x)?;
-        }
-        inst.enter_initialization(None, 0.0, None)?;
-        for (v, x) in self
-            .starts
-            .iter()
-            .filter(|(v, _)| !v.settable_in_instantiated())
-        {
-            inst.set(v, x)?;
-        }
-        inst.exit_initialization()?;
-        Ok(Running {
-            inst,
-            n: 0,
-            ended: None,
-            driver: DriverSpec {
-                commands: self.commands,
-                positions: self.positions,
-                velocities: self.velocities,
-                h: self.h,
-                substeps: self.substeps,
-            },
-        })
-    }
-}
-
-impl Running {
-    /// Reads the joint positions and, if bound, velocities.
-    ///
-    /// # Errors
-    /// The FMU's status.
-    pub fn read(&mut self) -> Result<(Vec<f64>, Option<Vec<f64>>), Error> {
-        let q = self
-            .driver
-            .positions
-            .iter()
-            .map(|v| self.inst.get_real(v))
-            .collect::<Result<Vec<_>, _>>()?;
-        let qd = match &self.driver.velocities {
-            Some(vs) => Some(
-                vs.iter()
-                    .map(|v| self.inst.get_real(v))
-                    .collect::<Result<Vec<_>, _>>()?,
-            ),
-            None => None,
-        };
-        Ok((q, qd))
-    }
-
-    /// One cycle: sets the commanded positions and makes the cycle's FMU
-    /// steps, each from `t_n = n·h` (counted, never accumulated).
-    ///
-    /// # Errors
-    /// The FMU failed or ended its run (a driver whose model stopped is a
-    /// fault: the arm's state is no longer known).
-    pub fn cycle(&mut self, target: &[f64]) -> Result<(), String> {
+    /// The FMU failed or ended its run (a model that stopped is a fault of
+    /// its instance).
+    pub fn cycle(&mut self) -> Result<(), String> {
         if let Some(t) = self.ended {
             return Err(format!("the FMU ended its run at t = {t}"));
         }
-        for (v, x) in self.driver.commands.iter().zip(target) {
-            self.inst
-                .set(v, &Value::Real(*x))
-                .map_err(|e| e.to_string())?;
-        }
-        for _ in 0..self.driver.substeps {
-            #[allow(
-                clippy::cast_precision_loss,
-                reason = "step counts stay far below 2^52"
-            )]
-            let t = self.n as f64 * self.driver.h;
-            match self
-                .inst
-                .do_step(t, self.driver.h)
-                .map_err(|e| e.to_string())?
-            {
+        for _ in 0..self.substeps {
+            let t = self.time();
+            match self.inst.do_step(t, self.h).map_err(|e| e.to_string())? {
                 StepOutcome::Completed => self.n += 1,
                 StepOutcome::Terminated {
                     last_successful_time,
@@ -334,7 +274,372 @@ impl Running {
             clippy::cast_precision_loss,
             reason = "step counts stay far below 2^52"
         )]
-        let t = self.n as f64 * self.driver.h;
+        let t = self.n as f64 * self.h;
         t
+    }
+}
+
+/// A running FMU driver.
+#[derive(Debug)]
+pub struct Running {
+    lock: Lockstep,
+    commands: Vec<Variable>,
+    positions: Vec<Variable>,
+    velocities: Option<Vec<Variable>>,
+}
+
+impl Driver {
+    /// The FMU.
+    #[must_use]
+    pub fn fmu(&self) -> &Fmu {
+        &self.fmu
+    }
+
+    /// FMU steps per cycle.
+    #[must_use]
+    pub fn substeps(&self) -> u64 {
+        self.substeps
+    }
+
+    /// Instantiates, sets the start values, initialises at t = 0.
+    ///
+    /// # Errors
+    /// The FMU's refusal (wrong guid, missing resources, a start value it
+    /// rejects), with what it logged.
+    pub fn start(self, name: &str) -> Result<Running, Error> {
+        let inst = start(&self.fmu, name, &self.starts)?;
+        Ok(Running {
+            lock: Lockstep {
+                inst,
+                n: 0,
+                h: self.h,
+                substeps: self.substeps,
+                ended: None,
+            },
+            commands: self.commands,
+            positions: self.positions,
+            velocities: self.velocities,
+        })
+    }
+}
+
+impl Running {
+    /// Reads the joint positions and, if bound, velocities.
+    ///
+    /// # Errors
+    /// The FMU's status.
+    pub fn read(&mut self) -> Result<(Vec<f64>, Option<Vec<f64>>), Error> {
+        let inst = &mut self.lock.inst;
+        let q = self
+            .positions
+            .iter()
+            .map(|v| inst.get_real(v))
+            .collect::<Result<Vec<_>, _>>()?;
+        let qd = match &self.velocities {
+            Some(vs) => Some(
+                vs.iter()
+                    .map(|v| inst.get_real(v))
+                    .collect::<Result<Vec<_>, _>>()?,
+            ),
+            None => None,
+        };
+        Ok((q, qd))
+    }
+
+    /// One cycle: sets the commanded positions and makes the cycle's FMU
+    /// steps.
+    ///
+    /// # Errors
+    /// The FMU failed or ended its run (a driver whose model stopped is a
+    /// fault: the arm's state is no longer known).
+    pub fn cycle(&mut self, target: &[f64]) -> Result<(), String> {
+        for (v, x) in self.commands.iter().zip(target) {
+            self.lock
+                .inst
+                .set(v, &Value::Real(*x))
+                .map_err(|e| e.to_string())?;
+        }
+        self.lock.cycle()
+    }
+
+    /// The FMU time now.
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.lock.time()
+    }
+}
+
+/// Where an FMU input of a generic `fmu` instance comes from: a field of
+/// the latest message on one of its input ports.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputSpec {
+    /// The input port, `in0` … `in3`.
+    pub port: String,
+    /// The field: `position[i]` / `velocity[i]` of a JointState,
+    /// `values[i]` of a JointCommand, `u_alpha` … `u_z` of a
+    /// CameraCommand, or a value name of a Metrics message.
+    pub field: String,
+    /// The FMU input it sets.
+    pub variable: String,
+}
+
+/// The `config` table of a generic `fmu` instance: any co-simulation FMU
+/// fed from message fields, its outputs published as Metrics.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelBinding {
+    /// The `.fmu` file, relative to the workspace file's directory.
+    pub fmu: PathBuf,
+    /// The communication step [s] (default: the run period).
+    pub step: Option<f64>,
+    /// The inputs, each from a message field.
+    #[serde(default)]
+    pub inputs: Vec<InputSpec>,
+    /// The outputs to publish (default: every numeric output).
+    pub outputs: Option<Vec<String>>,
+    /// Start values by variable name.
+    #[serde(default)]
+    pub parameters: toml::Table,
+}
+
+/// A message field, parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Field {
+    /// `position[i]` of a JointState.
+    Position(usize),
+    /// `velocity[i]` of a JointState.
+    Velocity(usize),
+    /// `values[i]` of a JointCommand.
+    Values(usize),
+    /// `u_alpha`, `u_beta`, `u_gamma`, `u_z` of a CameraCommand (0–3).
+    Camera(usize),
+    /// A value of a Metrics message.
+    Metric(String),
+}
+
+impl std::fmt::Display for Field {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Position(i) => write!(f, "position[{i}]"),
+            Self::Velocity(i) => write!(f, "velocity[{i}]"),
+            Self::Values(i) => write!(f, "values[{i}]"),
+            Self::Camera(k) => f.write_str(["u_alpha", "u_beta", "u_gamma", "u_z"][*k]),
+            Self::Metric(n) => write!(f, "{n:?}"),
+        }
+    }
+}
+
+impl Field {
+    /// Parses a field name.
+    #[must_use]
+    pub fn parse(s: &str) -> Self {
+        let index = |prefix: &str| {
+            s.strip_prefix(prefix)
+                .and_then(|r| r.strip_suffix(']'))
+                .and_then(|i| i.trim().parse::<usize>().ok())
+        };
+        if let Some(i) = index("position[") {
+            Self::Position(i)
+        } else if let Some(i) = index("velocity[") {
+            Self::Velocity(i)
+        } else if let Some(i) = index("values[") {
+            Self::Values(i)
+        } else if let Some(k) = ["u_alpha", "u_beta", "u_gamma", "u_z"]
+            .iter()
+            .position(|n| *n == s)
+        {
+            Self::Camera(k)
+        } else {
+            Self::Metric(s.to_string())
+        }
+    }
+}
+
+/// A checked generic binding, with the FMU loaded.
+#[derive(Debug)]
+pub struct Model {
+    fmu: Fmu,
+    /// `(port index, field, variable)`.
+    inputs: Vec<(usize, Field, Variable)>,
+    outputs: Vec<Variable>,
+    starts: Vec<(Variable, Value)>,
+    h: f64,
+    substeps: u64,
+}
+
+/// Input ports of the generic `fmu` plugin.
+pub const MODEL_PORTS: [&str; 4] = ["in0", "in1", "in2", "in3"];
+
+impl ModelBinding {
+    /// Opens and loads the FMU and checks the binding; nothing runs.
+    ///
+    /// # Errors
+    /// A message naming the setting and what to write instead.
+    pub fn resolve(&self, base: &Path, period: f64) -> Result<Model, String> {
+        let fmu = Fmu::open_and_load(&base.join(&self.fmu))
+            .map_err(|e| format!("fmu = {:?}: {e}", self.fmu.display().to_string()))?;
+        let md = &fmu.model;
+        let mut inputs = Vec::new();
+        for (k, i) in self.inputs.iter().enumerate() {
+            let port = MODEL_PORTS
+                .iter()
+                .position(|p| *p == i.port)
+                .ok_or_else(|| {
+                    format!(
+                        "inputs[{k}].port = {:?}: the ports are in0, in1, in2, in3",
+                        i.port
+                    )
+                })?;
+            let v = md
+                .require(&i.variable)
+                .map_err(|e| format!("inputs[{k}]: {e}"))?;
+            if v.causality != Causality::Input {
+                return Err(format!(
+                    "inputs[{k}]: \"{}\" is not an input (causality {:?})",
+                    v.name, v.causality
+                ));
+            }
+            if !matches!(v.ty, VarType::Real | VarType::Integer | VarType::Boolean) {
+                return Err(format!(
+                    "inputs[{k}]: \"{}\" is {}; message fields are numbers",
+                    v.name,
+                    v.ty.name(md.fmi_version)
+                ));
+            }
+            inputs.push((port, Field::parse(&i.field), v.clone()));
+        }
+        let numeric =
+            |v: &Variable| matches!(v.ty, VarType::Real | VarType::Integer | VarType::Boolean);
+        let outputs = match &self.outputs {
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    let v = md.require(n).map_err(|e| format!("outputs: {e}"))?;
+                    if numeric(v) {
+                        Ok(v.clone())
+                    } else {
+                        Err(format!(
+                            "outputs: \"{n}\" is {}; Metrics carry numbers",
+                            v.ty.name(md.fmi_version)
+                        ))
+                    }
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            None => md
+                .variables
+                .iter()
+                .filter(|v| v.causality == Causality::Output && numeric(v))
+                .cloned()
+                .collect(),
+        };
+        let starts = parameters(md, &self.parameters)?;
+        let (h, substeps) = steps_per_cycle(self.step, period)?;
+        Ok(Model {
+            fmu,
+            inputs,
+            outputs,
+            starts,
+            h,
+            substeps,
+        })
+    }
+}
+
+/// A running generic FMU instance.
+#[derive(Debug)]
+pub struct RunningModel {
+    lock: Lockstep,
+    inputs: Vec<(usize, Field, Variable)>,
+    outputs: Vec<Variable>,
+}
+
+impl Model {
+    /// The FMU.
+    #[must_use]
+    pub fn fmu(&self) -> &Fmu {
+        &self.fmu
+    }
+
+    /// FMU steps per cycle.
+    #[must_use]
+    pub fn substeps(&self) -> u64 {
+        self.substeps
+    }
+
+    /// Instantiates, sets the start values, initialises at t = 0.
+    ///
+    /// # Errors
+    /// The FMU's refusal, with what it logged.
+    pub fn start(self, name: &str) -> Result<RunningModel, Error> {
+        let inst = start(&self.fmu, name, &self.starts)?;
+        Ok(RunningModel {
+            lock: Lockstep {
+                inst,
+                n: 0,
+                h: self.h,
+                substeps: self.substeps,
+                ended: None,
+            },
+            inputs: self.inputs,
+            outputs: self.outputs,
+        })
+    }
+}
+
+impl RunningModel {
+    /// The inputs: `(port index, field, variable)`.
+    #[must_use]
+    pub fn inputs(&self) -> &[(usize, Field, Variable)] {
+        &self.inputs
+    }
+
+    /// Sets input `k` (of [`RunningModel::inputs`]) to `x`, converted to the
+    /// variable's type.
+    ///
+    /// # Errors
+    /// The FMU's status.
+    pub fn set_input(&mut self, k: usize, x: f64) -> Result<(), String> {
+        let v = &self.inputs[k].2;
+        #[allow(
+            clippy::cast_possible_truncation,
+            reason = "a message field given for an integer input"
+        )]
+        let value = match v.ty {
+            VarType::Integer => Value::Integer(x.round() as i64),
+            VarType::Boolean => Value::Boolean(x != 0.0),
+            _ => Value::Real(x),
+        };
+        self.lock.inst.set(v, &value).map_err(|e| e.to_string())
+    }
+
+    /// The cycle's steps.
+    ///
+    /// # Errors
+    /// As [`Lockstep::cycle`].
+    pub fn cycle(&mut self) -> Result<(), String> {
+        self.lock.cycle()
+    }
+
+    /// The outputs by name (Booleans as 0/1).
+    ///
+    /// # Errors
+    /// The FMU's status.
+    pub fn outputs(&mut self) -> Result<Vec<(String, f64)>, String> {
+        let inst = &mut self.lock.inst;
+        self.outputs
+            .iter()
+            .map(|v| {
+                inst.get_real(v)
+                    .map(|x| (v.name.clone(), x))
+                    .map_err(|e| e.to_string())
+            })
+            .collect()
+    }
+
+    /// The FMU time now.
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.lock.time()
     }
 }

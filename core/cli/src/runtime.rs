@@ -209,19 +209,41 @@ fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
     check(ws).map_err(|p| CliError(p.to_string()))
 }
 
-/// FMU drivers, checked as far as possible without stepping: the FMU
+/// FMU instances (`driver-fmu`, `fmu`), checked as far as possible
+/// without stepping: the FMU
 /// opened and loaded, its binding resolved against the model description,
 /// and one instance made, initialised and freed (a wrong guid or missing
 /// resources show here). Returns one summary line per FMU instance.
 fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
     let mut lines = Vec::new();
     let mut problems = Vec::new();
-    for inst in ws.instances.iter().filter(|i| i.plugin == "driver-fmu") {
+    let dir = ws.path.parent().unwrap_or(Path::new("."));
+    let period = 1.0 / ws.rate_hz;
+    let summary = |fmu: &trocar_fmi::Fmu, substeps: u64| {
+        format!(
+            "FMU \"{}\" (FMI {}), {substeps} step(s) per cycle: instantiated and initialised, bindings match",
+            fmu.model.model_name,
+            fmu.model.fmi_version.as_str(),
+        )
+    };
+    for inst in ws
+        .instances
+        .iter()
+        .filter(|i| i.plugin == "driver-fmu" || i.plugin == "fmu")
+    {
+        let config = toml::Value::Table(inst.config.clone());
+        let bad_config = |e: toml::de::Error| format!("configuration: {}", e.message());
         let result = (|| -> Result<String, String> {
+            if inst.plugin == "fmu" {
+                let binding: trocar_fmi::binding::ModelBinding =
+                    config.try_into().map_err(bad_config)?;
+                let model = binding.resolve(dir, period)?;
+                let line = summary(model.fmu(), model.substeps());
+                model.start(&inst.name).map_err(|e| e.to_string())?;
+                return Ok(line);
+            }
             let binding: trocar_fmi::binding::DriverBinding =
-                toml::Value::Table(inst.config.clone())
-                    .try_into()
-                    .map_err(|e: toml::de::Error| format!("configuration: {}", e.message()))?;
+                config.try_into().map_err(bad_config)?;
             let robot = inst
                 .robot
                 .as_ref()
@@ -233,16 +255,8 @@ fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
                 robot.tip_link.as_deref(),
             )
             .map_err(|e| e.to_string())?;
-            let dir = ws.path.parent().unwrap_or(Path::new("."));
-            let driver =
-                binding.resolve(dir, chain.dof(), 1.0 / ws.rate_hz, &robot.initial_joints)?;
-            let md = &driver.fmu().model;
-            let line = format!(
-                "FMU \"{}\" (FMI {}), {} step(s) per cycle: instantiated and initialised, bindings match",
-                md.model_name,
-                md.fmi_version.as_str(),
-                driver.substeps()
-            );
+            let driver = binding.resolve(dir, chain.dof(), period, &robot.initial_joints)?;
+            let line = summary(driver.fmu(), driver.substeps());
             driver.start(&inst.name).map_err(|e| e.to_string())?;
             Ok(line)
         })();
@@ -251,7 +265,7 @@ fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
             Err(e) => problems.push(trocar_runtime::Problem {
                 file: ws.path.clone(),
                 at: Some(inst.at),
-                message: format!("instance `{}` (driver-fmu): {e}", inst.name),
+                message: format!("instance `{}` ({}): {e}", inst.name, inst.plugin),
             }),
         }
     }
