@@ -209,6 +209,10 @@ impl DriverBinding {
     }
 }
 
+fn vrs(vars: &[Variable]) -> Vec<u32> {
+    vars.iter().map(|v| v.value_reference).collect()
+}
+
 /// Instantiates `fmu`, sets the start values at the moments FMPy would,
 /// and initialises at t = 0.
 fn start(fmu: &Fmu, name: &str, starts: &[(Variable, Value)]) -> Result<Instance, Error> {
@@ -283,9 +287,10 @@ impl Lockstep {
 #[derive(Debug)]
 pub struct Running {
     lock: Lockstep,
-    commands: Vec<Variable>,
-    positions: Vec<Variable>,
-    velocities: Option<Vec<Variable>>,
+    /// Value references (all reals) of the commands, positions, velocities.
+    commands: Vec<u32>,
+    positions: Vec<u32>,
+    velocities: Option<Vec<u32>>,
 }
 
 impl Driver {
@@ -316,9 +321,9 @@ impl Driver {
                 substeps: self.substeps,
                 ended: None,
             },
-            commands: self.commands,
-            positions: self.positions,
-            velocities: self.velocities,
+            commands: vrs(&self.commands),
+            positions: vrs(&self.positions),
+            velocities: self.velocities.as_deref().map(vrs),
         })
     }
 }
@@ -330,17 +335,14 @@ impl Running {
     /// The FMU's status.
     pub fn read(&mut self) -> Result<(Vec<f64>, Option<Vec<f64>>), Error> {
         let inst = &mut self.lock.inst;
-        let q = self
-            .positions
-            .iter()
-            .map(|v| inst.get_real(v))
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut q = vec![0.0; self.positions.len()];
+        inst.get_reals(&self.positions, &mut q)?;
         let qd = match &self.velocities {
-            Some(vs) => Some(
-                vs.iter()
-                    .map(|v| inst.get_real(v))
-                    .collect::<Result<Vec<_>, _>>()?,
-            ),
+            Some(vs) => {
+                let mut qd = vec![0.0; vs.len()];
+                inst.get_reals(vs, &mut qd)?;
+                Some(qd)
+            }
             None => None,
         };
         Ok((q, qd))
@@ -353,12 +355,10 @@ impl Running {
     /// The FMU failed or ended its run (a driver whose model stopped is a
     /// fault: the arm's state is no longer known).
     pub fn cycle(&mut self, target: &[f64]) -> Result<(), String> {
-        for (v, x) in self.commands.iter().zip(target) {
-            self.lock
-                .inst
-                .set(v, &Value::Real(*x))
-                .map_err(|e| e.to_string())?;
-        }
+        self.lock
+            .inst
+            .set_reals(&self.commands, target)
+            .map_err(|e| e.to_string())?;
         self.lock.cycle()
     }
 

@@ -349,6 +349,85 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         },
     ));
 
+    // The same controller exported as an FMU and stepped through trocar's
+    // importer (as driver-fmu or any FMI master would): the FMI overhead
+    // is the difference of the two converged figures.
+    let fmu_dir = std::env::temp_dir().join(format!("trocar-bench-fmu-{}", std::process::id()));
+    std::fs::create_dir_all(&fmu_dir).map_err(|e| fail(e.to_string()))?;
+    let fmu_file = fmu_dir.join("camera-rcm.fmu");
+    crate::fmu::camera_fmu(
+        &repo_file("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        &start,
+        &fmu_file,
+    )
+    .map_err(|e| fail(e.0))?;
+    let fmu = trocar_fmi::Fmu::open_and_load(&fmu_file).map_err(|e| fail(e.to_string()))?;
+    let _ = std::fs::remove_dir_all(&fmu_dir);
+    let var = |n: &str| {
+        fmu.model
+            .require(n)
+            .cloned()
+            .map_err(|e| fail(e.to_string()))
+    };
+    let q_in = (1..=7)
+        .map(|i| var(&format!("q_{i}")).map(|v| v.value_reference))
+        .collect::<Result<Vec<_>, _>>()?;
+    let q_out = (1..=7)
+        .map(|i| var(&format!("q_cmd_{i}")).map(|v| v.value_reference))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut inst = fmu.instantiate("bench").map_err(|e| fail(e.to_string()))?;
+    inst.enter_initialization(None, 0.0, None)
+        .map_err(|e| fail(e.to_string()))?;
+    inst.exit_initialization()
+        .map_err(|e| fail(e.to_string()))?;
+    for (name, u) in ["u_alpha", "u_beta", "u_gamma", "u_z"]
+        .iter()
+        .zip(cmd.to_array())
+    {
+        inst.set(&var(name)?, &trocar_fmi::Value::Real(u))
+            .map_err(|e| fail(e.to_string()))?;
+    }
+    let mut qf = start;
+    let mut n = 0u32;
+    let mut fmu_ok = true;
+    figures.push(measure(
+        "RCM step via the exported FMU (set 7, doStep, get 7)",
+        batches,
+        2_000 * scale,
+        || {
+            fmu_ok &= inst.set_reals(&q_in, &qf).is_ok();
+            fmu_ok &= inst.do_step(f64::from(n), 1.0).is_ok();
+            n += 1;
+            fmu_ok &= inst.get_reals(&q_out, &mut qf).is_ok();
+        },
+    ));
+    if !fmu_ok {
+        return Err(fail(
+            "the exported FMU refused a step: its figure would time errors".into(),
+        ));
+    }
+    let mut native = RcmController::new(
+        endo.clone(),
+        &start,
+        RcmConfig {
+            gain: 0.3,
+            period: 1.0,
+            ..RcmConfig::default()
+        },
+    )
+    .map_err(|e| fail(e.to_string()))?;
+    let mut qn = start;
+    figures.push(measure(
+        "the same RCM step natively (for the FMI overhead)",
+        batches,
+        2_000 * scale,
+        || {
+            if native.step(&qn, &cmd, &mut next).is_ok() {
+                qn = next;
+            }
+        },
+    ));
+
     // The safety supervisor checking a small step (limits, speed, RCM,
     // singularity: one FKM and one SVD of the twist Jacobian per step).
     let params =

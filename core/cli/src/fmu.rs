@@ -320,6 +320,33 @@ fn robot_resources(robot: &Path) -> CliResult<(String, Vec<trocar_fmi::package::
 }
 
 fn export(a: &ExportArgs) -> CliResult {
+    println!("{}", write_export(a)?);
+    Ok(())
+}
+
+/// An FMI 2.0 FMU of the camera controller for `robot` at `initial`, with
+/// the thesis' settings (period 1 s, K = 0.3 /s, N = 5), for the bench.
+pub(crate) fn camera_fmu(robot: &Path, initial: &[f64], out: &Path) -> CliResult {
+    write_export(&ExportArgs {
+        controller: "camera-rcm".into(),
+        robot: robot.to_path_buf(),
+        base_link: None,
+        tip_link: None,
+        initial_joints: Some(initial.to_vec()),
+        gain: None,
+        period: 1.0,
+        interpolation_points: 5,
+        interpolation_threshold: 0.01,
+        step_tolerance: 0.001,
+        singularity_threshold: 0.001,
+        fmi_version: 2,
+        output: out.to_path_buf(),
+    })
+    .map(|_| ())
+}
+
+/// Writes the FMU `a` asks for; returns what to tell the user.
+fn write_export(a: &ExportArgs) -> CliResult<String> {
     if a.controller != "camera-rcm" {
         return Err(CliError(format!(
             "--controller {}: the controller that can be exported is camera-rcm (the RCM camera controller)",
@@ -424,17 +451,15 @@ fn export(a: &ExportArgs) -> CliResult {
         binary,
     ));
     trocar_fmi::package::write_fmu(&a.output, &md, &files)?;
-    println!(
+    Ok(format!(
         "{}: FMI {} co-simulation FMU of the RCM camera controller for {} ({n} joints, period {} s, K = {gain}/s, N = {}), guid {guid}",
         a.output.display(),
         version.as_str(),
         chain.name(),
         a.period,
         a.interpolation_points
-    );
-    println!(
-        "  inputs u_alpha u_beta u_gamma u_z q_1…q_{n}; outputs q_cmd_1…q_cmd_{n} rcm_error task_error halted; see `trocar fmu info {}`",
+    ) + &format!(
+        "\n  inputs u_alpha u_beta u_gamma u_z q_1…q_{n}; outputs q_cmd_1…q_cmd_{n} rcm_error task_error halted; see `trocar fmu info {}`",
         a.output.display()
-    );
-    Ok(())
+    ))
 }

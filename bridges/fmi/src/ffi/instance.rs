@@ -801,6 +801,81 @@ impl Instance {
         Ok(v)
     }
 
+    /// Sets several real variables in one call (`fmi2SetReal` /
+    /// `fmi3SetFloat64` with arrays), by value reference.
+    ///
+    /// # Errors
+    /// Lengths that differ, or the FMU's status.
+    pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
+        self.alive()?;
+        if vrs.len() != values.len() {
+            return Err(Error::Value(format!(
+                "{}: {} value references for {} values",
+                self.name,
+                vrs.len(),
+                values.len()
+            )));
+        }
+        let (s, f) = match self.binary.api {
+            // SAFETY: a live instance; both arrays hold vrs.len() elements.
+            Api::V2(a) => (
+                unsafe { (a.set_real)(self.raw, vrs.as_ptr(), vrs.len(), values.as_ptr()) },
+                "fmi2SetReal",
+            ),
+            // SAFETY: as above.
+            Api::V3(a) => (
+                unsafe {
+                    (a.set_float64)(
+                        self.raw,
+                        vrs.as_ptr(),
+                        vrs.len(),
+                        values.as_ptr(),
+                        values.len(),
+                    )
+                },
+                "fmi3SetFloat64",
+            ),
+        };
+        self.check(f, s, None)
+    }
+
+    /// Reads several real variables in one call, by value reference.
+    ///
+    /// # Errors
+    /// Lengths that differ, or the FMU's status.
+    pub fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<()> {
+        self.alive()?;
+        if vrs.len() != values.len() {
+            return Err(Error::Value(format!(
+                "{}: {} value references for {} values",
+                self.name,
+                vrs.len(),
+                values.len()
+            )));
+        }
+        let (s, f) = match self.binary.api {
+            // SAFETY: a live instance; both arrays hold vrs.len() elements.
+            Api::V2(a) => (
+                unsafe { (a.get_real)(self.raw, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) },
+                "fmi2GetReal",
+            ),
+            // SAFETY: as above.
+            Api::V3(a) => (
+                unsafe {
+                    (a.get_float64)(
+                        self.raw,
+                        vrs.as_ptr(),
+                        vrs.len(),
+                        values.as_mut_ptr(),
+                        values.len(),
+                    )
+                },
+                "fmi3GetFloat64",
+            ),
+        };
+        self.check(f, s, None)
+    }
+
     /// A real variable's value (a shortcut of [`Instance::get`]).
     ///
     /// # Errors
