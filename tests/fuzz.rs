@@ -1,5 +1,6 @@
 //! A bounded mutation fuzzer, runnable in CI: the workspace parser, the
-//! DH/MDH robot file parser, the URDF loading path and the wire decoder get
+//! DH/MDH robot file parser, the URDF loading path, the wire decoder and the
+//! FMI modelDescription.xml parser get
 //! mutated seeds from `tests/fuzz/corpus/` (bit flips, byte edits,
 //! insertions of tokens that break parsers — `nan`, `inf`, `1e309`, brackets,
 //! quotes — deletions, duplications, splices between seeds, truncations) and
@@ -280,17 +281,37 @@ fn wire(b: &[u8]) -> bool {
     }
 }
 
+fn model_description(b: &[u8]) -> bool {
+    let Ok(md) = trocar_fmi::ModelDescription::parse(&text(b)) else {
+        return false;
+    };
+    // What trocar does with a description it accepted.
+    for v in &md.variables {
+        let _ = (v.settable_in_instantiated(), v.settable_in_initialization());
+        if let Some(start) = &v.start {
+            let _ = trocar_fmi::model::parse_value(v.ty, &start.to_string());
+        }
+    }
+    let _ = md.require("no such variable");
+    true
+}
+
 /// A fuzz target: takes the bytes, says whether they were accepted.
 type Target = dyn Fn(&[u8]) -> bool;
 
 #[test]
 fn parsers_and_decoder_never_panic_on_mutated_input() {
     let panda = repo_root().join("workspaces/robots/panda/panda.urdf");
-    let targets: [(&str, Vec<Vec<u8>>, &Target); 4] = [
+    let targets: [(&str, Vec<Vec<u8>>, &Target); 5] = [
         ("workspace", seeds("workspace", &[]), &workspace),
         ("robot_file", seeds("robot", &[]), &robot_file),
         ("urdf", seeds("urdf", &[panda]), &urdf),
         ("wire", seeds("wire", &[]), &wire),
+        (
+            "fmi_model_description",
+            seeds("fmi", &[]),
+            &model_description,
+        ),
     ];
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
