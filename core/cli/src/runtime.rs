@@ -213,8 +213,9 @@ fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
 /// without stepping: the FMU
 /// opened and loaded, its binding resolved against the model description,
 /// and one instance made, initialised and freed (a wrong guid or missing
-/// resources show here). Returns one summary line per FMU instance.
-fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
+/// resources show here). Only the instances marked in `local` (all when
+/// it is empty). Returns one summary line per FMU instance.
+fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
     let mut lines = Vec::new();
     let mut problems = Vec::new();
     let dir = ws.path.parent().unwrap_or(Path::new("."));
@@ -229,7 +230,9 @@ fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
     for inst in ws
         .instances
         .iter()
-        .filter(|i| i.plugin == "driver-fmu" || i.plugin == "fmu")
+        .zip(local.iter().chain(std::iter::repeat(&true)))
+        .filter(|(i, here)| **here && (i.plugin == "driver-fmu" || i.plugin == "fmu"))
+        .map(|(i, _)| i)
     {
         let config = toml::Value::Table(inst.config.clone());
         let bad_config = |e: toml::de::Error| format!("configuration: {}", e.message());
@@ -279,7 +282,7 @@ fn check_fmus(ws: &Workspace) -> CliResult<Vec<String>> {
 pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
     let c = load_checked(&a.file)?;
     let ws = &c.workspace;
-    let fmu_lines = check_fmus(ws)?;
+    let fmu_lines = check_fmus(ws, &[])?;
     println!(
         "{}: workspace `{}` is valid: {} robots, {} instances, {} bindings, {:?} clock at {} Hz",
         a.file.display(),
@@ -404,8 +407,6 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         )));
     }
     let mut checked = load_checked(&a.file)?;
-    // A bad FMU is found here, before a run directory exists.
-    check_fmus(&checked.workspace)?;
     let name = checked.workspace.name.clone();
     let zenoh = a.bus == BusKind::Zenoh;
     if !zenoh && (!a.node.is_empty() || a.zenoh.given()) {
@@ -421,6 +422,9 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     }
     let plan = trocar_runtime::distributed::plan(&checked, &a.node)
         .map_err(|p| CliError(p.to_string()))?;
+    // A bad FMU is found here, before a run directory exists (only this
+    // process's: another node's FMU file lives on that node's machine).
+    check_fmus(&checked.workspace, &plan.local)?;
     if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
         // Other processes cannot follow a simulated clock.
         println!(

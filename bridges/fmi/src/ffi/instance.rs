@@ -137,6 +137,21 @@ impl Fmu {
         )));
         let _ = std::fs::remove_dir_all(&dir.0);
         std::fs::create_dir_all(&dir.0).map_err(io)?;
+        // A corrupt or hostile archive must not fill the disk.
+        const LIMIT: u64 = 4 << 30;
+        let mut total: u64 = 0;
+        for i in 0..zip.len() {
+            total = total.saturating_add(zip.by_index_raw(i).map(|e| e.size()).unwrap_or(0));
+        }
+        if total > LIMIT {
+            return Err(Error::Io {
+                path: path.to_path_buf(),
+                message: format!(
+                    "the archive unpacks to {:.1} GiB, more than trocar's limit of 4 GiB; refusing it",
+                    total as f64 / f64::from(1u32 << 30)
+                ),
+            });
+        }
         let mut names = Vec::new();
         for i in 0..zip.len() {
             let mut entry = zip.by_index(i).map_err(|e| Error::Io {
