@@ -229,12 +229,19 @@ fn the_lag_follows_its_analytic_solution() {
     let dir = temp_dir("fmi-lag");
     for version in [2u8, 3] {
         let out = dir.join(format!("lag{version}.csv"));
+        let png = dir.join(format!("lag{version}.png"));
+        let png_arg = png.display().to_string();
         let o = simulate(
             &fmu(version, "lag"),
-            &["--set", "T=0.5", "--set", "x0=0.0"],
+            &["--set", "T=0.5", "--set", "x0=0.0", "--plot", &png_arg],
             &out,
         );
         assert!(o.status.success(), "{}", text(&o));
+        let head = std::fs::read(&png).expect("the plot is written");
+        assert!(
+            head.starts_with(b"\x89PNG") && head.len() > 10_000,
+            "a real PNG"
+        );
         let (_, rows) = read_csv(&out);
         assert_eq!(rows.len(), 201, "t = 0, 0.01, …, 2");
         let mut max = 0.0f64;

@@ -60,6 +60,9 @@ pub(crate) struct SimulateArgs {
     /// The CSV to write.
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
+    /// Also draw every output against time into this PNG.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
 }
 
 /// `trocar fmu export`.
@@ -256,6 +259,10 @@ fn simulate(a: &SimulateArgs) -> CliResult {
     if let Some(t) = r.terminated_at {
         println!("the FMU ended its run at t = {t}");
     }
+    if let Some(png) = &a.plot {
+        plot_result(&r, &fmu.model.model_name, png)?;
+        println!("{}: the outputs against time", png.display());
+    }
     if let Some(e) = r.error {
         return Err(CliError(format!(
             "{e} (the {} rows before it are in {})",
@@ -264,6 +271,59 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         )));
     }
     Ok(())
+}
+
+/// One panel per output (the first 12), against time.
+fn plot_result(r: &trocar_fmi::simulate::SimResult, model: &str, png: &Path) -> CliResult {
+    use trocar_experiments::plot::{Panel, Series, write_panels};
+    const MAX: usize = 12;
+    let value = |v: &trocar_fmi::Value| match v {
+        trocar_fmi::Value::Real(x) => Some(*x),
+        #[allow(clippy::cast_precision_loss, reason = "plotted integers are small")]
+        trocar_fmi::Value::Integer(i) => Some(*i as f64),
+        trocar_fmi::Value::Boolean(b) => Some(if *b { 1.0 } else { 0.0 }),
+        trocar_fmi::Value::String(_) => None,
+    };
+    let panels: Vec<Panel> = r
+        .names
+        .iter()
+        .enumerate()
+        .take(MAX)
+        .map(|(k, name)| Panel {
+            title: name.clone(),
+            x_label: "t [s]".into(),
+            y_label: name.clone(),
+            series: vec![Series {
+                label: name.clone(),
+                points: r
+                    .rows
+                    .iter()
+                    .filter_map(|(t, row)| row.get(k).and_then(value).map(|y| (*t, y)))
+                    .collect(),
+            }],
+            ..Panel::default()
+        })
+        .collect();
+    if panels.is_empty() {
+        return Err(CliError(format!(
+            "--plot: {model} has no numeric outputs to draw"
+        )));
+    }
+    if r.names.len() > MAX {
+        eprintln!(
+            "--plot: drawing the first {MAX} of {} outputs (all are in the CSV)",
+            r.names.len()
+        );
+    }
+    let cols = panels.len().min(3);
+    write_panels(
+        png,
+        &format!("{model}: trocar fmu simulate"),
+        &panels,
+        cols,
+        (520, 300),
+    )
+    .map_err(|e| CliError(e.to_string()))
 }
 
 /// The exporter binary: next to `trocar`, or on `$TROCAR_PLUGIN_PATH`.
