@@ -510,6 +510,18 @@ fn exported_follows_native(f: &Path, dir: &Path, version: u8) {
     }
     println!("exported_fmu_in_trocar_vs_native fmi{version} max_joint_diff={max2:e}");
     assert!(max2 <= 1e-9, "{max2}");
+    // A NaN joint is refused (Discard) by the FMU and changes nothing.
+    let mut other = fm.instantiate("nan").expect("instantiates");
+    other.enter_initialization(None, 0.0, None).expect("init");
+    other.exit_initialization().expect("exit");
+    let e = other
+        .set(&v("q_1"), &Value::Real(f64::NAN))
+        .expect_err("NaN refused");
+    assert!(
+        e.to_string().contains("Discard") && e.to_string().contains("not finite"),
+        "{e}"
+    );
+    drop(other);
     // A step that is not the controller's period is an Error, said clearly.
     let e = inst.do_step(100.0, 0.5).expect_err("wrong step refused");
     assert!(e.to_string().contains("period"), "{e}");

@@ -213,6 +213,72 @@ impl Controller {
         Ok(())
     }
 
+    /// Reads reals by value reference into `out` (FMI 3.0 passes the
+    /// reference of `time`).
+    fn get_reals(&self, vr: &[u32], out: &mut [f64], time_vr: Option<u32>) -> Result<(), String> {
+        if out.len() < vr.len() {
+            return Err("fewer values than value references".into());
+        }
+        for (r, o) in vr.iter().zip(out.iter_mut()) {
+            *o = if Some(*r) == time_vr {
+                self.time
+            } else {
+                *self
+                    .reals
+                    .get(*r as usize)
+                    .ok_or_else(|| format!("no real variable with value reference {r}"))?
+            };
+        }
+        Ok(())
+    }
+
+    /// Sets reals by value reference. `Ok(Some(message))` when a value is
+    /// not finite: it and the ones after it are refused (FMI Discard), so a
+    /// NaN joint or command changes nothing.
+    fn set_reals(&mut self, vr: &[u32], vals: &[f64]) -> Result<Option<String>, String> {
+        if vals.len() < vr.len() {
+            return Err("fewer values than value references".into());
+        }
+        for (r, v) in vr.iter().zip(vals) {
+            self.settable(*r)?;
+            if !v.is_finite() {
+                return Ok(Some(format!(
+                    "value reference {r}: {v} is not finite; refused"
+                )));
+            }
+            self.reals[*r as usize] = *v;
+        }
+        Ok(None)
+    }
+
+    /// Reads `interpolation_points`, whose value reference is `own_vr`.
+    fn get_integers(&self, vr: &[u32], out: &mut [i32], own_vr: u32) -> Result<(), String> {
+        for (r, o) in vr.iter().zip(out.iter_mut()) {
+            if *r != own_vr {
+                return Err(format!("no integer variable with value reference {r}"));
+            }
+            *o = self.interpolation_points;
+        }
+        Ok(())
+    }
+
+    /// Sets `interpolation_points` (before initialisation ends).
+    fn set_integers(&mut self, vr: &[u32], vals: &[i32], own_vr: u32) -> Result<(), String> {
+        for (r, v) in vr.iter().zip(vals) {
+            if *r != own_vr {
+                return Err(format!("no integer variable with value reference {r}"));
+            }
+            if !matches!(self.phase, Phase::Instantiated | Phase::Initialization) {
+                return Err(
+                    "interpolation_points is a fixed parameter: set it before initialisation ends"
+                        .into(),
+                );
+            }
+            self.interpolation_points = *v;
+        }
+        Ok(())
+    }
+
     /// Whether value reference `vr` may be set now.
     fn settable(&self, vr: u32) -> Result<(), String> {
         let l = self.layout;

@@ -7,9 +7,8 @@ use std::ffi::{CStr, CString, c_char, c_void};
 use std::panic::catch_unwind;
 
 use trocar_fmi::ffi::{
-    FMI3_DISCARD, FMI3_ERROR, FMI3_OK, Fmi3Instance, Fmi3InstanceEnvironment,
-    Fmi3IntermediateUpdateCallback, Fmi3LogMessageCallback, Fmi3Status, Fmi3String,
-    Fmi3ValueReference,
+    FMI3_ERROR, FMI3_OK, Fmi3Instance, Fmi3InstanceEnvironment, Fmi3IntermediateUpdateCallback,
+    Fmi3LogMessageCallback, Fmi3Status, Fmi3String, Fmi3ValueReference,
 };
 
 use super::{Component, Logger, slice, slice_mut, with};
@@ -173,25 +172,11 @@ pub unsafe extern "C" fn fmi3GetFloat64(
         }) else {
             return comp.fail("fmi3GetFloat64: null array");
         };
-        if out.len() < vr.len() {
-            return comp.fail("fmi3GetFloat64: fewer values than value references");
+        let time = Some(comp.ctrl.layout.time_v3());
+        match comp.ctrl.get_reals(vr, out, time) {
+            Ok(()) => FMI3_OK,
+            Err(e) => comp.fail(&format!("fmi3GetFloat64: {e}")),
         }
-        let time_vr = comp.ctrl.layout.time_v3();
-        for (r, o) in vr.iter().zip(out.iter_mut()) {
-            if *r == time_vr {
-                *o = comp.ctrl.time;
-                continue;
-            }
-            match comp.ctrl.reals.get(*r as usize) {
-                Some(v) => *o = *v,
-                None => {
-                    return comp.fail(&format!(
-                        "fmi3GetFloat64: no Float64 variable with value reference {r}"
-                    ));
-                }
-            }
-        }
-        FMI3_OK
     })
 }
 
@@ -214,24 +199,8 @@ pub unsafe extern "C" fn fmi3SetFloat64(
         }) else {
             return comp.fail("fmi3SetFloat64: null array");
         };
-        if vals.len() < vr.len() {
-            return comp.fail("fmi3SetFloat64: fewer values than value references");
-        }
-        for (r, v) in vr.iter().zip(vals) {
-            if let Err(e) = comp.ctrl.settable(*r) {
-                return comp.fail(&format!("fmi3SetFloat64: {e}"));
-            }
-            if !v.is_finite() {
-                comp.log(
-                    FMI3_DISCARD,
-                    "logStatusDiscard",
-                    &format!("fmi3SetFloat64: value reference {r}: {v} is not finite; refused"),
-                );
-                return FMI3_DISCARD;
-            }
-            comp.ctrl.reals[*r as usize] = *v;
-        }
-        FMI3_OK
+        let r = comp.ctrl.set_reals(vr, vals);
+        comp.set_status(r, "fmi3SetFloat64")
     })
 }
 
@@ -254,16 +223,11 @@ pub unsafe extern "C" fn fmi3GetInt32(
         }) else {
             return comp.fail("fmi3GetInt32: null array");
         };
-        let n_vr = comp.ctrl.layout.interpolation_points_v3();
-        for (r, o) in vr.iter().zip(out.iter_mut()) {
-            if *r != n_vr {
-                return comp.fail(&format!(
-                    "fmi3GetInt32: no Int32 variable with value reference {r}"
-                ));
-            }
-            *o = comp.ctrl.interpolation_points;
+        let own = comp.ctrl.layout.interpolation_points_v3();
+        match comp.ctrl.get_integers(vr, out, own) {
+            Ok(()) => FMI3_OK,
+            Err(e) => comp.fail(&format!("fmi3GetInt32: {e}")),
         }
-        FMI3_OK
     })
 }
 
@@ -286,21 +250,11 @@ pub unsafe extern "C" fn fmi3SetInt32(
         }) else {
             return comp.fail("fmi3SetInt32: null array");
         };
-        let n_vr = comp.ctrl.layout.interpolation_points_v3();
-        for (r, v) in vr.iter().zip(vals) {
-            if *r != n_vr {
-                return comp.fail(&format!(
-                    "fmi3SetInt32: no Int32 variable with value reference {r}"
-                ));
-            }
-            if !matches!(comp.ctrl.phase, Phase::Instantiated | Phase::Initialization) {
-                return comp.fail(
-                    "interpolation_points is a fixed parameter: set it before initialisation ends",
-                );
-            }
-            comp.ctrl.interpolation_points = *v;
+        let own = comp.ctrl.layout.interpolation_points_v3();
+        match comp.ctrl.set_integers(vr, vals, own) {
+            Ok(()) => FMI3_OK,
+            Err(e) => comp.fail(&format!("fmi3SetInt32: {e}")),
         }
-        FMI3_OK
     })
 }
 

@@ -40,6 +40,23 @@ impl Component {
         }
     }
 
+    /// The status of a set: OK, Discard (a non-finite value, logged), or
+    /// Error.
+    fn set_status(&mut self, r: Result<Option<String>, String>, function: &str) -> Fmi2Status {
+        match r {
+            Ok(None) => FMI2_OK,
+            Ok(Some(m)) => {
+                self.log(
+                    FMI2_DISCARD,
+                    "logStatusDiscard",
+                    &format!("{function}: {m}"),
+                );
+                FMI2_DISCARD
+            }
+            Err(e) => self.fail(&format!("{function}: {e}")),
+        }
+    }
+
     fn fail(&mut self, message: &str) -> Fmi2Status {
         self.log(FMI2_ERROR, "logStatusError", message);
         self.ctrl.phase = Phase::Failed;
@@ -291,17 +308,10 @@ pub unsafe extern "C" fn fmi2GetReal(
         else {
             return comp.fail("fmi2GetReal: null array");
         };
-        for (r, o) in vr.iter().zip(out.iter_mut()) {
-            match comp.ctrl.reals.get(*r as usize) {
-                Some(v) => *o = *v,
-                None => {
-                    return comp.fail(&format!(
-                        "fmi2GetReal: no Real variable with value reference {r}"
-                    ));
-                }
-            }
+        match comp.ctrl.get_reals(vr, out, None) {
+            Ok(()) => FMI2_OK,
+            Err(e) => comp.fail(&format!("fmi2GetReal: {e}")),
         }
-        FMI2_OK
     })
 }
 
@@ -322,22 +332,10 @@ pub unsafe extern "C" fn fmi2SetReal(
         else {
             return comp.fail("fmi2SetReal: null array");
         };
-        for (r, v) in vr.iter().zip(vals) {
-            if let Err(e) = comp.ctrl.settable(*r) {
-                return comp.fail(&format!("fmi2SetReal: {e}"));
-            }
-            if !v.is_finite() {
-                // A NaN joint or command changes nothing: refused here.
-                comp.log(
-                    FMI2_DISCARD,
-                    "logStatusDiscard",
-                    &format!("fmi2SetReal: value reference {r}: {v} is not finite; refused"),
-                );
-                return FMI2_DISCARD;
-            }
-            comp.ctrl.reals[*r as usize] = *v;
+        {
+            let r = comp.ctrl.set_reals(vr, vals);
+            comp.set_status(r, "fmi2SetReal")
         }
-        FMI2_OK
     })
 }
 
@@ -358,15 +356,10 @@ pub unsafe extern "C" fn fmi2GetInteger(
         else {
             return comp.fail("fmi2GetInteger: null array");
         };
-        for (r, o) in vr.iter().zip(out.iter_mut()) {
-            if *r != 0 {
-                return comp.fail(&format!(
-                    "fmi2GetInteger: no Integer variable with value reference {r}"
-                ));
-            }
-            *o = comp.ctrl.interpolation_points;
+        match comp.ctrl.get_integers(vr, out, 0) {
+            Ok(()) => FMI2_OK,
+            Err(e) => comp.fail(&format!("fmi2GetInteger: {e}")),
         }
-        FMI2_OK
     })
 }
 
@@ -387,20 +380,10 @@ pub unsafe extern "C" fn fmi2SetInteger(
         else {
             return comp.fail("fmi2SetInteger: null array");
         };
-        for (r, v) in vr.iter().zip(vals) {
-            if *r != 0 {
-                return comp.fail(&format!(
-                    "fmi2SetInteger: no Integer variable with value reference {r}"
-                ));
-            }
-            if !matches!(comp.ctrl.phase, Phase::Instantiated | Phase::Initialization) {
-                return comp.fail(
-                    "interpolation_points is a fixed parameter: set it before initialisation ends",
-                );
-            }
-            comp.ctrl.interpolation_points = *v;
+        match comp.ctrl.set_integers(vr, vals, 0) {
+            Ok(()) => FMI2_OK,
+            Err(e) => comp.fail(&format!("fmi2SetInteger: {e}")),
         }
-        FMI2_OK
     })
 }
 

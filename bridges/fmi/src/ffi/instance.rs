@@ -816,6 +816,17 @@ impl Instance {
         Ok(v)
     }
 
+    fn same_length(&self, vrs: usize, values: usize) -> Result<()> {
+        if vrs == values {
+            Ok(())
+        } else {
+            Err(Error::Value(format!(
+                "{}: {vrs} value references for {values} values",
+                self.name
+            )))
+        }
+    }
+
     /// Sets several real variables in one call (`fmi2SetReal` /
     /// `fmi3SetFloat64` with arrays), by value reference.
     ///
@@ -823,14 +834,7 @@ impl Instance {
     /// Lengths that differ, or the FMU's status.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> Result<()> {
         self.alive()?;
-        if vrs.len() != values.len() {
-            return Err(Error::Value(format!(
-                "{}: {} value references for {} values",
-                self.name,
-                vrs.len(),
-                values.len()
-            )));
-        }
+        self.same_length(vrs.len(), values.len())?;
         let (s, f) = match self.binary.api {
             // SAFETY: a live instance; both arrays hold vrs.len() elements.
             Api::V2(a) => (
@@ -860,14 +864,7 @@ impl Instance {
     /// Lengths that differ, or the FMU's status.
     pub fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<()> {
         self.alive()?;
-        if vrs.len() != values.len() {
-            return Err(Error::Value(format!(
-                "{}: {} value references for {} values",
-                self.name,
-                vrs.len(),
-                values.len()
-            )));
-        }
+        self.same_length(vrs.len(), values.len())?;
         let (s, f) = match self.binary.api {
             // SAFETY: a live instance; both arrays hold vrs.len() elements.
             Api::V2(a) => (
