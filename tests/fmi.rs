@@ -370,6 +370,13 @@ fn broken_fmus_are_refused_with_a_clear_error() {
         text(&o)
     );
     assert!(!out.exists());
+    let o = simulate(&fmu(2, "lag"), &["--set", "x=3"], &out);
+    assert!(
+        !o.status.success() && text(&o).contains("cannot be set (it is continuous output"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.exists());
     let o = simulate(&fmu(2, "lag"), &["--set", "T=fast"], &out);
     assert!(
         !o.status.success() && text(&o).contains("not a real number"),

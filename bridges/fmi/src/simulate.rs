@@ -266,6 +266,16 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
                 "--set {name}: the variable is a constant"
             )));
         }
+        if !(var.settable_in_instantiated() || var.settable_in_initialization()) {
+            return Err(Error::Value(format!(
+                "--set {name}: the variable cannot be set (it is {} {}{}); set parameters or inputs",
+                format!("{:?}", var.variability).to_lowercase(),
+                format!("{:?}", var.causality).to_lowercase(),
+                var.initial
+                    .map(|i| format!(", initial {}", format!("{i:?}").to_lowercase()))
+                    .unwrap_or_default()
+            )));
+        }
         starts.push((var.clone(), value));
     }
     let mut inputs = Vec::new();
@@ -342,14 +352,7 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
     }
     inst.enter_initialization(opts.tolerance, start, Some(stop))?;
     for (var, value) in &pending {
-        if var.settable_in_initialization() {
-            inst.set(var, value)?;
-        } else {
-            return Err(Error::Value(format!(
-                "--set {}: the variable cannot be set (causality {:?}, variability {:?}, initial {:?})",
-                var.name, var.causality, var.variability, var.initial
-            )));
-        }
+        inst.set(var, value)?;
     }
     apply_inputs(&mut inst, start)?;
     inst.exit_initialization()?;
