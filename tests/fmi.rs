@@ -627,39 +627,42 @@ fn a_failing_fmu_faults_its_driver_and_a_bad_one_stops_check() {
 
     // A wrong guid and a name the FMU lacks: `trocar check` says so with
     // the instance's line, and `trocar run` starts nothing.
-    for (name, ws, says) in [
-        (
-            "guid",
-            workspace_with(
-                &dir,
-                "guid",
-                &fmus().join("bad/joint-servo-wrong-guid.fmu"),
-                "",
-            ),
-            "wrong guid",
-        ),
+    let servo = fmu(2, "joint_servo");
+    let wrong_guid = fmus().join("bad/joint-servo-wrong-guid.fmu");
+    /// (case, FMU, extra parameters, an edit of the workspace text, what
+    /// the error says)
+    type Case<'a> = (&'a str, &'a Path, &'a str, (&'a str, &'a str), &'a str);
+    let cases: [Case<'_>; 4] = [
+        ("guid", &wrong_guid, "", ("", ""), "wrong guid"),
         (
             "name",
-            workspace_with(&dir, "name", &fmu(2, "joint_servo"), ", omegaa = 3.0"),
+            &servo,
+            ", omegaa = 3.0",
+            ("", ""),
             "no variable \"omegaa\"",
         ),
         (
             "step",
-            workspace_with(&dir, "step", &fmu(2, "joint_servo"), "").to_path_buf(),
+            &servo,
             "",
+            ("step = 0.001", "step = 0.003"),
+            "whole number of FMU steps",
         ),
-    ] {
-        if name == "step" {
-            let t = std::fs::read_to_string(&ws)
-                .expect("ws")
-                .replace("step = 0.001", "step = 0.003");
-            std::fs::write(&ws, t).expect("ws");
+        (
+            "start",
+            &servo,
+            "",
+            ("initial = [\"q0_1\"", "# initial = [\"q0_1\""),
+            "not at the robot's initial_joints",
+        ),
+    ];
+    for (name, fmu_file, extra, (from, to), says) in cases {
+        let ws = workspace_with(&dir, name, fmu_file, extra);
+        if !from.is_empty() {
+            let t = std::fs::read_to_string(&ws).expect("ws");
+            assert!(t.contains(from), "{name}: the edit applies");
+            std::fs::write(&ws, t.replace(from, to)).expect("ws");
         }
-        let says = if name == "step" {
-            "whole number of FMU steps"
-        } else {
-            says
-        };
         let o = run(Command::new(trocar()).arg("check").arg(&ws));
         assert!(!o.status.success(), "{name}: check fails");
         let t = text(&o);

@@ -348,6 +348,32 @@ impl Running {
         Ok((q, qd))
     }
 
+    /// Checks that the FMU starts where the robot does (the controllers
+    /// take the trocar at the workspace's `initial_joints`; an arm model
+    /// that starts elsewhere would put it somewhere else).
+    ///
+    /// # Errors
+    /// The largest difference and what to bind.
+    pub fn check_start(&mut self, initial: &[f64]) -> Result<(), String> {
+        let (q, _) = self.read().map_err(|e| e.to_string())?;
+        let (worst, joint) = q
+            .iter()
+            .zip(initial)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold(
+                (0.0f64, 0),
+                |(w, j), (i, d)| if d > w { (d, i) } else { (w, j) },
+            );
+        if worst > 1e-6 || q.iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "the FMU starts at {q:?}, not at the robot's initial_joints {initial:?} (joint {} differs by {worst:.3e}); bind `initial` to the FMU's start parameters or set them in `parameters`",
+                joint + 1
+            ));
+        }
+        Ok(())
+    }
+
     /// One cycle: sets the commanded positions and makes the cycle's FMU
     /// steps.
     ///

@@ -260,7 +260,10 @@ fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
             .map_err(|e| e.to_string())?;
             let driver = binding.resolve(dir, chain.dof(), period, &robot.initial_joints)?;
             let line = summary(driver.fmu(), driver.substeps());
-            driver.start(&inst.name).map_err(|e| e.to_string())?;
+            driver
+                .start(&inst.name)
+                .map_err(|e| e.to_string())?
+                .check_start(&robot.initial_joints)?;
             Ok(line)
         })();
         match result {

@@ -48,6 +48,7 @@ impl Plugin for FmuDriver {
         let substeps = driver.substeps();
         let name = driver.fmu().model.model_name.clone();
         let mut fmu = driver.start(&c.run.instance).map_err(|e| e.to_string())?;
+        fmu.check_start(&robot.initial_joints)?;
         let (q, _) = fmu.read().map_err(|e| e.to_string())?;
         ctx.info(&format!(
             "FMU {name}: {substeps} step(s) of {} s per cycle; starts at {q:?}",
