@@ -151,6 +151,14 @@ fn trocar_and_fmpy_simulate_every_test_fmu_alike() {
     )
     .expect("write inputs");
     let inp = input.display().to_string();
+    // Joint commands for the servo: a step on joint 1, a ramp on joint 2.
+    let servo_input = dir.join("servo-inputs.csv");
+    std::fs::write(
+        &servo_input,
+        "time,q_cmd_1,q_cmd_2\n0.0,0.0,0.75\n0.05,0.3,0.75\n0.2,0.3,0.9\n",
+    )
+    .expect("write servo inputs");
+    let servo_inp = servo_input.display().to_string();
     let cases: Vec<(&str, Vec<&str>)> = vec![
         ("lag", vec![]),
         (
@@ -183,6 +191,19 @@ fn trocar_and_fmpy_simulate_every_test_fmu_alike() {
             ],
         ),
         ("resource", vec![]),
+        (
+            "joint_servo",
+            vec![
+                "--stop",
+                "0.2",
+                "--set",
+                "q0_2=0.75",
+                "--set",
+                "omega=60",
+                "--input",
+                &servo_inp,
+            ],
+        ),
     ];
     for version in [2u8, 3] {
         for (k, (model, args)) in cases.iter().enumerate() {
