@@ -801,3 +801,58 @@ fn a_generic_fmu_instance_is_fed_from_message_fields() {
         text(&o)
     );
 }
+
+#[test]
+fn fmu_info_lists_interfaces_platforms_and_every_variable() {
+    for version in [2u8, 3] {
+        let o = run(Command::new(trocar())
+            .args(["fmu", "info"])
+            .arg(fmu(version, "feedthrough")));
+        let t = text(&o);
+        assert!(o.status.success(), "{t}");
+        assert!(
+            t.contains(&format!("FMI {version}.0 FMU \"feedthrough\"")),
+            "{t}"
+        );
+        assert!(
+            t.contains("co-simulation (feedthrough, variable step)"),
+            "{t}"
+        );
+        assert!(
+            t.contains(&format!("loads here (the binary reports FMI {version}.0)")),
+            "{t}"
+        );
+        assert!(
+            t.contains("default experiment  start 0, stop 1, step 0.1"),
+            "{t}"
+        );
+        let (int, real) = if version == 2 {
+            ("Integer", "Real")
+        } else {
+            ("Int32", "Float64")
+        };
+        for (name, ty) in [
+            ("int_param", int),
+            ("real_out", real),
+            ("bool_in", "Boolean"),
+            ("string_param", "String"),
+        ] {
+            let line = t
+                .lines()
+                .find(|l| l.trim_start().starts_with(name))
+                .unwrap_or_else(|| panic!("{name} listed:\n{t}"));
+            assert!(line.contains(ty), "{line}");
+        }
+        // FMI 3.0 lists its independent variable too.
+        let expected = if version == 2 { 12 } else { 13 };
+        assert!(t.contains(&format!("{expected} variables:")), "{t}");
+    }
+    let o = run(Command::new(trocar())
+        .args(["fmu", "info"])
+        .arg(fmus().join("bad/windows-only.fmu")));
+    let t = text(&o);
+    assert!(
+        o.status.success() && t.contains("win64") && t.contains("does not load here"),
+        "{t}"
+    );
+}
