@@ -26,7 +26,7 @@ use crate::{Error, Fmu, Instance, StepOutcome};
 pub struct DriverBinding {
     /// The `.fmu` file, relative to the workspace file's directory.
     pub fmu: PathBuf,
-    /// The communication step [s]; the run period must be a whole number
+    /// The communication step (s); the run period must be a whole number
     /// of steps. Default: one step per cycle.
     pub step: Option<f64>,
     /// One input per joint, set from the joint command.
@@ -417,7 +417,7 @@ pub struct InputSpec {
 pub struct ModelBinding {
     /// The `.fmu` file, relative to the workspace file's directory.
     pub fmu: PathBuf,
-    /// The communication step [s] (default: the run period).
+    /// The communication step (s) (default: the run period).
     pub step: Option<f64>,
     /// The inputs, each from a message field.
     #[serde(default)]

@@ -128,7 +128,7 @@ pub mod camera_rcm {
         pub fn q_cmd(self, i: u32) -> u32 {
             4 + self.joints + i
         }
-        /// The RCM error output [m].
+        /// The RCM error output (m).
         #[must_use]
         pub fn rcm_error(self) -> u32 {
             4 + 2 * self.joints
@@ -174,9 +174,9 @@ pub mod camera_rcm {
         /// Start values of the joint inputs (x_rcm is the effector pose
         /// there, as in the plugin).
         pub initial_joints: Vec<f64>,
-        /// K [1/s].
+        /// K (1/s).
         pub gain: f64,
-        /// The period [s].
+        /// The period (s).
         pub period: f64,
         /// N.
         pub interpolation_points: u32,
