@@ -856,3 +856,72 @@ fn fmu_info_lists_interfaces_platforms_and_every_variable() {
         "{t}"
     );
 }
+
+#[test]
+fn export_refuses_bad_requests_and_takes_urdf_robots() {
+    let dir = temp_dir("fmi-export-bad");
+    let out = dir.join("x.fmu");
+    let export = |args: &[&str], robot: &str| {
+        run(Command::new(trocar())
+            .args(["fmu", "export", "--robot"])
+            .arg(robot_file(robot))
+            .args(args)
+            .arg("-o")
+            .arg(&out))
+    };
+    for (args, says) in [
+        (
+            vec!["--controller", "tool-rcm"],
+            "the controller that can be exported is camera-rcm",
+        ),
+        (
+            vec!["--controller", "camera-rcm", "--initial-joints", "1,2"],
+            "2 values for the 7-joint robot",
+        ),
+        (
+            vec![
+                "--controller",
+                "camera-rcm",
+                "--initial-joints",
+                "0,0.75,0,0.75,0,1.5,9",
+            ],
+            "outside its limits",
+        ),
+        (
+            vec!["--controller", "camera-rcm", "--fmi-version", "4"],
+            "fmi-version",
+        ),
+    ] {
+        let o = export(&args, "schunk-lwa3-endoscope.toml");
+        assert!(
+            !o.status.success() && text(&o).contains(says),
+            "{args:?}: {}",
+            text(&o)
+        );
+        assert!(!out.exists(), "{args:?}: nothing written");
+    }
+    // A URDF robot: the FMU carries the URDF and runs.
+    let o = export(
+        &[
+            "--controller",
+            "camera-rcm",
+            "--initial-joints",
+            "0,-0.3,0,-2.0,0,1.8,0.8",
+        ],
+        "franka-panda-urdf.toml",
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let v = run(Command::new(python())
+        .args(["-m", "fmpy.cli", "validate"])
+        .arg(&out));
+    assert!(text(&v).contains("No problems found"), "{}", text(&v));
+    let csv = dir.join("panda.csv");
+    let o = simulate(&out, &["--stop", "3", "--set", "u_beta=0.1"], &csv);
+    assert!(o.status.success(), "{}", text(&o));
+    let (_, rows) = read_csv(&csv);
+    let q1: f64 = rows[3][1].parse().expect("q_cmd_1");
+    assert!(
+        q1.abs() > 1e-6,
+        "the Panda moves for u_beta: q_cmd_1 = {q1}"
+    );
+}
