@@ -6,23 +6,10 @@ use std::process::Command;
 use crate::repo_root;
 
 /// A TCP port on loopback that was free a moment ago (for a test's Zenoh
-/// endpoints), below the kernel's ephemeral range (32768 and up on Linux):
-/// a port handed out by the kernel could be taken in the meantime by one of
-/// the nodes' own outgoing connections.
+/// endpoints): `trocar_zenoh::free_loopback_port`, below the ephemeral range.
 #[must_use]
 pub fn free_port() -> u16 {
-    use std::sync::atomic::{AtomicU32, Ordering};
-    static NEXT: AtomicU32 = AtomicU32::new(0);
-    let seed = std::process::id().wrapping_mul(7919);
-    for _ in 0..10_000 {
-        let k = NEXT.fetch_add(1, Ordering::Relaxed);
-        let port = 20_000 + (seed.wrapping_add(k.wrapping_mul(104_729)) % 12_000);
-        let port = u16::try_from(port).expect("below 32000");
-        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
-            return port;
-        }
-    }
-    panic!("no free loopback port between 20000 and 32000")
+    trocar_zenoh::free_loopback_port()
 }
 
 /// A fresh temporary directory for one test.

@@ -170,6 +170,31 @@ pub fn put_when_matched(
     Ok(())
 }
 
+/// A TCP port on loopback that was free a moment ago, for test and bench
+/// endpoints, below the kernel's ephemeral range (32768 and up on Linux):
+/// a port the kernel hands out could meanwhile be taken by one of the
+/// nodes' own outgoing connections. Spread by process id, so concurrent
+/// processes rarely pick the same one.
+#[must_use]
+pub fn free_loopback_port() -> u16 {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let seed = std::process::id().wrapping_mul(7919);
+    for _ in 0..10_000 {
+        let k = NEXT.fetch_add(1, Ordering::Relaxed);
+        let port = 20_000 + (seed.wrapping_add(k.wrapping_mul(104_729)) % 12_000);
+        if let Ok(port) = u16::try_from(port)
+            && std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+        {
+            return port;
+        }
+    }
+    // Everything in the range is taken: let the kernel choose.
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map_or(0, |a| a.port())
+}
+
 /// The liveliness token key of node `node` of workspace `ws`.
 #[must_use]
 pub fn node_token(ws: &str, node: &str) -> String {

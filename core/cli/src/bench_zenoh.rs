@@ -198,12 +198,6 @@ pub(crate) fn run_relay(a: &RelayArgs) -> CliResult {
     }
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map_or(17_999, |a| a.port())
-}
-
 struct Relays(Vec<Child>);
 
 impl Drop for Relays {
@@ -229,7 +223,10 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 /// Runs the three-process measurement.
 pub(crate) fn measure(samples: usize, robot: &std::path::Path) -> Result<ZenohLatency, CliError> {
     let exe = std::env::current_exe().map_err(|e| CliError(e.to_string()))?;
-    let (pa, pb) = (free_port(), free_port());
+    let (pa, pb) = (
+        trocar_zenoh::free_loopback_port(),
+        trocar_zenoh::free_loopback_port(),
+    );
     let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
     let s = session(Some(&ep(pa)), &[])?;
     let rx_raw = subscribe(&s, "bench/raw/3")?;
