@@ -44,16 +44,48 @@ pub struct DriverBinding {
     pub parameters: toml::Table,
 }
 
-/// A checked binding, with the FMU loaded.
+/// An FMU loaded for a workspace instance, with its start values and its
+/// steps per cycle: what the driver and the generic binding share.
 #[derive(Debug)]
-pub struct Driver {
+pub struct Loaded {
     fmu: Fmu,
-    commands: Vec<Variable>,
-    positions: Vec<Variable>,
-    velocities: Option<Vec<Variable>>,
     starts: Vec<(Variable, Value)>,
     h: f64,
     substeps: u64,
+}
+
+impl Loaded {
+    /// The FMU.
+    #[must_use]
+    pub fn fmu(&self) -> &Fmu {
+        &self.fmu
+    }
+
+    /// FMU steps per cycle.
+    #[must_use]
+    pub fn substeps(&self) -> u64 {
+        self.substeps
+    }
+
+    /// Instantiates, sets the start values, initialises at t = 0.
+    fn start(&self, name: &str) -> Result<Lockstep, Error> {
+        Ok(Lockstep {
+            inst: start(&self.fmu, name, &self.starts)?,
+            n: 0,
+            h: self.h,
+            substeps: self.substeps,
+            ended: None,
+        })
+    }
+}
+
+/// A checked driver binding, with the FMU loaded.
+#[derive(Debug)]
+pub struct Driver {
+    loaded: Loaded,
+    commands: Vec<Variable>,
+    positions: Vec<Variable>,
+    velocities: Option<Vec<Variable>>,
 }
 
 fn value_of(var: &Variable, v: &toml::Value) -> Result<Value, String> {
@@ -198,13 +230,15 @@ impl DriverBinding {
         starts.extend(parameters(md, &self.parameters)?);
         let (h, substeps) = steps_per_cycle(self.step, period)?;
         Ok(Driver {
-            fmu,
+            loaded: Loaded {
+                fmu,
+                starts,
+                h,
+                substeps,
+            },
             commands,
             positions,
             velocities,
-            starts,
-            h,
-            substeps,
         })
     }
 }
@@ -294,16 +328,10 @@ pub struct Running {
 }
 
 impl Driver {
-    /// The FMU.
+    /// The loaded FMU, its start values and steps.
     #[must_use]
-    pub fn fmu(&self) -> &Fmu {
-        &self.fmu
-    }
-
-    /// FMU steps per cycle.
-    #[must_use]
-    pub fn substeps(&self) -> u64 {
-        self.substeps
+    pub fn loaded(&self) -> &Loaded {
+        &self.loaded
     }
 
     /// Instantiates, sets the start values, initialises at t = 0.
@@ -312,15 +340,8 @@ impl Driver {
     /// The FMU's refusal (wrong guid, missing resources, a start value it
     /// rejects), with what it logged.
     pub fn start(self, name: &str) -> Result<Running, Error> {
-        let inst = start(&self.fmu, name, &self.starts)?;
         Ok(Running {
-            lock: Lockstep {
-                inst,
-                n: 0,
-                h: self.h,
-                substeps: self.substeps,
-                ended: None,
-            },
+            lock: self.loaded.start(name)?,
             commands: vrs(&self.commands),
             positions: vrs(&self.positions),
             velocities: self.velocities.as_deref().map(vrs),
@@ -485,13 +506,10 @@ impl Field {
 /// A checked generic binding, with the FMU loaded.
 #[derive(Debug)]
 pub struct Model {
-    fmu: Fmu,
+    loaded: Loaded,
     /// `(port index, field, variable)`.
     inputs: Vec<(usize, Field, Variable)>,
     outputs: Vec<Variable>,
-    starts: Vec<(Variable, Value)>,
-    h: f64,
-    substeps: u64,
 }
 
 /// Input ports of the generic `fmu` plugin.
@@ -562,12 +580,14 @@ impl ModelBinding {
         let starts = parameters(md, &self.parameters)?;
         let (h, substeps) = steps_per_cycle(self.step, period)?;
         Ok(Model {
-            fmu,
+            loaded: Loaded {
+                fmu,
+                starts,
+                h,
+                substeps,
+            },
             inputs,
             outputs,
-            starts,
-            h,
-            substeps,
         })
     }
 }
@@ -581,16 +601,10 @@ pub struct RunningModel {
 }
 
 impl Model {
-    /// The FMU.
+    /// The loaded FMU, its start values and steps.
     #[must_use]
-    pub fn fmu(&self) -> &Fmu {
-        &self.fmu
-    }
-
-    /// FMU steps per cycle.
-    #[must_use]
-    pub fn substeps(&self) -> u64 {
-        self.substeps
+    pub fn loaded(&self) -> &Loaded {
+        &self.loaded
     }
 
     /// Instantiates, sets the start values, initialises at t = 0.
@@ -598,15 +612,8 @@ impl Model {
     /// # Errors
     /// The FMU's refusal, with what it logged.
     pub fn start(self, name: &str) -> Result<RunningModel, Error> {
-        let inst = start(&self.fmu, name, &self.starts)?;
         Ok(RunningModel {
-            lock: Lockstep {
-                inst,
-                n: 0,
-                h: self.h,
-                substeps: self.substeps,
-                ended: None,
-            },
+            lock: self.loaded.start(name)?,
             inputs: self.inputs,
             outputs: self.outputs,
         })

@@ -220,11 +220,12 @@ fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
     let mut problems = Vec::new();
     let dir = ws.path.parent().unwrap_or(Path::new("."));
     let period = 1.0 / ws.rate_hz;
-    let summary = |fmu: &trocar_fmi::Fmu, substeps: u64| {
+    let summary = |l: &trocar_fmi::binding::Loaded| {
         format!(
-            "FMU \"{}\" (FMI {}), {substeps} step(s) per cycle: instantiated and initialised, bindings match",
-            fmu.model.model_name,
-            fmu.model.fmi_version.as_str(),
+            "FMU \"{}\" (FMI {}), {} step(s) per cycle: instantiated and initialised, bindings match",
+            l.fmu().model.model_name,
+            l.fmu().model.fmi_version.as_str(),
+            l.substeps()
         )
     };
     for inst in ws
@@ -241,7 +242,7 @@ fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
                 let binding: trocar_fmi::binding::ModelBinding =
                     config.try_into().map_err(bad_config)?;
                 let model = binding.resolve(dir, period)?;
-                let line = summary(model.fmu(), model.substeps());
+                let line = summary(model.loaded());
                 model.start(&inst.name).map_err(|e| e.to_string())?;
                 return Ok(line);
             }
@@ -259,7 +260,7 @@ fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
             )
             .map_err(|e| e.to_string())?;
             let driver = binding.resolve(dir, chain.dof(), period, &robot.initial_joints)?;
-            let line = summary(driver.fmu(), driver.substeps());
+            let line = summary(driver.loaded());
             driver
                 .start(&inst.name)
                 .map_err(|e| e.to_string())?

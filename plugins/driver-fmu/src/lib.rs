@@ -45,8 +45,8 @@ impl Plugin for FmuDriver {
         let driver = c
             .binding
             .resolve(&c.run.workspace_dir, n, period, &robot.initial_joints)?;
-        let substeps = driver.substeps();
-        let name = driver.fmu().model.model_name.clone();
+        let substeps = driver.loaded().substeps();
+        let name = driver.loaded().fmu().model.model_name.clone();
         let mut fmu = driver.start(&c.run.instance).map_err(|e| e.to_string())?;
         fmu.check_start(&robot.initial_joints)?;
         let (q, _) = fmu.read().map_err(|e| e.to_string())?;

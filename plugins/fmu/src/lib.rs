@@ -69,7 +69,10 @@ impl Plugin for FmuModel {
     fn create(ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         let model = c.binding.resolve(&c.run.workspace_dir, c.run.period())?;
-        let (name, substeps) = (model.fmu().model.model_name.clone(), model.substeps());
+        let (name, substeps) = (
+            model.loaded().fmu().model.model_name.clone(),
+            model.loaded().substeps(),
+        );
         let model = model.start(&c.run.instance).map_err(|e| e.to_string())?;
         ctx.info(&format!(
             "FMU {name}: {substeps} step(s) per cycle, {} input(s) bound",
