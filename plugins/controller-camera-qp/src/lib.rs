@@ -14,7 +14,7 @@ use trocar_control::rcm::CameraCommand;
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CameraCommandMsg, CommandMode, JointCommand, JointState, Metrics};
+use trocar_plugin_api::msg::{CameraCommandMsg, JointCommand, JointState, Metrics};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -106,14 +106,7 @@ impl Plugin for CameraQp {
             }
         };
         let now = ctx.now_ns();
-        ctx.write(
-            2,
-            &JointCommand {
-                time_ns: now,
-                mode: CommandMode::Position,
-                values: self.next.clone(),
-            },
-        )?;
+        trocar_plugin_support::send_positions(ctx, 2, now, &self.next)?;
         let mut values = vec![("halted".to_string(), halted)];
         if error.is_finite() {
             values.push(("error".into(), error));

@@ -18,7 +18,7 @@ use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController};
 use trocar_control::{Evasion, Measure};
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CameraCommandMsg, CommandMode, JointCommand, JointState, Metrics};
+use trocar_plugin_api::msg::{CameraCommandMsg, JointCommand, JointState, Metrics};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -112,14 +112,7 @@ impl Plugin for CameraRcm {
         } else {
             self.reported_fault = false;
         }
-        ctx.write(
-            2,
-            &JointCommand {
-                time_ns: now,
-                mode: CommandMode::Position,
-                values: self.next.clone(),
-            },
-        )?;
+        trocar_plugin_support::send_positions(ctx, 2, now, &self.next)?;
         let (m, of) = step.path_position.unwrap_or((0, 0));
         #[allow(clippy::cast_precision_loss)]
         ctx.write(

@@ -24,7 +24,7 @@ use trocar_control::rcm::{RcmController, rcm_error};
 use trocar_control::tool::{Hand, ToolMapping, ToolTeleop};
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CommandMode, JointCommand, JointState, Metrics, ToolCommand};
+use trocar_plugin_api::msg::{JointCommand, JointState, Metrics, ToolCommand};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -142,14 +142,7 @@ impl Plugin for ToolRcm {
             .step(&state.position, &u, &mut self.next)
             .map_err(|e| e.to_string())?;
         let now = ctx.now_ns();
-        ctx.write(
-            3,
-            &JointCommand {
-                time_ns: now,
-                mode: CommandMode::Position,
-                values: self.next.clone(),
-            },
-        )?;
+        trocar_plugin_support::send_positions(ctx, 3, now, &self.next)?;
         let x = self.chain.fkm(&state.position).map_err(|e| e.to_string())?;
         let tip = x.translation();
         let want = self.teleop.tip_target();

@@ -21,6 +21,27 @@ pub fn load_chain(robot: &RobotConfig) -> Result<SerialChain, String> {
     .map_err(|e| e.to_string())
 }
 
+/// Publishes `values` as a position JointCommand stamped `time_ns` on
+/// output `port` (what every controller plugin sends its driver).
+///
+/// # Errors
+/// The host's refusal, as text for the instance's fault.
+pub fn send_positions(
+    ctx: &trocar_plugin_api::Context<'_>,
+    port: u32,
+    time_ns: u64,
+    values: &[f64],
+) -> Result<(), String> {
+    ctx.write(
+        port,
+        &trocar_plugin_api::msg::JointCommand {
+            time_ns,
+            mode: trocar_plugin_api::msg::CommandMode::Position,
+            values: values.to_vec(),
+        },
+    )
+}
+
 /// Refuses a joint state whose length is not the robot's.
 ///
 /// # Errors
