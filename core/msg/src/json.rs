@@ -134,6 +134,10 @@ fn field_u64(v: &Value, k: &'static str) -> Result<u64, DecodeError> {
         .ok_or(DecodeError::InvalidValue { field: k, value: 0 })
 }
 
+fn field_u32(v: &Value, k: &'static str) -> Result<u32, DecodeError> {
+    u32::try_from(field_u64(v, k)?).map_err(|_| DecodeError::InvalidValue { field: k, value: 0 })
+}
+
 fn field_f64s(v: &Value, k: &'static str) -> Result<Vec<f64>, DecodeError> {
     v[k].as_array()
         .ok_or(DecodeError::InvalidValue { field: k, value: 0 })?
@@ -198,12 +202,7 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
             u_beta: field_f64(v, "u_beta")?,
             u_gamma: field_f64(v, "u_gamma")?,
             u_z: field_f64(v, "u_z")?,
-            buttons: u32::try_from(field_u64(v, "buttons")?).map_err(|_| {
-                DecodeError::InvalidValue {
-                    field: "buttons",
-                    value: 0,
-                }
-            })?,
+            buttons: field_u32(v, "buttons")?,
         }
         .encode(),
         Event::TYPE_ID => {
@@ -260,12 +259,7 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
                 position: [x, y, z],
                 roll: field_f64(v, "roll")?,
                 grip: field_f64(v, "grip")?,
-                buttons: u32::try_from(field_u64(v, "buttons")?).map_err(|_| {
-                    DecodeError::InvalidValue {
-                        field: "buttons",
-                        value: 0,
-                    }
-                })?,
+                buttons: field_u32(v, "buttons")?,
             }
             .encode()
         }
