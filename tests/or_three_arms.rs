@@ -173,23 +173,40 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
     for (arm, e) in &s.rcm_max {
         assert!(*e < 1e-3, "{arm}: RCM error {e}");
     }
-    // The gripper reaches the driver: the left hand opens it from 3 s to 9 s.
-    let jaw: Vec<f64> = r
+    // The gripper reaches the driver through the supervisor: the left hand
+    // opens it from 3 s to 9 s, and from the arm's HOLD on the jaw stands.
+    let timed: Vec<(u64, f64)> = r
         .recorded
         .iter()
         .filter(|(k, _, _)| k.ends_with("/left_driver/gripper_state"))
-        .map(|(_, _, b)| trocar_msg::Metrics::decode(b).unwrap().values[0].1)
+        .map(|(_, t, b)| (*t, trocar_msg::GripperState::decode(b).unwrap().opening))
         .collect();
+    let jaw: Vec<f64> = timed.iter().map(|(_, o)| *o).collect();
+    let left_hold = r
+        .safety
+        .iter()
+        .find(|a| a.robot == "tool_left")
+        .and_then(|a| a.transitions.iter().find(|t| t.to == State::Hold))
+        .map(|t| t.time_ns)
+        .unwrap();
+    let at_hold = timed.iter().find(|(t, _)| *t >= left_hold + 10_000_000).unwrap().1;
+    let moved_after_hold = timed
+        .iter()
+        .filter(|(t, _)| *t >= left_hold + 10_000_000)
+        .map(|(_, o)| (o - at_hold).abs())
+        .fold(0.0, f64::max);
     let fastest = jaw
         .windows(2)
         .map(|w| (w[1] - w[0]).abs())
         .fold(0.0, f64::max);
     println!(
-        "or_three_arms gripper final={:.3} samples={} fastest_step={fastest:.4} (limit 0.02 per cycle)",
+        "or_three_arms gripper final={:.3} samples={} fastest_step={fastest:.4} (limit 0.02 per cycle) hold_at={:.2} s jaw_motion_after_hold={moved_after_hold:e}",
         jaw.last().unwrap(),
-        jaw.len()
+        jaw.len(),
+        left_hold as f64 * 1e-9
     );
-    assert!((jaw.last().unwrap() - 1.0).abs() < 1e-12);
+    assert!(*jaw.last().unwrap() > 0.1, "the jaw opened while engaged");
+    assert_eq!(moved_after_hold, 0.0, "the jaw stands in HOLD, like the joints");
     assert!(fastest <= 2.0 / 100.0 + 1e-12);
     // The plots of the run: per-arm RCM and tip errors, shaft distances.
     let log = trocar_experiments::report::read_log(&r.run_dir.join("run.mcap")).unwrap();

@@ -118,7 +118,9 @@ fn first(r: &RunReport, robot: &str, to: State) -> u64 {
 
 /// The surgeon's device stops publishing at 0.3 s while the controller
 /// keeps computing from its last command: the supervisor holds the arm
-/// within the stale period plus one cycle, and nothing moves afterwards.
+/// within the stale period plus two cycles (its watched inputs are feedback
+/// edges of the graph: it sees them as of the previous cycle), and nothing
+/// moves afterwards.
 #[test]
 fn stale_input_holds_the_arm_and_nothing_moves_after() {
     let text = header("stale", 0.6) + &camera_arm("arm", "silent = [{ from = 0.3, to = 10.0 }]");
@@ -139,7 +141,7 @@ fn stale_input_holds_the_arm_and_nothing_moves_after() {
         "stale_input_to_hold_ms={delay_ms:.3} period_ms=50 cycle_ms=1 motion_before_rad={moving:.3e} motion_after_hold_rad={after:e}"
     );
     assert!(moving > 1e-4, "the arm was moving before: {moving}");
-    assert!(delay_ms > 50.0 && delay_ms <= 51.0 + 1e-9, "{delay_ms} ms");
+    assert!(delay_ms > 50.0 && delay_ms <= 52.0 + 1e-9, "{delay_ms} ms");
     assert_eq!(after, 0.0, "no joint motion after HOLD");
     let sup = &r.safety[0];
     assert_eq!(sup.state, State::Hold);
@@ -346,7 +348,10 @@ fn workspaces_without_limits_or_with_bad_safety_tables_are_refused() {
         "plugin = \"driver-sim\"",
     );
     let e = problems(&no_robot, "safety-norobot");
-    assert!(e.contains("driver `arm_driver` has no robot"), "{e}");
+    assert!(
+        e.contains("`arm_driver` takes actuator commands") && e.contains("has no robot"),
+        "{e}"
+    );
 }
 
 /// The supervisor's outputs can be logged like any port.

@@ -482,7 +482,7 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         .ok_or_else(|| fail("the template plugin is not built".into()))
         .and_then(|p| PluginLibrary::load(&p).map_err(|e| fail(e.to_string())))?;
     let run_cfg = "target = [0.0]\nspeed = 1.0\n[run]\nworkspace = \"b\"\ninstance = \"b\"\nrate_hz = 100.0\ndir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n";
-    let mut noop = PluginInstance::create_unbound(&lib, "noop", run_cfg).map_err(fail)?;
+    let mut noop = PluginInstance::create_unbound(&lib, "noop", run_cfg).map_err(|e| fail(e.to_string()))?;
     figures.push(measure(
         "plugin step through the C ABI (no-op step)",
         batches,
@@ -506,7 +506,7 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
     let mut bus = trocar_runtime::bus::Bus::default();
     let slot = bus.slot("trocar/b/x/camera_command");
     let mut ports = trocar_runtime::bus::Ports::default();
-    ports.add_input(Some(slot));
+    ports.add_input("in", Some(slot));
     let msg = trocar_msg::Message::encode(&trocar_msg::CameraCommandMsg {
         time_ns: 1,
         u_beta: 0.2,

@@ -6,6 +6,7 @@ mod bench_zenoh;
 mod error;
 mod experiment;
 mod fmu;
+mod inspect;
 mod kinematics;
 mod replay;
 mod runtime;
@@ -34,9 +35,12 @@ enum Command {
     /// Run a Zenoh router in this process (for labs that route through one).
     Router(runtime::RouterArgs),
     /// Check a workspace file: robots, plugins, bindings; every problem with its line.
-    Check(runtime::CheckArgs),
+    Check(inspect::CheckArgs),
+    /// Show a workspace's runtime graph: nodes (supervisors included),
+    /// typed edges, the schedule; as text, JSON or Graphviz DOT.
+    Graph(inspect::GraphArgs),
     /// List the plugins found, with versions and ports.
-    Plugins(runtime::PluginsArgs),
+    Plugins(inspect::PluginsArgs),
     /// Re-run a logged run with its logged inputs; compare the outputs.
     Replay(replay::ReplayArgs),
     /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
@@ -69,10 +73,11 @@ fn main() -> ExitCode {
         Command::Experiment(cmd) => experiment::run(&cmd),
         Command::Fmu(cmd) => fmu::run(&cmd),
         Command::Run(a) => runtime::run_run(&a),
-        Command::Check(a) => runtime::run_check(&a),
+        Command::Check(a) => inspect::run_check(&a),
+        Command::Graph(a) => inspect::run_graph(&a),
         Command::Router(a) => runtime::run_router(&a),
         Command::Safety(a) => runtime::run_safety(&a),
-        Command::Plugins(a) => runtime::run_plugins(&a),
+        Command::Plugins(a) => inspect::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),
         Command::Bench(a) => bench::run_bench(&a),

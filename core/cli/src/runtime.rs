@@ -1,9 +1,11 @@
 //! `trocar run`, `trocar check`, `trocar plugins`.
 
 use std::io::{IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use trocar_runtime::{RunOptions, Workspace, check, discover, plugin_search_path, prepare};
+use trocar_runtime::{RunOptions, prepare};
+
+use crate::inspect::{check_fmus, load_checked};
 
 use crate::error::{CliError, CliResult};
 
@@ -186,194 +188,6 @@ pub(crate) fn run_router(a: &RouterArgs) -> CliResult {
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     println!("router stopped");
-    Ok(())
-}
-
-/// Arguments of `trocar check`.
-#[derive(Debug, clap::Args)]
-pub(crate) struct CheckArgs {
-    /// The workspace file.
-    file: PathBuf,
-}
-
-/// Arguments of `trocar plugins`.
-#[derive(Debug, clap::Args)]
-pub(crate) struct PluginsArgs {
-    /// Also search this directory.
-    #[arg(long, value_name = "DIR")]
-    dir: Vec<PathBuf>,
-}
-
-fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
-    let ws = Workspace::load(file).map_err(|p| CliError(p.to_string()))?;
-    check(ws).map_err(|p| CliError(p.to_string()))
-}
-
-/// FMU instances (`driver-fmu`, `fmu`), checked as far as possible
-/// without stepping: the FMU
-/// opened and loaded, its binding resolved against the model description,
-/// and one instance made, initialised and freed (a wrong guid or missing
-/// resources show here). Only the instances marked in `local` (all when
-/// it is empty). Returns one summary line per FMU instance.
-fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String>> {
-    let mut lines = Vec::new();
-    let mut problems = Vec::new();
-    let dir = ws.path.parent().unwrap_or(Path::new("."));
-    let period = 1.0 / ws.rate_hz;
-    let summary = |l: &trocar_fmi::binding::Loaded| {
-        format!(
-            "FMU \"{}\" (FMI {}), {} step(s) per cycle: instantiated and initialised, bindings match",
-            l.fmu().model.model_name,
-            l.fmu().model.fmi_version.as_str(),
-            l.substeps()
-        )
-    };
-    for inst in ws
-        .instances
-        .iter()
-        .zip(local.iter().chain(std::iter::repeat(&true)))
-        .filter(|(i, here)| **here && (i.plugin == "driver-fmu" || i.plugin == "fmu"))
-        .map(|(i, _)| i)
-    {
-        let config = toml::Value::Table(inst.config.clone());
-        let bad_config = |e: toml::de::Error| format!("configuration: {}", e.message());
-        let result = (|| -> Result<String, String> {
-            if inst.plugin == "fmu" {
-                let binding: trocar_fmi::binding::ModelBinding =
-                    config.try_into().map_err(bad_config)?;
-                let model = binding.resolve(dir, period)?;
-                let line = summary(model.loaded());
-                model.start(&inst.name).map_err(|e| e.to_string())?;
-                return Ok(line);
-            }
-            let binding: trocar_fmi::binding::DriverBinding =
-                config.try_into().map_err(bad_config)?;
-            let robot = inst
-                .robot
-                .as_ref()
-                .and_then(|r| ws.robots.iter().find(|x| &x.name == r))
-                .ok_or("driver-fmu needs a robot: set `robot = \"<name>\"` on the instance")?;
-            let chain = trocar_kinematics::load_robot(
-                &robot.model,
-                robot.base_link.as_deref(),
-                robot.tip_link.as_deref(),
-            )
-            .map_err(|e| e.to_string())?;
-            let driver = binding.resolve(dir, chain.dof(), period, &robot.initial_joints)?;
-            let line = summary(driver.loaded());
-            driver
-                .start(&inst.name)
-                .map_err(|e| e.to_string())?
-                .check_start(&robot.initial_joints)?;
-            Ok(line)
-        })();
-        match result {
-            Ok(l) => lines.push(format!("  {:<20} {l}", inst.name)),
-            Err(e) => problems.push(trocar_runtime::Problem {
-                file: ws.path.clone(),
-                at: Some(inst.at),
-                message: format!("instance `{}` ({}): {e}", inst.name, inst.plugin),
-            }),
-        }
-    }
-    if problems.is_empty() {
-        Ok(lines)
-    } else {
-        Err(CliError(trocar_runtime::Problems(problems).to_string()))
-    }
-}
-
-pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
-    let c = load_checked(&a.file)?;
-    let ws = &c.workspace;
-    let fmu_lines = check_fmus(ws, &[])?;
-    println!(
-        "{}: workspace `{}` is valid: {} robots, {} instances, {} bindings, {:?} clock at {} Hz",
-        a.file.display(),
-        ws.name,
-        ws.robots.len(),
-        ws.instances.len(),
-        ws.bindings.len(),
-        ws.clock,
-        ws.rate_hz
-    );
-    for (inst, lib) in ws.instances.iter().zip(&c.libraries) {
-        let info = lib.info();
-        println!(
-            "  {:<20} {} {} ({})",
-            inst.name,
-            info.name,
-            info.version,
-            info.path.display()
-        );
-    }
-    for l in &fmu_lines {
-        println!("{l}");
-    }
-    for (robot, params) in &c.safety {
-        let guarded = c.guards.iter().find(|g| &g.robot == robot);
-        println!(
-            "  safety of `{robot}`{}:",
-            guarded.map_or_else(
-                || " (no driver: nothing to guard)".to_string(),
-                |g| format!(
-                    " (supervisor between {} and {})",
-                    g.command_key, ws.instances[g.driver].name
-                )
-            )
-        );
-        for line in params.to_string().lines() {
-            println!("    {line}");
-        }
-        if let Some(g) = guarded {
-            println!("    watched for staleness: {}", g.sources.join(", "));
-        }
-    }
-    Ok(())
-}
-
-pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
-    let dirs = plugin_search_path(&a.dir);
-    println!(
-        "search path: {}",
-        dirs.iter()
-            .map(|d| d.display().to_string())
-            .collect::<Vec<_>>()
-            .join(":")
-    );
-    let found = discover(&dirs);
-    if found.is_empty() {
-        println!("no plugins found; build them with: cargo build --release --workspace");
-    }
-    for f in found {
-        match f {
-            Ok(info) => {
-                let kind = trocar_plugin_api::Kind::from_raw(info.kind)
-                    .map_or("?", trocar_plugin_api::Kind::name);
-                println!(
-                    "{} {} ({kind}, ABI {}.{}) — {}",
-                    info.name,
-                    info.version,
-                    info.abi.0,
-                    info.abi.1,
-                    info.path.display()
-                );
-                for p in &info.ports {
-                    let t = if p.msg_type == trocar_plugin_api::raw::MSG_ANY {
-                        "any"
-                    } else {
-                        trocar_msg::type_name(p.msg_type)
-                    };
-                    println!(
-                        "    {:<6} {:<18} {t}",
-                        if p.input { "input" } else { "output" },
-                        p.name
-                    );
-                }
-            }
-            Err(e) => println!("refused: {e}"),
-        }
-    }
     Ok(())
 }
 
@@ -581,8 +395,9 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             );
         }
     }
-    for (inst, n) in &report.rejected {
-        println!("{inst}: {n} messages refused by the host");
+    for (inst, ports) in &report.refused {
+        let n = report.rejected.iter().find(|(i, _)| i == inst).map_or(0, |r| r.1);
+        println!("{inst}: {n} writes refused by the host (on {})", ports.join(", "));
     }
     if zenoh {
         println!("zenoh: {} messages received", report.received);
@@ -591,18 +406,14 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         println!("{key}: {n} messages from the network dropped (last: {why})");
     }
     println!("logs: {}", report.run_dir.display());
-    if report.faults.is_empty() {
+    let failures = report.failures();
+    if failures.is_empty() {
         Ok(())
     } else {
-        let list: Vec<String> = report
-            .faults
-            .iter()
-            .map(|f| format!("{} at t = {:.3} s: {}", f.instance, f.time_s, f.reason))
-            .collect();
         Err(CliError(format!(
-            "{} instance(s) faulted: {}",
-            list.len(),
-            list.join("; ")
+            "the run failed ({}): {} (an instance the workspace marks tolerate_faults = true does not fail it)",
+            failures.len(),
+            failures.join("; ")
         )))
     }
 }

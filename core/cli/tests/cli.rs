@@ -468,7 +468,7 @@ fn a_faulting_run_exits_non_zero() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("ctrl at t = 0.040 s") && stderr.contains("deliberate panic"),
+        stderr.contains("ctrl faulted at t = 0.040 s") && stderr.contains("deliberate panic"),
         "{stderr}"
     );
     let _ = std::fs::remove_dir_all(&dir);
@@ -546,7 +546,9 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
     assert_eq!(ch[key("camera_arm_driver", "joint_state")], 100);
     assert_eq!(ch[key("surgeon", "camera_command")], 100);
     assert_eq!(ch[key("tracker", "metrics")], 100);
-    assert_eq!(ch[key("camera_controller", "joint_command")], 99);
+    // What the driver got, from the supervisor (a controller's actuator
+    // output feeds nothing but its supervisor).
+    assert_eq!(ch[key("supervisor", "camera_arm_joint_command")], 99);
     assert_eq!(ch[key("camera_controller", "metrics")], 99);
     // The arm for Foxglove: one FrameTransforms per joint state.
     assert_eq!(ch["/tf"], 100);

@@ -6,8 +6,9 @@
 use serde_json::{Map, Value, json};
 
 use crate::{
-    CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, JointCommand, JointState,
-    Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, ToolCommand, peek,
+    CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, GripperCommand, GripperState,
+    JointCommand, JointState, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, ToolCommand,
+    peek,
 };
 
 /// The schema name of a type id (`trocar.JointState`, …).
@@ -64,6 +65,14 @@ pub fn schema(type_id: u8) -> Value {
             json!({"time_ns": time, "position": num_array("hand position in the device frame, m"), "roll": {"type": "number", "description": "wrist roll, rad"}, "grip": {"type": "number", "description": "0 closed … 1 open"}, "buttons": {"type": "integer"}}),
             "surgeon's hand for an instrument",
         ),
+        GripperCommand::TYPE_ID => (
+            json!({"time_ns": time, "opening": {"type": "number", "description": "jaw opening to go to, 0 closed … 1 open"}, "speed": {"type": "number", "description": "largest opening speed, fraction per second (0 stands still)"}}),
+            "command to an instrument's jaw (through the supervisor)",
+        ),
+        GripperState::TYPE_ID => (
+            json!({"time_ns": time, "opening": {"type": "number", "description": "measured jaw opening, 0 closed … 1 open"}, "velocity": {"type": "number", "description": "opening speed, fraction per second"}}),
+            "measured jaw of an instrument",
+        ),
         _ => (json!({}), "unknown"),
     };
     json!({"title": schema_name(type_id), "description": desc, "type": "object", "properties": props})
@@ -114,6 +123,14 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
         SafetyCommand::TYPE_ID => {
             let m = SafetyCommand::decode(bytes)?;
             json!({"time_ns": m.time_ns, "action": m.action.name(), "robot": m.robot, "source": m.source})
+        }
+        GripperCommand::TYPE_ID => {
+            let m = GripperCommand::decode(bytes)?;
+            json!({"time_ns": m.time_ns, "opening": m.opening, "speed": m.speed})
+        }
+        GripperState::TYPE_ID => {
+            let m = GripperState::decode(bytes)?;
+            json!({"time_ns": m.time_ns, "opening": m.opening, "velocity": m.velocity})
         }
         other => {
             return Err(DecodeError::WrongType {
@@ -274,6 +291,18 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
                 })?,
             robot: field_str(v, "robot")?,
             source: field_str(v, "source")?,
+        }
+        .encode(),
+        GripperCommand::TYPE_ID => GripperCommand {
+            time_ns,
+            opening: field_f64(v, "opening")?,
+            speed: field_f64(v, "speed")?,
+        }
+        .encode(),
+        GripperState::TYPE_ID => GripperState {
+            time_ns,
+            opening: field_f64(v, "opening")?,
+            velocity: field_f64(v, "velocity")?,
         }
         .encode(),
         other => {

@@ -84,6 +84,8 @@ pub fn type_name(id: u8) -> &'static str {
         Metrics::TYPE_ID => "Metrics",
         SafetyCommand::TYPE_ID => "SafetyCommand",
         ToolCommand::TYPE_ID => "ToolCommand",
+        GripperCommand::TYPE_ID => "GripperCommand",
+        GripperState::TYPE_ID => "GripperState",
         _ => "unknown",
     }
 }
@@ -135,6 +137,8 @@ pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
         Metrics::TYPE_ID => Metrics::decode(bytes).map(|_| t),
         SafetyCommand::TYPE_ID => SafetyCommand::decode(bytes).map(|_| t),
         ToolCommand::TYPE_ID => ToolCommand::decode(bytes).map(|_| t),
+        GripperCommand::TYPE_ID => GripperCommand::decode(bytes).map(|_| t),
+        GripperState::TYPE_ID => GripperState::decode(bytes).map(|_| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -730,4 +734,69 @@ impl Message for ToolCommand {
             buttons: r.u32()?,
         })
     }
+}
+
+/// A command to an instrument's jaw (an actuator: it reaches the driver only
+/// through its robot's supervisor, like a [`JointCommand`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GripperCommand {
+    /// Time the command was computed, ns.
+    pub time_ns: u64,
+    /// Jaw opening to go to, 0 (closed) … 1 (open).
+    pub opening: f64,
+    /// Largest opening speed, fraction per second (≥ 0; 0 stands still).
+    pub speed: f64,
+}
+
+impl Message for GripperCommand {
+    const TYPE_ID: u8 = 9;
+    const VERSION: u8 = 1;
+    fn encode_payload(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.time_ns.to_le_bytes());
+        put_f64s(out, &[self.opening, self.speed]);
+    }
+    fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        Ok(Self {
+            time_ns: r.u64()?,
+            opening: r.f64("opening")?,
+            speed: r.f64("speed")?,
+        })
+    }
+}
+
+/// An instrument's jaw as its driver measures it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GripperState {
+    /// Time of the measurement, ns.
+    pub time_ns: u64,
+    /// Jaw opening, 0 (closed) … 1 (open).
+    pub opening: f64,
+    /// Opening speed, fraction per second (signed).
+    pub velocity: f64,
+}
+
+impl Message for GripperState {
+    const TYPE_ID: u8 = 10;
+    const VERSION: u8 = 1;
+    fn encode_payload(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.time_ns.to_le_bytes());
+        put_f64s(out, &[self.opening, self.velocity]);
+    }
+    fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        Ok(Self {
+            time_ns: r.u64()?,
+            opening: r.f64("opening")?,
+            velocity: r.f64("velocity")?,
+        })
+    }
+}
+
+/// The actuator message types: every input port that takes one is fed only
+/// by its robot's supervisor (`docs/safety.md`).
+pub const ACTUATOR_TYPES: [u8; 2] = [JointCommand::TYPE_ID, GripperCommand::TYPE_ID];
+
+/// Whether messages of type `id` command an actuator.
+#[must_use]
+pub fn is_actuator(id: u8) -> bool {
+    ACTUATOR_TYPES.contains(&id)
 }

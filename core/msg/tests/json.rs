@@ -35,6 +35,8 @@ proptest! {
             PoseMsg { time_ns: t, vec8: [u[0], u[1], u[2], u[3], 0.0, 1.0, -1.0, 0.5] }.encode(),
             SafetyCommand { time_ns: t, action: SafetyAction::Reset, robot: format!("arm{b}"), source: "c\"1".into() }.encode(),
             ToolCommand { time_ns: t, position: [u[0], u[1], u[2]], roll: u[3], grip: 0.5, buttons: b }.encode(),
+            GripperCommand { time_ns: t, opening: u[0], speed: u[1] }.encode(),
+            GripperState { time_ns: t, opening: u[2], velocity: u[3] }.encode(),
         ];
         for m in msgs {
             let v = to_json(&m).unwrap();

@@ -235,3 +235,36 @@ fn bad_input_is_refused_with_a_reason() {
     assert!(JointState::decode(&huge).is_err());
     assert_eq!(peek(&good).unwrap(), (2, 1));
 }
+
+#[test]
+fn gripper_messages_round_trip_and_refuse_nan() {
+    let c = GripperCommand {
+        time_ns: 5,
+        opening: 0.25,
+        speed: 1.5,
+    };
+    let b = c.encode();
+    assert_eq!(b.len(), HEADER_LEN + 24);
+    assert_eq!(GripperCommand::decode(&b).unwrap(), c);
+    assert_eq!(validate(&b).unwrap(), 9);
+    assert!(is_actuator(9) && is_actuator(JointCommand::TYPE_ID) && !is_actuator(10));
+    let s = GripperState {
+        time_ns: 6,
+        opening: 0.5,
+        velocity: -0.2,
+    };
+    assert_eq!(GripperState::decode(&s.encode()).unwrap(), s);
+    assert_eq!(type_name(10), "GripperState");
+    let bad = GripperCommand {
+        opening: f64::NAN,
+        ..c
+    }
+    .encode();
+    assert!(matches!(
+        validate(&bad),
+        Err(DecodeError::NonFinite {
+            field: "opening",
+            ..
+        })
+    ));
+}

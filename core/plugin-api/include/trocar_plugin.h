@@ -22,10 +22,17 @@ extern "C" {
 #endif
 
 #define TROCAR_ABI_MAJOR 1
-#define TROCAR_ABI_MINOR 0
+#define TROCAR_ABI_MINOR 1
 
 #define TROCAR_PORT_INPUT 0
 #define TROCAR_PORT_OUTPUT 1
+
+/* Port flags (ABI 1.1), in reserved[0] of the port: {"joint_state",
+ * TROCAR_PORT_INPUT, TROCAR_MSG_JOINT_STATE, {TROCAR_PORT_FEEDBACK}}.
+ * FEEDBACK: an input that reads the previous cycle's message (e.g. a
+ * controller's joint state from its driver); the scheduler orders instances
+ * along every other edge and breaks cycles only here. */
+#define TROCAR_PORT_FEEDBACK 1
 
 #define TROCAR_KIND_INPUT 0
 #define TROCAR_KIND_CONTROLLER 1
@@ -42,6 +49,9 @@ extern "C" {
 #define TROCAR_STEP_FAULT (-1)
 #define TROCAR_STEP_PANIC (-2)
 
+/* FAULT (ABI 1.1): the reason of the fault step is about to return; the
+ * host reports it in words. A 1.0 host files it under debug. */
+#define TROCAR_LOG_FAULT 0
 #define TROCAR_LOG_ERROR 1
 #define TROCAR_LOG_WARN 2
 #define TROCAR_LOG_INFO 3
@@ -57,12 +67,14 @@ extern "C" {
 #define TROCAR_MSG_METRICS 6
 #define TROCAR_MSG_SAFETY_COMMAND 7
 #define TROCAR_MSG_TOOL_COMMAND 8
+#define TROCAR_MSG_GRIPPER_COMMAND 9
+#define TROCAR_MSG_GRIPPER_STATE 10
 
 typedef struct TrocarPortDesc {
     const char *name;   /* NUL-terminated */
     uint8_t direction;  /* TROCAR_PORT_INPUT or TROCAR_PORT_OUTPUT */
     uint8_t msg_type;   /* TROCAR_MSG_* */
-    uint8_t reserved[6];
+    uint8_t reserved[6]; /* [0]: port flags, TROCAR_PORT_FEEDBACK (ABI 1.1); the rest 0 */
 } TrocarPortDesc;
 
 typedef struct TrocarHostApi {
@@ -92,6 +104,16 @@ typedef struct TrocarPluginDescriptor {
     int32_t (*step)(void *instance, const TrocarHostApi *host);
     void (*destroy)(void *instance);
 } TrocarPluginDescriptor;
+
+/* Gives the reason for a fault and returns TROCAR_STEP_FAULT:
+ *     if (bad) return trocar_fail(host, "gain is NaN");
+ * The host stops stepping the instance and reports the reason in words. */
+static inline int32_t trocar_fail(const TrocarHostApi *host, const char *reason) {
+    size_t n = 0;
+    while (reason && reason[n]) n++;
+    if (host && host->log) host->log(host->ctx, TROCAR_LOG_FAULT, (const uint8_t *)reason, n);
+    return TROCAR_STEP_FAULT;
+}
 
 #ifdef __cplusplus
 }

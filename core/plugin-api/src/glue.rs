@@ -98,12 +98,12 @@ pub unsafe extern "C" fn step<P: Plugin>(instance: *mut c_void, host: *const Hos
     match result {
         Ok((Ok(()), _)) => raw::STEP_OK,
         Ok((Err(reason), ctx)) => {
-            ctx.log(raw::LOG_ERROR, &reason);
+            ctx.log(raw::LOG_FAULT, &reason);
             raw::STEP_FAULT
         }
         Err(panic) => {
             Context::new(host).log(
-                raw::LOG_ERROR,
+                raw::LOG_FAULT,
                 &format!("panicked in step: {}", panic_text(panic.as_ref())),
             );
             raw::STEP_PANIC

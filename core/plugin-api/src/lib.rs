@@ -207,14 +207,17 @@ pub trait Plugin: Sized + Send + 'static {
 /// }
 /// ```
 /// The version is the crate's (`CARGO_PKG_VERSION`). Ports are numbered
-/// from 0 in the order given.
+/// from 0 in the order given. `input(feedback) "joint_state": JointState`
+/// declares an input that reads the previous cycle's message (a driver's
+/// state read by a controller): the runtime orders instances along every
+/// other binding and breaks cycles only at feedback inputs.
 #[macro_export]
 macro_rules! export_plugin {
     (
         plugin: $ty:ty,
         name: $name:literal,
         kind: $kind:ident,
-        ports: [ $( $dir:ident $pname:literal : $msg:ident ),* $(,)? ] $(,)?
+        ports: [ $( $dir:ident $( ( $flag:ident ) )? $pname:literal : $msg:ident ),* $(,)? ] $(,)?
     ) => {
         const _: () = {
             const PORTS: &[$crate::raw::PortDesc] = &[
@@ -222,7 +225,7 @@ macro_rules! export_plugin {
                     name: concat!($pname, "\0").as_ptr().cast(),
                     direction: $crate::__port_direction!($dir),
                     msg_type: $crate::__msg_type!($msg),
-                    reserved: [0; 6],
+                    reserved: [0 $( | $crate::__port_flag!($flag) )?, 0, 0, 0, 0, 0],
                 } ),*
             ];
             #[allow(unsafe_code, reason = "the one exported symbol the host looks up")]
@@ -257,6 +260,15 @@ macro_rules! __msg_type {
     };
     ($msg:ty) => {
         <$msg as $crate::msg::Message>::TYPE_ID
+    };
+}
+
+/// Internal: a port flag's name → its bit (`feedback` → [`raw::PORT_FEEDBACK`]).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __port_flag {
+    (feedback) => {
+        $crate::raw::PORT_FEEDBACK
     };
 }
 

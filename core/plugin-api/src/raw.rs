@@ -11,7 +11,12 @@ use core::ffi::{c_char, c_void};
 /// The ABI major version: a plugin built against another major is refused.
 pub const ABI_MAJOR: u16 = 1;
 /// The ABI minor version: additions that keep older plugins working.
-pub const ABI_MINOR: u16 = 0;
+///
+/// - 1.1: port flags ([`PORT_FEEDBACK`], in a byte that was reserved and
+///   zero) and the fault reason ([`LOG_FAULT`], a log level older hosts
+///   file under debug). A 1.0 plugin loads unchanged; a 1.1 plugin on a 1.0
+///   host loses only the two additions.
+pub const ABI_MINOR: u16 = 1;
 
 /// The name of the exported descriptor symbol (NUL-terminated).
 pub const DESCRIPTOR_SYMBOL: &[u8] = b"trocar_plugin_descriptor\0";
@@ -20,6 +25,12 @@ pub const DESCRIPTOR_SYMBOL: &[u8] = b"trocar_plugin_descriptor\0";
 pub const PORT_INPUT: u8 = 0;
 /// Port direction: the plugin writes it.
 pub const PORT_OUTPUT: u8 = 1;
+
+/// Port flag (ABI 1.1, in `PortDesc::reserved[0]`) of an input: it reads the previous cycle's message
+/// (a feedback edge of the runtime graph, e.g. a controller's joint state
+/// from its driver). The scheduler orders instances along every other edge
+/// and breaks cycles only at feedback edges (`docs/workspace.md`).
+pub const PORT_FEEDBACK: u8 = 1;
 
 /// A port's `msg_type` that accepts every message type (loggers, monitors):
 /// the plugin peeks the header to tell them apart.
@@ -52,6 +63,10 @@ pub const STEP_FAULT: i32 = -1;
 /// `step` panicked (caught in the plugin). The instance is faulted.
 pub const STEP_PANIC: i32 = -2;
 
+/// Log level (ABI 1.1) of the reason for the fault `step` is about to
+/// return: the host reports it as the instance's fault, in words. A 1.0
+/// host files it under debug.
+pub const LOG_FAULT: u8 = 0;
 /// Log levels.
 pub const LOG_ERROR: u8 = 1;
 /// Warnings.
@@ -71,7 +86,9 @@ pub struct PortDesc {
     pub direction: u8,
     /// The message type id (`trocar_msg::Message::TYPE_ID`), or [`MSG_ANY`].
     pub msg_type: u8,
-    /// Zero.
+    /// `[0]`: `PORT_*` flags (ABI 1.1; zero in 1.0), [`PORT_FEEDBACK`];
+    /// the rest zero. (A byte of the reserved space, so that C sources
+    /// written against 1.0 compile unchanged.)
     pub reserved: [u8; 6],
 }
 

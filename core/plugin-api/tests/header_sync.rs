@@ -24,13 +24,14 @@ fn c_header_matches_rust_layout() {
 #define P(x) printf(#x " %lld\n", (long long)(x))
 int main(void) {
   P(TROCAR_ABI_MAJOR); P(TROCAR_ABI_MINOR);
-  P(TROCAR_PORT_INPUT); P(TROCAR_PORT_OUTPUT);
+  P(TROCAR_PORT_INPUT); P(TROCAR_PORT_OUTPUT); P(TROCAR_PORT_FEEDBACK); P(TROCAR_LOG_FAULT);
   P(TROCAR_KIND_INPUT); P(TROCAR_KIND_CONTROLLER); P(TROCAR_KIND_DRIVER); P(TROCAR_KIND_SINK);
   P(TROCAR_READ_NEW); P(TROCAR_READ_SAME); P(TROCAR_READ_NONE); P(TROCAR_ERR_BAD_PORT); P(TROCAR_ERR_BAD_MESSAGE);
   P(TROCAR_STEP_OK); P(TROCAR_STEP_FAULT); P(TROCAR_STEP_PANIC);
   P(TROCAR_LOG_ERROR); P(TROCAR_LOG_DEBUG);
   P(TROCAR_MSG_ANY); P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
   P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS); P(TROCAR_MSG_SAFETY_COMMAND); P(TROCAR_MSG_TOOL_COMMAND);
+  P(TROCAR_MSG_GRIPPER_COMMAND); P(TROCAR_MSG_GRIPPER_STATE);
   P(sizeof(TrocarPortDesc)); P(offsetof(TrocarPortDesc, direction)); P(offsetof(TrocarPortDesc, msg_type));
   P(sizeof(TrocarHostApi)); P(offsetof(TrocarHostApi, read)); P(offsetof(TrocarHostApi, write));
   P(offsetof(TrocarHostApi, log)); P(offsetof(TrocarHostApi, now_ns));
@@ -72,6 +73,8 @@ int main(void) {
         ("TROCAR_ABI_MINOR", i64::from(ABI_MINOR)),
         ("TROCAR_PORT_INPUT", i64::from(PORT_INPUT)),
         ("TROCAR_PORT_OUTPUT", i64::from(PORT_OUTPUT)),
+        ("TROCAR_PORT_FEEDBACK", i64::from(PORT_FEEDBACK)),
+        ("TROCAR_LOG_FAULT", i64::from(LOG_FAULT)),
         ("TROCAR_KIND_INPUT", i64::from(KIND_INPUT)),
         ("TROCAR_KIND_CONTROLLER", i64::from(KIND_CONTROLLER)),
         ("TROCAR_KIND_DRIVER", i64::from(KIND_DRIVER)),
@@ -95,6 +98,9 @@ int main(void) {
         ("TROCAR_MSG_METRICS", 6),
         ("TROCAR_MSG_SAFETY_COMMAND", 7),
         ("TROCAR_MSG_TOOL_COMMAND", 8),
+        ("TROCAR_MSG_GRIPPER_COMMAND", 9),
+        ("TROCAR_MSG_GRIPPER_STATE", 10),
+
         ("sizeof(TrocarPortDesc)", size_of::<PortDesc>() as i64),
         (
             "offsetof(TrocarPortDesc, direction)",
@@ -171,8 +177,8 @@ int main(void) {
     }
     // The message ids of the header are trocar-msg's.
     use trocar_plugin_api::msg::{
-        CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
-        SafetyCommand, ToolCommand,
+        CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Message,
+        Metrics, PoseMsg, SafetyCommand, ToolCommand,
     };
     assert_eq!(
         [
@@ -183,9 +189,11 @@ int main(void) {
             Event::TYPE_ID,
             Metrics::TYPE_ID,
             SafetyCommand::TYPE_ID,
-            ToolCommand::TYPE_ID
+            ToolCommand::TYPE_ID,
+            GripperCommand::TYPE_ID,
+            GripperState::TYPE_ID
         ],
-        [1, 2, 3, 4, 5, 6, 7, 8]
+        [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
     );
     let _ = std::fs::remove_file(&src);
     let _ = std::fs::remove_file(&out);

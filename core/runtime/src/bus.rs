@@ -1,9 +1,32 @@
 //! The in-process bus: one latest-value slot per key, delivered to bound
-//! inputs before each step, in the workspace's deterministic order.
+//! inputs before each step, in the graph's order.
+//!
+//! Two things attach here and nowhere else: the delayed copies that feedback
+//! edges read (what a key carried at the end of the previous cycle), and the
+//! network ([`Remote`]): every publication on a key this process owns is also
+//! sent there, and what arrives for the keys it reads is validated and put
+//! on the bus at the start of a cycle.
 
 use std::collections::HashMap;
 
 use trocar_plugin_api::raw;
+
+/// A network bus as the runtime sees it (the Zenoh bridge implements it).
+pub trait Remote {
+    /// Sends a local publication to the other processes.
+    fn publish(&mut self, key: &str, bytes: &[u8]);
+    /// Appends what arrived since the last call: `(key, bytes)`.
+    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>);
+    /// Appends the liveliness changes since the last call: `(instance,
+    /// alive)` for the instances of `NodePlan::watch`.
+    fn liveliness(&mut self, out: &mut Vec<(String, bool)>);
+}
+
+impl std::fmt::Debug for dyn Remote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Remote")
+    }
+}
 
 /// A message slot of the bus.
 #[derive(Debug, Clone, Default)]
@@ -13,6 +36,27 @@ struct Slot {
     published: u64,
 }
 
+/// The network side of the bus.
+#[derive(Debug)]
+struct Network {
+    remote: Box<dyn Remote>,
+    /// Per slot: sent to the network when published here.
+    forward: Vec<bool>,
+    /// Keys read from the network: bus slot and required type.
+    incoming: HashMap<String, (usize, u8)>,
+}
+
+/// What the network brought in one cycle.
+#[derive(Debug, Default)]
+pub struct Received {
+    /// Messages validated and put on the bus.
+    pub accepted: u64,
+    /// Messages dropped: `(key, reason)`.
+    pub dropped: Vec<(String, String)>,
+    /// Liveliness changes: `(instance, alive)`.
+    pub liveliness: Vec<(String, bool)>,
+}
+
 /// The bus: keys `trocar/<workspace>/<instance>/<port>` and their latest
 /// message.
 #[derive(Debug, Default)]
@@ -20,9 +64,12 @@ pub struct Bus {
     index: HashMap<String, usize>,
     keys: Vec<String>,
     slots: Vec<Slot>,
+    /// Feedback copies: `(source slot, copy slot, source seq copied)`.
+    delayed: Vec<(usize, usize, u64)>,
     /// When recording: every publication `(slot, time, bytes)`, in order.
     recording: Option<Vec<(usize, u64, Vec<u8>)>>,
     now_ns: u64,
+    net: Option<Network>,
 }
 
 impl Bus {
@@ -35,7 +82,38 @@ impl Bus {
         self.index.insert(key.to_string(), i);
         self.keys.push(key.to_string());
         self.slots.push(Slot::default());
+        if let Some(n) = &mut self.net {
+            n.forward.push(false);
+        }
         i
+    }
+
+    /// The slot of the previous-cycle copy of `key` (a feedback edge reads
+    /// it): updated by [`Bus::latch`] at the start of every cycle.
+    pub fn delayed(&mut self, key: &str) -> usize {
+        let src = self.slot(key);
+        if let Some((_, copy, _)) = self.delayed.iter().find(|(s, _, _)| *s == src) {
+            return *copy;
+        }
+        // A key no port can name (`#` is not allowed in names).
+        let copy = self.slot(&format!("{key}#previous"));
+        self.delayed.push((src, copy, 0));
+        copy
+    }
+
+    /// Copies what every delayed key carries now into its copy: what the
+    /// feedback edges read during the coming cycle.
+    pub fn latch(&mut self) {
+        for (src, copy, seen) in &mut self.delayed {
+            let s = &self.slots[*src];
+            if s.seq > *seen {
+                *seen = s.seq;
+                let bytes = s.bytes.clone();
+                let c = &mut self.slots[*copy];
+                c.bytes = bytes;
+                c.seq += 1;
+            }
+        }
     }
 
     /// Starts keeping a copy of every publication (replay comparisons).
@@ -58,7 +136,8 @@ impl Bus {
         self.now_ns = now_ns;
     }
 
-    /// Publishes `bytes` on slot `i`.
+    /// Publishes `bytes` on slot `i` (and on the network when this process
+    /// owns the key).
     pub fn publish(&mut self, i: usize, bytes: &[u8]) {
         if let Some(r) = &mut self.recording {
             r.push((i, self.now_ns, bytes.to_vec()));
@@ -69,6 +148,70 @@ impl Bus {
             s.seq += 1;
             s.published += 1;
         }
+        if let Some(n) = &mut self.net
+            && n.forward.get(i).copied().unwrap_or(false)
+        {
+            n.remote.publish(&self.keys[i], bytes);
+        }
+    }
+
+    /// Connects the network: publications on `publish` keys are sent to it,
+    /// and `subscribe` keys (with the type each must carry) are read from it.
+    pub fn attach(&mut self, remote: Box<dyn Remote>, publish: &[String], subscribe: &[(String, u8)]) {
+        let mut incoming = HashMap::new();
+        for (key, t) in subscribe {
+            incoming.insert(key.clone(), (self.slot(key), *t));
+        }
+        for key in publish {
+            self.slot(key);
+        }
+        let mut forward = vec![false; self.slots.len()];
+        for key in publish {
+            if let Some(i) = self.index.get(key) {
+                forward[*i] = true;
+            }
+        }
+        self.net = Some(Network {
+            remote,
+            forward,
+            incoming,
+        });
+    }
+
+    /// Takes in what the network brought: every message for a key this
+    /// process reads is validated (type, version, length, finite numbers)
+    /// and put on the bus; anything else is dropped with its reason.
+    pub fn receive(&mut self) -> Received {
+        let mut out = Received::default();
+        let Some(n) = &mut self.net else {
+            return out;
+        };
+        let mut got = Vec::new();
+        n.remote.poll(&mut got);
+        n.remote.liveliness(&mut out.liveliness);
+        let mut accepted = Vec::new();
+        for (key, bytes) in got {
+            let Some((slot, want)) = n.incoming.get(&key).copied() else {
+                continue;
+            };
+            match trocar_msg::validate(&bytes) {
+                Ok(t) if want == raw::MSG_ANY || t == want => accepted.push((slot, bytes)),
+                Ok(t) => out.dropped.push((
+                    key,
+                    format!(
+                        "carries {}, not {}",
+                        trocar_msg::type_name(t),
+                        trocar_msg::type_name(want)
+                    ),
+                )),
+                Err(e) => out.dropped.push((key, e.to_string())),
+            }
+        }
+        for (slot, bytes) in accepted {
+            out.accepted += 1;
+            self.publish(slot, &bytes);
+        }
+        out
     }
 
     /// The latest message on slot `i` and its sequence number (0: none yet).
@@ -86,6 +229,7 @@ impl Bus {
             .iter()
             .cloned()
             .zip(self.slots.iter().map(|s| s.published))
+            .filter(|(k, _)| !k.ends_with("#previous"))
             .collect()
     }
 
@@ -117,25 +261,40 @@ enum PortSlot {
     },
 }
 
+/// A write the host refused, the first of its port.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Refusal {
+    /// The port, by name (or by number when the plugin has no such port).
+    pub port: String,
+    /// Why, in words.
+    pub reason: String,
+}
+
 /// An instance's ports: what its reads see and where its writes go.
 #[derive(Debug, Clone, Default)]
 pub struct Ports {
     slots: Vec<PortSlot>,
+    names: Vec<String>,
     /// Messages written this step: `(bus slot, bytes)`, the first
     /// `pending_len` in use; the buffers are reused from step to step.
     pending: Vec<(usize, Vec<u8>)>,
     pending_len: usize,
-    /// Writes refused (wrong type, malformed, NaN), counted.
+    /// Writes refused (wrong type, malformed, NaN, no such port), counted.
     pub rejected: u64,
     /// Why the last write was refused.
     pub last_rejection: Option<String>,
+    /// Ports (or bad port numbers) with a refused write so far.
+    refused_ports: Vec<String>,
+    /// The first refusal of each port, not yet reported.
+    new_refusals: Vec<Refusal>,
 }
 
 impl Ports {
-    /// Adds an input port bound to bus slot `bus` (or unbound). Its type
-    /// was checked against its source when the workspace was checked, and
-    /// every message on the bus was validated when it was written.
-    pub fn add_input(&mut self, bus: Option<usize>) {
+    /// Adds an input port `name` bound to bus slot `bus` (or unbound). Its
+    /// type was checked against its source when the workspace was checked,
+    /// and every message on the bus was validated when it was written.
+    pub fn add_input(&mut self, name: &str, bus: Option<usize>) {
+        self.names.push(name.to_string());
         self.slots.push(PortSlot::Input {
             bus,
             bytes: Vec::new(),
@@ -144,8 +303,9 @@ impl Ports {
         });
     }
 
-    /// Adds an output port publishing on bus slot `bus`.
-    pub fn add_output(&mut self, bus: usize, msg_type: u8) {
+    /// Adds an output port `name` publishing on bus slot `bus`.
+    pub fn add_output(&mut self, name: &str, bus: usize, msg_type: u8) {
+        self.names.push(name.to_string());
         self.slots.push(PortSlot::Output { bus, msg_type });
     }
 
@@ -179,19 +339,20 @@ impl Ports {
         self.pending_len = 0;
     }
 
-    /// [`Ports::push`], also handing each message to `forward` (a network
-    /// bus) with its slot.
-    pub fn push_forward(&mut self, bus: &mut Bus, forward: &mut dyn FnMut(&str, &[u8])) {
-        for (b, bytes) in &self.pending[..self.pending_len] {
-            bus.publish(*b, bytes);
-            forward(bus.key(*b), bytes);
-        }
-        self.pending_len = 0;
-    }
-
     /// Forgets what a failed step wrote.
     pub fn discard(&mut self) {
         self.pending_len = 0;
+    }
+
+    /// The first refusal of each port since the last call.
+    pub fn take_refusals(&mut self) -> Vec<Refusal> {
+        std::mem::take(&mut self.new_refusals)
+    }
+
+    /// Every port with a refused write.
+    #[must_use]
+    pub fn refused_ports(&self) -> &[String] {
+        &self.refused_ports
     }
 
     /// The `read` callback: a code and the bytes.
@@ -212,16 +373,54 @@ impl Ports {
         }
     }
 
+    fn refuse(&mut self, port: String, reason: String, code: i32) -> i32 {
+        self.rejected += 1;
+        self.last_rejection = Some(format!("{port}: {reason}"));
+        if !self.refused_ports.contains(&port) {
+            self.refused_ports.push(port.clone());
+            self.new_refusals.push(Refusal { port, reason });
+        }
+        code
+    }
+
     /// The `write` callback: validates and queues.
     pub(crate) fn write(&mut self, port: usize, bytes: &[u8]) -> i32 {
-        let Some(PortSlot::Output { bus, msg_type }) = self.slots.get(port) else {
-            self.rejected += 1;
-            self.last_rejection = Some(format!("port {port} is not an output"));
-            return raw::ERR_BAD_PORT;
+        let (bus, msg_type) = match self.slots.get(port) {
+            Some(PortSlot::Output { bus, msg_type }) => (*bus, *msg_type),
+            Some(PortSlot::Input { .. }) => {
+                let name = format!("`{}`", self.names[port]);
+                return self.refuse(
+                    name,
+                    format!("port {port} is an input; the plugin wrote to it as if it were an output"),
+                    raw::ERR_BAD_PORT,
+                );
+            }
+            None => {
+                let outputs: Vec<String> = self
+                    .slots
+                    .iter()
+                    .zip(&self.names)
+                    .enumerate()
+                    .filter(|(_, (s, _))| matches!(s, PortSlot::Output { .. }))
+                    .map(|(i, (_, n))| format!("{i} `{n}`"))
+                    .collect();
+                return self.refuse(
+                    format!("port {port}"),
+                    format!(
+                        "the plugin declares no port {port} (its outputs: {})",
+                        if outputs.is_empty() {
+                            "none".to_string()
+                        } else {
+                            outputs.join(", ")
+                        }
+                    ),
+                    raw::ERR_BAD_PORT,
+                );
+            }
         };
+        let name = format!("`{}`", self.names[port]);
         match trocar_msg::validate(bytes) {
-            Ok(t) if *msg_type == raw::MSG_ANY || t == *msg_type => {
-                let bus = *bus;
+            Ok(t) if msg_type == raw::MSG_ANY || t == msg_type => {
                 if self.pending_len == self.pending.len() {
                     self.pending.push((bus, Vec::with_capacity(bytes.len())));
                 }
@@ -232,20 +431,16 @@ impl Ports {
                 self.pending_len += 1;
                 0
             }
-            Ok(t) => {
-                self.rejected += 1;
-                self.last_rejection = Some(format!(
-                    "port {port} carries {}, not {}",
-                    trocar_msg::type_name(*msg_type),
+            Ok(t) => self.refuse(
+                name,
+                format!(
+                    "it carries {}, the plugin wrote a {}",
+                    trocar_msg::type_name(msg_type),
                     trocar_msg::type_name(t)
-                ));
-                raw::ERR_BAD_MESSAGE
-            }
-            Err(e) => {
-                self.rejected += 1;
-                self.last_rejection = Some(format!("port {port}: {e}"));
-                raw::ERR_BAD_MESSAGE
-            }
+                ),
+                raw::ERR_BAD_MESSAGE,
+            ),
+            Err(e) => self.refuse(name, format!("malformed message: {e}"), raw::ERR_BAD_MESSAGE),
         }
     }
 }

@@ -12,20 +12,11 @@ use std::collections::{BTreeMap, BTreeSet};
 use trocar_msg::{Event, Message, SafetyCommand};
 use trocar_plugin_api::raw;
 
-use crate::host::Checked;
+use crate::check::Checked;
 use crate::workspace::SUPERVISOR;
-use crate::{Problem, Problems};
+use crate::error::{Error, Problem, Problems};
 
-/// A network bus as the runtime sees it.
-pub trait Remote {
-    /// Sends a local publication to the other processes.
-    fn publish(&mut self, key: &str, bytes: &[u8]);
-    /// Appends what arrived since the last call: `(key, bytes)`.
-    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>);
-    /// Appends the liveliness changes since the last call: `(instance,
-    /// alive)` for the instances of [`NodePlan::watch`].
-    fn liveliness(&mut self, out: &mut Vec<(String, bool)>);
-}
+pub use crate::bus::Remote;
 
 /// What one process of a workspace does.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -70,7 +61,7 @@ impl NodePlan {
 /// # Errors
 /// When `nodes` names a node no instance is placed on, or an instance has
 /// no node while nodes are asked for.
-pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
+pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
     let ws = &checked.workspace;
     let all = NodePlan::node_names(checked);
     let mut problems = Vec::new();
@@ -99,7 +90,7 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
         }
     }
     if !problems.is_empty() {
-        return Err(Problems(problems));
+        return Err(Problems(problems).into());
     }
     let local: Vec<bool> = ws
         .instances
@@ -122,8 +113,9 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
                 return None; // many publishers / outside
             }
             let g = checked.guards.iter().find(|g| {
-                port.strip_suffix("_joint_command") == Some(g.robot.as_str())
-                    || port.strip_suffix("_state") == Some(g.robot.as_str())
+                ["_joint_command", "_gripper_command", "_state"]
+                    .iter()
+                    .any(|s| port.strip_suffix(s) == Some(g.robot.as_str()))
             })?;
             return Some(local[g.driver]);
         }
@@ -141,6 +133,7 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
                 "events" => Event::TYPE_ID,
                 "command" => SafetyCommand::TYPE_ID,
                 p if p.ends_with("_joint_command") => trocar_msg::JointCommand::TYPE_ID,
+                p if p.ends_with("_gripper_command") => trocar_msg::GripperCommand::TYPE_ID,
                 _ => trocar_msg::Metrics::TYPE_ID,
             };
         }
@@ -178,6 +171,14 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Problems> {
     }
     for g in checked.guards.iter().filter(|g| local[g.driver]) {
         publish.insert(g.safe_key.clone());
+        if let Some(gr) = &g.gripper {
+            publish.insert(gr.safe_key.clone());
+            for key in std::iter::once(&gr.command_key).chain(gr.state_key.as_ref()) {
+                if producer_local(key) != Some(true) {
+                    subscribe.insert(key.clone(), type_of(key));
+                }
+            }
+        }
         publish.insert(ws.key(SUPERVISOR, &format!("{}_state", g.robot)));
         publish.insert(ws.key(SUPERVISOR, "events"));
         for key in &g.sources {

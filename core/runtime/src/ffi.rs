@@ -11,6 +11,7 @@ use std::sync::Arc;
 use trocar_plugin_api::raw::{self, HostApi, PluginDescriptor};
 
 use crate::bus::Ports;
+use crate::error::Error as LoadError;
 
 /// A port as a plugin declares it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -21,6 +22,9 @@ pub struct PortInfo {
     pub input: bool,
     /// Message type id, or `raw::MSG_ANY`.
     pub msg_type: u8,
+    /// An input declared [`raw::PORT_FEEDBACK`]: it reads the previous
+    /// cycle's message (ABI 1.1).
+    pub feedback: bool,
 }
 
 /// What a plugin library says about itself.
@@ -38,48 +42,6 @@ pub struct PluginInfo {
     pub ports: Vec<PortInfo>,
     /// The library file.
     pub path: PathBuf,
-}
-
-/// Why a plugin library was refused.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum LoadError {
-    /// The dynamic loader refused the file.
-    #[error("{}: cannot load: {message}", path.display())]
-    Open {
-        /// The file.
-        path: PathBuf,
-        /// The loader's message.
-        message: String,
-    },
-    /// The library has no `trocar_plugin_descriptor` symbol.
-    #[error("{}: not a trocar plugin: it exports no `trocar_plugin_descriptor` symbol", path.display())]
-    NoEntry {
-        /// The file.
-        path: PathBuf,
-    },
-    /// The plugin was built against another ABI major version.
-    #[error("{}: plugin ABI version {plugin_major}.{plugin_minor} is not supported by this host (ABI {host_major}.{host_minor}); rebuild the plugin against trocar-plugin-api {host_major}.x", path.display())]
-    AbiMismatch {
-        /// The file.
-        path: PathBuf,
-        /// The plugin's major.
-        plugin_major: u16,
-        /// The plugin's minor.
-        plugin_minor: u16,
-        /// The host's major.
-        host_major: u16,
-        /// The host's minor.
-        host_minor: u16,
-    },
-    /// The descriptor is malformed (null names, a short struct, bad UTF-8).
-    #[error("{}: malformed plugin descriptor: {reason}", path.display())]
-    Malformed {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        reason: String,
-    },
 }
 
 /// A loaded plugin library.
@@ -201,6 +163,11 @@ impl PluginLibrary {
                 name: pname,
                 input: p.direction == raw::PORT_INPUT,
                 msg_type: p.msg_type,
+                // Flags are read from plugins of ABI 1.1 on; the byte was
+                // reserved (zero) before.
+                feedback: minor >= 1
+                    && p.direction == raw::PORT_INPUT
+                    && p.reserved[0] & raw::PORT_FEEDBACK != 0,
             });
         }
         Ok(Arc::new(Self {
@@ -286,7 +253,9 @@ unsafe extern "C" fn cb_log(ctx: *mut c_void, level: u8, msg: *const u8, len: us
         let text =
             String::from_utf8_lossy(unsafe { std::slice::from_raw_parts(msg, len) }).into_owned();
         match level {
-            raw::LOG_ERROR => tracing::error!(instance = %ctx.instance, "{text}"),
+            raw::LOG_ERROR | raw::LOG_FAULT => {
+                tracing::error!(instance = %ctx.instance, "{text}");
+            }
             raw::LOG_WARN => tracing::warn!(instance = %ctx.instance, "{text}"),
             raw::LOG_INFO => tracing::info!(instance = %ctx.instance, "{text}"),
             _ => tracing::debug!(instance = %ctx.instance, "{text}"),
@@ -379,16 +348,19 @@ impl PluginInstance {
         lib: &Arc<PluginLibrary>,
         name: &str,
         config: &str,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, LoadError> {
         let mut ports = Ports::default();
         for (i, p) in lib.info().ports.iter().enumerate() {
             if p.input {
-                ports.add_input(None);
+                ports.add_input(&p.name, None);
             } else {
-                ports.add_output(i, p.msg_type);
+                ports.add_output(&p.name, i, p.msg_type);
             }
         }
-        Self::create(lib, ports, name, config)
+        Self::create(lib, ports, name, config).map_err(|reason| LoadError::Create {
+            instance: name.to_string(),
+            reason,
+        })
     }
 
     /// Runs one step at time `now_ns`; returns the plugin's code
@@ -407,6 +379,23 @@ impl PluginInstance {
 
     pub(crate) fn take_log(&mut self) -> Vec<(u8, String)> {
         std::mem::take(&mut self.ctx.log)
+    }
+
+    /// Why the step that returned `code` failed, in words: the reason the
+    /// plugin gave (`LOG_FAULT`, else its last error line), else what the
+    /// code means.
+    pub(crate) fn fault_reason(log: &[(u8, String)], code: i32) -> String {
+        if let Some((_, t)) = log.iter().rev().find(|(l, _)| *l == raw::LOG_FAULT) {
+            return t.clone();
+        }
+        if let Some((_, t)) = log.iter().rev().find(|(l, _)| *l == raw::LOG_ERROR) {
+            return t.clone();
+        }
+        match code {
+            raw::STEP_FAULT => "step failed without giving a reason (a C plugin gives one with trocar_fail(host, reason))".into(),
+            raw::STEP_PANIC => "step panicked".into(),
+            c => format!("step returned {c}, which is not a TROCAR_STEP_* code"),
+        }
     }
 }
 

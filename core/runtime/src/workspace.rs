@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::{Problem, Problems};
+use crate::error::{Problem, Problems};
 
 /// How time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
@@ -84,6 +84,8 @@ pub struct SafetySpec {
     pub shaft_length_mm: Option<f64>,
     /// Smallest distance to another robot's shaft, mm (0: off).
     pub shaft_margin_mm: Option<f64>,
+    /// Fastest jaw opening speed forwarded, fraction per second.
+    pub gripper_speed: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -94,7 +96,10 @@ struct InstanceSpec {
     robot: Option<Spanned<String>>,
     node: Option<String>,
     #[serde(default)]
-    config: toml::Table,
+    safety: bool,
+    #[serde(default)]
+    tolerate_faults: bool,
+    config: Option<Spanned<BTreeMap<Spanned<String>, toml::Value>>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -102,6 +107,8 @@ struct InstanceSpec {
 struct BindingSpec {
     from: Spanned<String>,
     to: Spanned<String>,
+    #[serde(default)]
+    feedback: bool,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -172,6 +179,14 @@ pub struct Instance {
     pub node: Option<String>,
     /// Its configuration table.
     pub config: toml::Table,
+    /// Where each top-level key of its configuration is.
+    pub config_at: BTreeMap<String, Location>,
+    /// A watchdog of its robot (`safety = true`): when it faults or its
+    /// outputs go stale, the robot goes to HOLD.
+    pub safety: bool,
+    /// Its faults and refused writes do not fail the run
+    /// (`tolerate_faults = true`); they are still logged.
+    pub tolerate_faults: bool,
     /// Where it is declared.
     pub at: Location,
     /// Where its `plugin` field is.
@@ -191,6 +206,9 @@ pub struct Binding {
     pub from_at: Location,
     /// Where `to` is.
     pub to_at: Location,
+    /// Declared a feedback edge (`feedback = true`): the input reads the
+    /// previous cycle's message.
+    pub feedback: bool,
 }
 
 /// A parsed workspace file (not yet checked against plugins and robots).
@@ -371,12 +389,30 @@ impl Workspace {
                     ),
                 ));
             }
+            if is.safety && is.robot.is_none() {
+                problems.push(problem(
+                    i.span(),
+                    format!("instance `{iname}`: safety = true needs robot = \"…\" (the robot it watches)"),
+                ));
+            }
+            let empty = BTreeMap::new();
+            let table = is.config.as_ref().map_or(&empty, |c| c.get_ref());
+            let config: toml::Table = table
+                .iter()
+                .map(|(k, v)| (k.get_ref().clone(), v.clone()))
+                .collect();
             instances.push(Instance {
                 name: iname,
                 plugin: is.plugin.get_ref().clone(),
                 robot: is.robot.as_ref().map(|r| r.get_ref().clone()),
                 node: is.node.clone(),
-                config: is.config.clone(),
+                config,
+                config_at: table
+                    .keys()
+                    .map(|k| (k.get_ref().clone(), at(k.span())))
+                    .collect(),
+                safety: is.safety,
+                tolerate_faults: is.tolerate_faults,
                 at: at(i.span()),
                 plugin_at: at(is.plugin.span()),
                 robot_at: is
@@ -421,6 +457,7 @@ impl Workspace {
                     to: to.clone(),
                     from_at: at(bs.from.span()),
                     to_at: at(bs.to.span()),
+                    feedback: bs.feedback,
                 });
             }
         }

@@ -87,5 +87,5 @@ export_plugin! {
     plugin: Template,
     name: "template",
     kind: Controller,
-    ports: [input "joint_state": JointState, output "joint_command": JointCommand],
+    ports: [input(feedback) "joint_state": JointState, output "joint_command": JointCommand],
 }

@@ -141,7 +141,7 @@ export_plugin! {
     kind: Controller,
     ports: [
         input "camera_command": CameraCommandMsg,
-        input "joint_state": JointState,
+        input(feedback) "joint_state": JointState,
         output "joint_command": JointCommand,
         output "metrics": Metrics,
     ],

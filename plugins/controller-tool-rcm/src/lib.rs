@@ -7,15 +7,17 @@
 //! `joint_state` (its arm), in `camera_state` (the camera arm's JointState:
 //! the image frame is the camera arm's effector); out `joint_command`, out
 //! `metrics` (RCM error, tip target and tip error, engaged, grip), out
-//! `gripper` (Metrics `grip`, 0 closed … 1 open: bind it to the driver's
-//! `gripper` input).
+//! `gripper` (GripperCommand: the hand's grip, 0 closed … 1 open, at
+//! `gripper_speed`; bind it to the driver's `gripper` input — an actuator
+//! command, so it goes through the robot's supervisor like the joints).
 //!
 //! Configuration, with defaults: `camera` (the camera robot's name,
 //! required), `scale` (0.3 tip m per hand m), `insertion` (m past the
 //! trocar the tip goes to at start; 0.05), `min_depth` (0.01), `max_depth`
 //! (0.25), `max_tilt` (1.0 rad), `device_to_image` (3×3, the Omega 7's by
 //! default), `gain` (K per second; 0.3 × rate), `interpolation_points` (5),
-//! `interpolation_threshold` (0.01), `step_tolerance` (0.001). The
+//! `interpolation_threshold` (0.01), `step_tolerance` (0.001),
+//! `gripper_speed` (opening fraction per second, 2.0). The
 //! trocar is the arm's effector at its `initial_joints` (as for the
 //! camera), in the room frame of the robot's `base`.
 
@@ -24,7 +26,7 @@ use trocar_control::rcm::{RcmController, rcm_error};
 use trocar_control::tool::{Hand, ToolMapping, ToolTeleop};
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{JointCommand, JointState, Metrics, ToolCommand};
+use trocar_plugin_api::msg::{GripperCommand, JointCommand, JointState, Metrics, ToolCommand};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -43,6 +45,7 @@ struct Config {
     interpolation_points: Option<usize>,
     interpolation_threshold: Option<f64>,
     step_tolerance: Option<f64>,
+    gripper_speed: Option<f64>,
 }
 
 /// The plugin.
@@ -56,6 +59,7 @@ pub struct ToolRcm {
     p_rcm: [f64; 3],
     rcm_max: f64,
     tip_max: f64,
+    gripper_speed: f64,
 }
 
 impl Plugin for ToolRcm {
@@ -97,7 +101,14 @@ impl Plugin for ToolRcm {
         let x_rcm = ctrl.rcm_pose();
         let teleop = ToolTeleop::new(mapping, x_rcm, c.insertion.unwrap_or(0.05))
             .map_err(|e| e.to_string())?;
+        let gripper_speed = c.gripper_speed.unwrap_or(2.0);
+        if !(gripper_speed.is_finite() && gripper_speed >= 0.0) {
+            return Err(format!(
+                "gripper_speed = {gripper_speed}: must be ≥ 0 (opening fraction per second)"
+            ));
+        }
         Ok(Self {
+            gripper_speed,
             next: vec![0.0; chain.dof()],
             p_rcm: x_rcm.translation(),
             rcm_max: 0.0,
@@ -178,9 +189,10 @@ impl Plugin for ToolRcm {
         )?;
         ctx.write(
             5,
-            &Metrics {
+            &GripperCommand {
                 time_ns: now,
-                values: vec![("grip".into(), self.teleop.grip())],
+                opening: self.teleop.grip(),
+                speed: self.gripper_speed,
             },
         )
     }
@@ -192,10 +204,10 @@ export_plugin! {
     kind: Controller,
     ports: [
         input "tool_command": ToolCommand,
-        input "joint_state": JointState,
+        input(feedback) "joint_state": JointState,
         input "camera_state": JointState,
         output "joint_command": JointCommand,
         output "metrics": Metrics,
-        output "gripper": Metrics,
+        output "gripper": GripperCommand,
     ],
 }

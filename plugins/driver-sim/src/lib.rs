@@ -7,17 +7,19 @@
 //! is off), `gripper_speed = 2.0` (opening fraction per second); the robot
 //! comes from `[robot]`.
 //!
-//! An instrument's gripper: the optional input `gripper` takes a Metrics
-//! message with `grip` (0 closed … 1 open, from `controller-tool-rcm`); the
-//! simulated jaw moves toward it at `gripper_speed` and is reported on
-//! `gripper_state` (Metrics `grip`) every cycle once commanded.
+//! An instrument's gripper: the optional input `gripper` takes a
+//! GripperCommand (opening 0 closed … 1 open, and a speed; from its robot's
+//! supervisor, which passes `controller-tool-rcm`'s commands); the
+//! simulated jaw moves toward the opening at the smaller of the command's
+//! speed and `gripper_speed` (speed 0: it stands) and is reported on
+//! `gripper_state` (GripperState) every cycle once commanded.
 
 use std::collections::VecDeque;
 
 use serde::Deserialize;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CommandMode, JointCommand, JointState, Message, Metrics};
+use trocar_plugin_api::msg::{CommandMode, GripperCommand, GripperState, JointCommand, JointState};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 #[derive(Debug, Deserialize)]
@@ -41,8 +43,8 @@ pub struct SimDriver {
     delay: VecDeque<Option<JointCommand>>,
     quantization: f64,
     active: Option<JointCommand>,
-    /// The jaw: (commanded, actual), once commanded.
-    grip: Option<(f64, f64)>,
+    /// The jaw: (commanded opening, speed, actual), once commanded.
+    grip: Option<(f64, f64, f64)>,
     gripper_speed: f64,
 }
 
@@ -119,23 +121,21 @@ impl Plugin for SimDriver {
         } else {
             self.q.clone()
         };
-        if let Some(m) = ctx
-            .read_bytes(2)?
-            .filter(|(_, new)| *new)
-            .and_then(|(b, _)| Metrics::decode(b).ok())
-            && let Some((_, g)) = m.values.iter().find(|(k, _)| k == "grip")
-        {
-            let actual = self.grip.map_or(0.0, |(_, a)| a);
-            self.grip = Some((g.clamp(0.0, 1.0), actual));
+        if let Some(g) = ctx.read::<GripperCommand>(2)?.fresh() {
+            let actual = self.grip.map_or(0.0, |(_, _, a)| a);
+            let speed = g.speed.clamp(0.0, self.gripper_speed);
+            self.grip = Some((g.opening.clamp(0.0, 1.0), speed, actual));
         }
-        if let Some((want, actual)) = &mut self.grip {
-            let step = self.gripper_speed * self.period;
-            *actual += (*want - *actual).clamp(-step, step);
+        if let Some((want, speed, actual)) = &mut self.grip {
+            let step = *speed * self.period;
+            let moved = (*want - *actual).clamp(-step, step);
+            *actual += moved;
             ctx.write(
                 3,
-                &Metrics {
+                &GripperState {
                     time_ns: ctx.now_ns(),
-                    values: vec![("grip".into(), *actual)],
+                    opening: *actual,
+                    velocity: moved / self.period,
                 },
             )?;
         }
@@ -157,7 +157,7 @@ export_plugin! {
     ports: [
         input "joint_command": JointCommand,
         output "joint_state": JointState,
-        input "gripper": Any,
-        output "gripper_state": Metrics,
+        input "gripper": GripperCommand,
+        output "gripper_state": GripperState,
     ],
 }

@@ -17,8 +17,8 @@ use std::path::PathBuf;
 use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
 use trocar_plugin_api::msg::{
-    self, CameraCommandMsg, Event, JointCommand, JointState, Message, Metrics, PoseMsg,
-    SafetyCommand, ToolCommand,
+    self, CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Message,
+    Metrics, PoseMsg, SafetyCommand, ToolCommand,
 };
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
@@ -244,6 +244,26 @@ fn csv(
             row.nums(&m.position);
             row.nums(&[m.roll, m.grip]);
             row.text(&m.buttons.to_string());
+        }
+        GripperCommand::TYPE_ID => {
+            let m = GripperCommand::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["opening", "speed"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.nums(&[m.opening, m.speed]);
+        }
+        GripperState::TYPE_ID => {
+            let m = GripperState::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["opening", "velocity"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.nums(&[m.opening, m.velocity]);
         }
         SafetyCommand::TYPE_ID => {
             let m = SafetyCommand::decode(bytes).map_err(err)?;

@@ -59,5 +59,5 @@ export_plugin! {
     plugin: PanicInStep,
     name: "test-panic-in-step",
     kind: Controller,
-    ports: [input "camera_command": CameraCommandMsg, input "joint_state": JointState, output "joint_command": JointCommand],
+    ports: [input "camera_command": CameraCommandMsg, input(feedback) "joint_state": JointState, output "joint_command": JointCommand],
 }

@@ -1,0 +1,90 @@
+//! Finding plugin libraries: the naming convention, the search path, and
+//! what a directory holds.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::ffi::{PluginInfo, PluginLibrary};
+
+/// The file name a plugin named `name` is looked up by:
+/// `libtrocar_plugin_<name, '-' → '_'>.so` (`.dylib` on macOS,
+/// `trocar_plugin_<…>.dll` on Windows).
+#[must_use]
+pub fn plugin_file_name(name: &str) -> String {
+    let stem = format!("trocar_plugin_{}", name.replace('-', "_"));
+    if cfg!(target_os = "windows") {
+        format!("{stem}.dll")
+    } else if cfg!(target_os = "macos") {
+        format!("lib{stem}.dylib")
+    } else {
+        format!("lib{stem}.so")
+    }
+}
+
+/// Where plugins are looked for, in order: the workspace's `plugin_dirs`,
+/// each entry of `$TROCAR_PLUGIN_PATH`, and the directory of the running
+/// `trocar` binary (a cargo build puts the shipped plugins there).
+#[must_use]
+pub fn plugin_search_path(extra: &[PathBuf]) -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = extra.to_vec();
+    if let Some(p) = std::env::var_os("TROCAR_PLUGIN_PATH") {
+        dirs.extend(std::env::split_paths(&p));
+    }
+    if let Some(d) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        dirs.push(d.clone());
+        // Test binaries live in target/<profile>/deps.
+        if d.file_name().is_some_and(|n| n == "deps")
+            && let Some(p) = d.parent()
+        {
+            dirs.push(p.to_path_buf());
+        }
+    }
+    dirs
+}
+
+/// Finds the library of plugin `name`.
+#[must_use]
+pub fn find_plugin(name: &str, dirs: &[PathBuf]) -> Option<PathBuf> {
+    let file = plugin_file_name(name);
+    dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file())
+}
+
+/// Every plugin library found in `dirs` (by the naming convention), loaded
+/// to read its descriptor, with the error of any that fails.
+#[must_use]
+pub fn discover(dirs: &[PathBuf]) -> Vec<Result<PluginInfo, Error>> {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(d) else {
+            continue;
+        };
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                    (n.starts_with("libtrocar_plugin_") || n.starts_with("trocar_plugin_"))
+                        && (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
+                })
+            })
+            .collect();
+        files.sort();
+        for f in files {
+            let Some(name) = f.file_name().map(|n| n.to_os_string()) else {
+                continue;
+            };
+            if !seen.insert(name) {
+                continue;
+            }
+            out.push(
+                PluginLibrary::load(&f).map(|l| l.info().clone()),
+            );
+        }
+    }
+    out
+}
+

@@ -1,0 +1,151 @@
+//! What a run is asked to do and what it did.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use crate::safety::{SafetyCounts, State, Transition};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Run length, s (default: the workspace's `duration_s`, else 10 s).
+    pub duration_s: Option<f64>,
+    /// Force the wall clock (the workspace's mode otherwise).
+    pub realtime: bool,
+    /// Directory for the logs; created.
+    pub run_dir: PathBuf,
+    /// Set from outside (a signal handler) to end the run after the current
+    /// cycle: the instances are then destroyed in order, so that sinks close
+    /// their files properly.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Replay: instances that are not stepped; instead, at each cycle, the
+    /// messages given for them at that time are published on their output
+    /// ports. Instance → `(time ns, output port, encoded message)`.
+    pub replay: BTreeMap<String, Vec<(u64, String, Vec<u8>)>>,
+    /// Keep every publication in [`RunReport::recorded`].
+    pub record: bool,
+}
+
+impl RunOptions {
+    /// A plain run into `run_dir`: the workspace's duration and clock.
+    #[must_use]
+    pub fn new(run_dir: PathBuf) -> Self {
+        Self {
+            duration_s: None,
+            realtime: false,
+            run_dir,
+            stop: None,
+            replay: BTreeMap::new(),
+            record: false,
+        }
+    }
+}
+
+/// A fault of one instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceFault {
+    /// The instance.
+    pub instance: String,
+    /// Simulated time of the fault, s.
+    pub time_s: f64,
+    /// Why (the plugin's last error message, or its code).
+    pub reason: String,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RunReport {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Simulated (or wall) time covered, s.
+    pub time_s: f64,
+    /// Wall time the run took, s.
+    pub wall_s: f64,
+    /// Instances that faulted.
+    pub faults: Vec<InstanceFault>,
+    /// The last Metrics message of every Metrics output, by key.
+    pub metrics: BTreeMap<String, Vec<(String, f64)>>,
+    /// Messages published per key.
+    pub published: Vec<(String, u64)>,
+    /// Writes refused by the host (wrong type, malformed), per instance.
+    pub rejected: Vec<(String, u64)>,
+    /// Wall clock only: cycles that started late.
+    pub overruns: u64,
+    /// The run was ended early by [`RunOptions::stop`].
+    pub stopped: bool,
+    /// With [`RunOptions::record`]: every publication `(key, time ns, bytes)`.
+    pub recorded: Vec<(String, u64, Vec<u8>)>,
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// Per guarded robot: what its supervisor did.
+    pub safety: Vec<SafetySummary>,
+    /// Messages taken from the network.
+    pub received: u64,
+    /// Messages from the network dropped, per key: count and last reason.
+    pub dropped: BTreeMap<String, (u64, String)>,
+    /// Per instance with refused writes: the ports (each refusal was
+    /// logged at ERROR and recorded as an event).
+    pub refused: Vec<(String, Vec<String>)>,
+    /// Instances whose faults and refused writes do not fail the run.
+    pub tolerated: Vec<String>,
+    /// The schedule the run stepped, by node name.
+    pub order: Vec<String>,
+}
+
+impl RunReport {
+    pub(crate) fn note_drop(&mut self, key: &str, reason: String) {
+        let e = self
+            .dropped
+            .entry(key.to_string())
+            .or_insert((0, String::new()));
+        e.0 += 1;
+        e.1 = reason;
+    }
+
+    /// Why the run failed, one line each: the instances that faulted and
+    /// the instances with refused writes, except those the workspace
+    /// tolerates (`tolerate_faults = true`). Empty: the run succeeded.
+    #[must_use]
+    pub fn failures(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .faults
+            .iter()
+            .filter(|f| !self.tolerated.contains(&f.instance))
+            .map(|f| format!("{} faulted at t = {:.3} s: {}", f.instance, f.time_s, f.reason))
+            .collect();
+        for (inst, ports) in &self.refused {
+            if self.tolerated.contains(inst) {
+                continue;
+            }
+            let n = self.rejected.iter().find(|(i, _)| i == inst).map_or(0, |r| r.1);
+            out.push(format!(
+                "{inst}: {n} write(s) refused by the host (first on {})",
+                ports.join(", ")
+            ));
+        }
+        out
+    }
+}
+
+/// What one robot's supervisor did in a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetySummary {
+    /// The robot.
+    pub robot: String,
+    /// The state at the end.
+    pub state: State,
+    /// Its counters.
+    pub counts: SafetyCounts,
+    /// Every transition, in order.
+    pub transitions: Vec<Transition>,
+}
+
+/// Progress of a run, for the terminal.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    /// Cycles done.
+    pub cycle: u64,
+    /// Cycles in all.
+    pub total: u64,
+}
+

@@ -1,0 +1,237 @@
+//! A robot's supervisor as a node of the graph: its bus slots, what it has
+//! seen, and one step — orders and e-stops, staleness, the other robots'
+//! shafts, then the joint command and the jaw command, each checked before
+//! the driver gets it.
+
+use trocar_control::geometry::{Segment, segment_distance};
+use trocar_kinematics::SerialChain;
+use trocar_msg::{
+    Event, EventKind, GripperCommand, GripperState, JointCommand, JointState, Message, Metrics,
+    SafetyCommand,
+};
+
+use crate::bus::Bus;
+use crate::safety::{State, Supervisor, Transition};
+
+/// A slot and the last sequence number taken from it.
+type Watched = (usize, u64);
+
+fn fresh(bus: &Bus, slot: &mut Watched) -> Option<Vec<u8>> {
+    let (bytes, seq) = bus.latest(slot.0);
+    (seq > slot.1).then(|| {
+        slot.1 = seq;
+        bytes.to_vec()
+    })
+}
+
+/// Another robot holding an instrument, for the shaft distance check.
+#[derive(Debug)]
+pub(crate) struct OtherShaft {
+    pub(crate) robot: String,
+    pub(crate) chain: SerialChain,
+    /// Its JointState, as of the previous cycle.
+    pub(crate) state: usize,
+    pub(crate) length: f64,
+    /// Its shaft at the previous state (sequence number).
+    pub(crate) prev: Option<(u64, Segment)>,
+}
+
+/// The jaw side of a supervisor.
+#[derive(Debug)]
+pub(crate) struct Jaw {
+    pub(crate) command: Watched,
+    /// Its GripperState, as of the previous cycle.
+    pub(crate) state: Option<Watched>,
+    pub(crate) out: usize,
+    pub(crate) measured: Option<f64>,
+    /// The opening last forwarded.
+    pub(crate) target: Option<f64>,
+    pub(crate) forwarded: u64,
+    pub(crate) dropped: u64,
+    pub(crate) holds_sent: u64,
+}
+
+/// A supervisor at work.
+#[derive(Debug)]
+pub(crate) struct SupervisorNode {
+    pub(crate) sup: Supervisor,
+    /// Instances whose loss (liveliness) holds the robot.
+    pub(crate) watched: Vec<String>,
+    pub(crate) command: Watched,
+    /// Its driver's JointState, as of the previous cycle.
+    pub(crate) state: Watched,
+    /// Upstream sources after the command (supervisor source 1, 2, …), as
+    /// of the previous cycle.
+    pub(crate) upstream: Vec<Watched>,
+    pub(crate) out: usize,
+    pub(crate) metrics: usize,
+    /// SafetyCommand slots and Event slots (for e-stops).
+    pub(crate) orders: Vec<Watched>,
+    pub(crate) events: Vec<Watched>,
+    pub(crate) transitions: Vec<Transition>,
+    pub(crate) others: Vec<OtherShaft>,
+    pub(crate) jaw: Option<Jaw>,
+    /// Distance of this shaft to the nearest other one, m (last, smallest).
+    pub(crate) shaft_distance: Option<f64>,
+    pub(crate) shaft_distance_min: f64,
+}
+
+impl SupervisorNode {
+    /// One step, before its drivers step: returns the transitions.
+    pub(crate) fn step(&mut self, bus: &mut Bus, now: u64) -> Vec<Transition> {
+        for i in 0..self.orders.len() {
+            if let Some(b) = fresh(bus, &mut self.orders[i])
+                && let Ok(c) = SafetyCommand::decode(&b)
+            {
+                self.sup.command(now, &c);
+            }
+        }
+        for i in 0..self.events.len() {
+            if let Some(b) = fresh(bus, &mut self.events[i])
+                && let Ok(e) = Event::decode(&b)
+                && e.kind == EventKind::EStop
+            {
+                self.sup.estop(now, &e.source);
+            }
+        }
+        for i in 0..self.upstream.len() {
+            if fresh(bus, &mut self.upstream[i]).is_some() {
+                self.sup.saw(i + 1, now);
+            }
+        }
+        if !self.others.is_empty() {
+            self.watch_shafts(bus);
+        }
+        let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(&b).ok());
+        let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(&b).ok());
+        if let Some(out) = self.sup.cycle(now, state.as_ref(), command.as_ref()) {
+            bus.publish(self.out, &out.encode());
+        }
+        self.step_jaw(bus, now);
+        bus.publish(self.metrics, &self.metrics(now).encode());
+        let t = self.sup.take_transitions();
+        self.transitions.extend(t.iter().cloned());
+        t
+    }
+
+    /// Each other shaft where it is and where it will be after this cycle
+    /// if it keeps its last motion: both robots move in the same cycle.
+    fn watch_shafts(&mut self, bus: &Bus) {
+        let mut obstacles = Vec::new();
+        let mut nearest = f64::INFINITY;
+        for o in &mut self.others {
+            let (bytes, seq) = bus.latest(o.state);
+            let Some(now) = (seq > 0)
+                .then(|| JointState::decode(bytes).ok())
+                .flatten()
+                .and_then(|st| crate::safety::shaft_of(&o.chain, &st.position, o.length))
+            else {
+                continue;
+            };
+            let prev = o.prev.filter(|(s, _)| *s < seq).map(|(_, p)| p);
+            if let Some(p) = prev {
+                let ahead = |c: [f64; 3], q: [f64; 3]| -> [f64; 3] {
+                    [2.0 * c[0] - q[0], 2.0 * c[1] - q[1], 2.0 * c[2] - q[2]]
+                };
+                obstacles.push((
+                    o.robot.clone(),
+                    Segment {
+                        a: ahead(now.a, p.a),
+                        b: ahead(now.b, p.b),
+                    },
+                ));
+            }
+            if o.prev.is_none_or(|(s, _)| s < seq) {
+                o.prev = Some((seq, now));
+            }
+            if let Some(own) = self.sup.measured().and_then(|q| self.sup.shaft(q)) {
+                nearest = nearest.min(segment_distance(&own, &now).0);
+            }
+            obstacles.push((o.robot.clone(), now));
+        }
+        if nearest.is_finite() {
+            self.shaft_distance = Some(nearest);
+            self.shaft_distance_min = self.shaft_distance_min.min(nearest);
+        }
+        self.sup.set_obstacles(obstacles);
+    }
+
+    /// The jaw follows the joints' state: commands are forwarded only in
+    /// ENGAGED (opening clamped to [0, 1], speed to the limit); in HOLD and
+    /// FAULT the jaw is told to stand (speed 0) where it was last measured.
+    fn step_jaw(&mut self, bus: &mut Bus, now: u64) {
+        let state = self.sup.state();
+        let limit = self.sup.params().gripper_speed;
+        let Some(jaw) = &mut self.jaw else { return };
+        if let Some(w) = &mut jaw.state
+            && let Some(s) = fresh(bus, w).and_then(|b| GripperState::decode(&b).ok())
+        {
+            jaw.measured = Some(s.opening);
+        }
+        let command = fresh(bus, &mut jaw.command).and_then(|b| GripperCommand::decode(&b).ok());
+        let command = match command {
+            Some(c) if (0.0..=1.0).contains(&c.opening) && c.speed >= 0.0 => Some(c),
+            Some(_) => {
+                jaw.dropped += 1;
+                None
+            }
+            None => None,
+        };
+        let out = match state {
+            State::Engaged => command.map(|c| {
+                jaw.forwarded += 1;
+                jaw.target = Some(c.opening);
+                GripperCommand {
+                    time_ns: c.time_ns,
+                    opening: c.opening,
+                    speed: c.speed.min(limit),
+                }
+            }),
+            State::Hold | State::Fault if jaw.target.is_some() || jaw.measured.is_some() => {
+                jaw.holds_sent += 1;
+                Some(GripperCommand {
+                    time_ns: now,
+                    opening: jaw.measured.or(jaw.target).unwrap_or(0.0),
+                    speed: 0.0,
+                })
+            }
+            _ => None,
+        };
+        if let Some(o) = out {
+            bus.publish(jaw.out, &o.encode());
+        }
+    }
+
+    #[allow(clippy::cast_precision_loss)]
+    fn metrics(&self, now: u64) -> Metrics {
+        let c = self.sup.counts();
+        let mut m = Metrics {
+            time_ns: now,
+            values: vec![
+                ("state".into(), f64::from(self.sup.state().code())),
+                ("forwarded".into(), c.forwarded as f64),
+                ("scaled".into(), c.scaled as f64),
+                ("refused".into(), c.refused as f64),
+                ("dropped".into(), c.dropped as f64),
+                (
+                    "tracking_error_m".into(),
+                    self.sup.tracking_error().unwrap_or(0.0),
+                ),
+            ],
+        };
+        if let Some(d) = self.shaft_distance {
+            m.values.push(("shaft_distance_m".into(), d));
+            m.values
+                .push(("shaft_distance_min_m".into(), self.shaft_distance_min));
+        }
+        if let Some(j) = &self.jaw {
+            if let Some(o) = j.measured {
+                m.values.push(("gripper_opening".into(), o));
+            }
+            m.values
+                .push(("gripper_forwarded".into(), j.forwarded as f64));
+            m.values.push(("gripper_dropped".into(), j.dropped as f64));
+        }
+        m
+    }
+}
