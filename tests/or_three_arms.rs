@@ -189,7 +189,11 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
         .and_then(|a| a.transitions.iter().find(|t| t.to == State::Hold))
         .map(|t| t.time_ns)
         .unwrap();
-    let at_hold = timed.iter().find(|(t, _)| *t >= left_hold + 10_000_000).unwrap().1;
+    let at_hold = timed
+        .iter()
+        .find(|(t, _)| *t >= left_hold + 10_000_000)
+        .unwrap()
+        .1;
     let moved_after_hold = timed
         .iter()
         .filter(|(t, _)| *t >= left_hold + 10_000_000)
@@ -206,7 +210,10 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
         left_hold as f64 * 1e-9
     );
     assert!(*jaw.last().unwrap() > 0.1, "the jaw opened while engaged");
-    assert_eq!(moved_after_hold, 0.0, "the jaw stands in HOLD, like the joints");
+    assert_eq!(
+        moved_after_hold, 0.0,
+        "the jaw stands in HOLD, like the joints"
+    );
     assert!(fastest <= 2.0 / 100.0 + 1e-12);
     // The plots of the run: per-arm RCM and tip errors, shaft distances.
     let log = trocar_experiments::report::read_log(&r.run_dir.join("run.mcap")).unwrap();

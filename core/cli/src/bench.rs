@@ -66,6 +66,8 @@ struct Output {
     /// real time at 100 Hz.
     main_workspace_cycles_per_s: f64,
     main_workspace_real_time_factor_at_100hz: f64,
+    /// Cycles from a camera command to the driver's motion (0: same cycle).
+    input_to_driver_cycles: u64,
     /// Wall-clock loops at 4 kHz: a bare sleep-until-deadline loop and the
     /// Omega 7 workspace through the runtime.
     loops: Vec<LoopFigures>,
@@ -482,7 +484,8 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         .ok_or_else(|| fail("the template plugin is not built".into()))
         .and_then(|p| PluginLibrary::load(&p).map_err(|e| fail(e.to_string())))?;
     let run_cfg = "target = [0.0]\nspeed = 1.0\n[run]\nworkspace = \"b\"\ninstance = \"b\"\nrate_hz = 100.0\ndir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n";
-    let mut noop = PluginInstance::create_unbound(&lib, "noop", run_cfg).map_err(|e| fail(e.to_string()))?;
+    let mut noop =
+        PluginInstance::create_unbound(&lib, "noop", run_cfg).map_err(|e| fail(e.to_string()))?;
     figures.push(measure(
         "plugin step through the C ABI (no-op step)",
         batches,
@@ -542,6 +545,9 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         samples: report.cycles,
     });
     let cps = 1e9 / per_cycle_ns;
+    let input_to_driver =
+        crate::bench_latency::input_to_driver_cycles(&repo_file("workspaces/lwa3-camera.toml"))
+            .map_err(fail)?;
     let loop_s = if a.quick { 0.25 } else { 3.0 };
     eprintln!("timing 4 kHz wall-clock loops ({loop_s} s each)…");
     let loops = vec![
@@ -566,6 +572,7 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         zenoh,
         main_workspace_cycles_per_s: cps,
         main_workspace_real_time_factor_at_100hz: cps / 100.0,
+        input_to_driver_cycles: input_to_driver,
         loops,
     };
     if a.json {
@@ -604,6 +611,10 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
     println!(
         "main workspace: {:.0} cycles/s simulated = {:.0}× real time at 100 Hz",
         out.main_workspace_cycles_per_s, out.main_workspace_real_time_factor_at_100hz
+    );
+    println!(
+        "camera command → driver: {} cycle(s) late (main workspace, instances listed driver first)",
+        out.input_to_driver_cycles
     );
     if let Some(z) = &out.zenoh {
         println!(

@@ -154,7 +154,10 @@ pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
         c.graph.order_names().join(" → ")
     );
     for (at, text) in &c.rewired {
-        println!("  line {}: {text} (actuator commands go through the supervisor)", at.line);
+        println!(
+            "  line {}: {text} (actuator commands go through the supervisor)",
+            at.line
+        );
     }
     for (robot, params) in &c.safety {
         let guarded = c.guards.iter().find(|g| &g.robot == robot);
@@ -223,7 +226,6 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
     Ok(())
 }
 
-
 /// Creates every instance of `c` in a scratch run directory and destroys
 /// them again; gives the checked workspace back.
 fn create_all(c: trocar_runtime::Checked) -> CliResult<trocar_runtime::Checked> {
@@ -234,7 +236,10 @@ fn create_all(c: trocar_runtime::Checked) -> CliResult<trocar_runtime::Checked> 
     let _ = std::fs::remove_dir_all(&scratch);
     // Destroyed here: every plugin's destroy ran once.
     drop(result.map_err(|e| CliError(e.to_string()))?);
-    println!("{}: every instance created and destroyed ({n})", file.display());
+    println!(
+        "{}: every instance created and destroyed ({n})",
+        file.display()
+    );
     load_checked(&file)
 }
 
@@ -265,7 +270,9 @@ pub(crate) fn run_graph(a: &GraphArgs) -> CliResult {
             n.name,
             n.plugin,
             n.kind.name(),
-            n.robot.as_deref().map_or_else(String::new, |r| format!(", robot {r}"))
+            n.robot
+                .as_deref()
+                .map_or_else(String::new, |r| format!(", robot {r}"))
         );
     }
     println!("edges (~ : feedback, read the previous cycle):");

@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod bench;
+mod bench_latency;
 mod bench_zenoh;
 mod error;
 mod experiment;

@@ -396,8 +396,15 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         }
     }
     for (inst, ports) in &report.refused {
-        let n = report.rejected.iter().find(|(i, _)| i == inst).map_or(0, |r| r.1);
-        println!("{inst}: {n} writes refused by the host (on {})", ports.join(", "));
+        let n = report
+            .rejected
+            .iter()
+            .find(|(i, _)| i == inst)
+            .map_or(0, |r| r.1);
+        println!(
+            "{inst}: {n} writes refused by the host (on {})",
+            ports.join(", ")
+        );
     }
     if zenoh {
         println!("zenoh: {} messages received", report.received);

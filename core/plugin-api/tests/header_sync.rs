@@ -100,7 +100,6 @@ int main(void) {
         ("TROCAR_MSG_TOOL_COMMAND", 8),
         ("TROCAR_MSG_GRIPPER_COMMAND", 9),
         ("TROCAR_MSG_GRIPPER_STATE", 10),
-
         ("sizeof(TrocarPortDesc)", size_of::<PortDesc>() as i64),
         (
             "offsetof(TrocarPortDesc, direction)",

@@ -57,7 +57,7 @@ fn bench(c: &mut Criterion) {
     let mut bus = Bus::default();
     let slot = bus.slot("trocar/b/x/camera_command");
     let mut ports = Ports::default();
-    ports.add_input(Some(slot));
+    ports.add_input("in", Some(slot));
     let msg = CameraCommandMsg {
         time_ns: 1,
         u_alpha: 0.1,

@@ -157,7 +157,12 @@ impl Bus {
 
     /// Connects the network: publications on `publish` keys are sent to it,
     /// and `subscribe` keys (with the type each must carry) are read from it.
-    pub fn attach(&mut self, remote: Box<dyn Remote>, publish: &[String], subscribe: &[(String, u8)]) {
+    pub fn attach(
+        &mut self,
+        remote: Box<dyn Remote>,
+        publish: &[String],
+        subscribe: &[(String, u8)],
+    ) {
         let mut incoming = HashMap::new();
         for (key, t) in subscribe {
             incoming.insert(key.clone(), (self.slot(key), *t));
@@ -391,7 +396,9 @@ impl Ports {
                 let name = format!("`{}`", self.names[port]);
                 return self.refuse(
                     name,
-                    format!("port {port} is an input; the plugin wrote to it as if it were an output"),
+                    format!(
+                        "port {port} is an input; the plugin wrote to it as if it were an output"
+                    ),
                     raw::ERR_BAD_PORT,
                 );
             }
@@ -440,7 +447,11 @@ impl Ports {
                 ),
                 raw::ERR_BAD_MESSAGE,
             ),
-            Err(e) => self.refuse(name, format!("malformed message: {e}"), raw::ERR_BAD_MESSAGE),
+            Err(e) => self.refuse(
+                name,
+                format!("malformed message: {e}"),
+                raw::ERR_BAD_MESSAGE,
+            ),
         }
     }
 }

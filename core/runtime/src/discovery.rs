@@ -80,11 +80,8 @@ pub fn discover(dirs: &[PathBuf]) -> Vec<Result<PluginInfo, Error>> {
             if !seen.insert(name) {
                 continue;
             }
-            out.push(
-                PluginLibrary::load(&f).map(|l| l.info().clone()),
-            );
+            out.push(PluginLibrary::load(&f).map(|l| l.info().clone()));
         }
     }
     out
 }
-

@@ -13,8 +13,8 @@ use trocar_msg::{Event, Message, SafetyCommand};
 use trocar_plugin_api::raw;
 
 use crate::check::Checked;
-use crate::workspace::SUPERVISOR;
 use crate::error::{Error, Problem, Problems};
+use crate::workspace::SUPERVISOR;
 
 pub use crate::bus::Remote;
 

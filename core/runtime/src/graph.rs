@@ -152,7 +152,11 @@ impl Graph {
         let n = self.nodes.len();
         let mut indegree = vec![0usize; n];
         let mut out: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for e in self.edges.iter().filter(|e| !e.feedback && e.from.0 != e.to.0) {
+        for e in self
+            .edges
+            .iter()
+            .filter(|e| !e.feedback && e.from.0 != e.to.0)
+        {
             indegree[e.to.0] += 1;
             out[e.from.0].push(e.to.0);
         }
@@ -210,7 +214,10 @@ impl Graph {
     /// The node names in schedule order.
     #[must_use]
     pub fn order_names(&self) -> Vec<&str> {
-        self.order.iter().map(|i| self.nodes[*i].name.as_str()).collect()
+        self.order
+            .iter()
+            .map(|i| self.nodes[*i].name.as_str())
+            .collect()
     }
 
     /// The graph as JSON: `{"nodes": [{"name", "plugin", "kind", "robot",
@@ -272,7 +279,9 @@ impl Graph {
         let mut out = format!(
             "digraph {} {{\n  rankdir=LR;\n  labelloc=t;\n  label={};\n  node [fontname=\"Helvetica\", fontsize=11];\n  edge [fontname=\"Helvetica\", fontsize=9];\n",
             q(title),
-            q(&format!("{title}: the runtime graph (numbers: the schedule)"))
+            q(&format!(
+                "{title}: the runtime graph (numbers: the schedule)"
+            ))
         );
         for (step, &i) in self.order.iter().enumerate() {
             let n = &self.nodes[i];
@@ -301,8 +310,13 @@ impl Graph {
                 "  {} -> {} [label={}{style}];\n",
                 q(&self.nodes[e.from.0].name),
                 q(&self.nodes[e.to.0].name),
-                q(&format!("{} → {}\\n{}", e.from.1, e.to.1, type_label(e.msg_type)))
-                    .replace("\\\\n", "\\n")
+                q(&format!(
+                    "{} → {}\\n{}",
+                    e.from.1,
+                    e.to.1,
+                    type_label(e.msg_type)
+                ))
+                .replace("\\\\n", "\\n")
             ));
         }
         out.push_str("}\n");

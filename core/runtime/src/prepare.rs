@@ -102,7 +102,11 @@ pub fn create_problem_at(inst: &Instance, reason: &str) -> Location {
     best.map_or(inst.at, |(_, at)| at)
 }
 
-fn prepare_inner(checked: Checked, run_dir: &Path, plan: Option<&NodePlan>) -> Result<Prepared, Error> {
+fn prepare_inner(
+    checked: Checked,
+    run_dir: &Path,
+    plan: Option<&NodePlan>,
+) -> Result<Prepared, Error> {
     let local = |k: usize| plan.is_none_or(|p| p.local[k]);
     let Checked {
         workspace: ws,
@@ -196,7 +200,13 @@ fn prepare_inner(checked: Checked, run_dir: &Path, plan: Option<&NodePlan>) -> R
         let Some(params) = safety.get(&g.robot).cloned() else {
             continue;
         };
-        let mut sup = crate::safety::Supervisor::new(&g.robot, g.chain.clone(), params, period, g.sources.clone());
+        let mut sup = crate::safety::Supervisor::new(
+            &g.robot,
+            g.chain.clone(),
+            params,
+            period,
+            g.sources.clone(),
+        );
         if let Some(r) = ws.robot(&g.robot) {
             sup.set_start(&r.initial_joints);
         }
@@ -277,7 +287,9 @@ fn prepare_inner(checked: Checked, run_dir: &Path, plan: Option<&NodePlan>) -> R
             _ => {}
         }
     }
-    let (publish, subscribe) = plan.map_or_else(Default::default, |p| (p.publish.clone(), p.subscribe.clone()));
+    let (publish, subscribe) = plan.map_or_else(Default::default, |p| {
+        (p.publish.clone(), p.subscribe.clone())
+    });
     Ok(Prepared {
         workspace: ws,
         bus,

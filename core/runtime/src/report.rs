@@ -111,13 +111,22 @@ impl RunReport {
             .faults
             .iter()
             .filter(|f| !self.tolerated.contains(&f.instance))
-            .map(|f| format!("{} faulted at t = {:.3} s: {}", f.instance, f.time_s, f.reason))
+            .map(|f| {
+                format!(
+                    "{} faulted at t = {:.3} s: {}",
+                    f.instance, f.time_s, f.reason
+                )
+            })
             .collect();
         for (inst, ports) in &self.refused {
             if self.tolerated.contains(inst) {
                 continue;
             }
-            let n = self.rejected.iter().find(|(i, _)| i == inst).map_or(0, |r| r.1);
+            let n = self
+                .rejected
+                .iter()
+                .find(|(i, _)| i == inst)
+                .map_or(0, |r| r.1);
             out.push(format!(
                 "{inst}: {n} write(s) refused by the host (first on {})",
                 ports.join(", ")
@@ -148,4 +157,3 @@ pub struct Progress {
     /// Cycles in all.
     pub total: u64,
 }
-

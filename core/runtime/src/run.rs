@@ -39,7 +39,14 @@ impl Events {
 
     /// A row and an [`Event`] on `supervisor/events` (into the MCAP of a
     /// logger bound to it).
-    fn publish(&mut self, bus: &mut crate::bus::Bus, now: u64, kind: EventKind, source: String, text: String) {
+    fn publish(
+        &mut self,
+        bus: &mut crate::bus::Bus,
+        now: u64,
+        kind: EventKind,
+        source: String,
+        text: String,
+    ) {
         self.row(now, &source, kind.name(), &text);
         let e = Event {
             time_ns: now,
@@ -75,7 +82,12 @@ impl Prepared {
             {
                 if alive {
                     let who = format!("{SUPERVISOR}/{}", s.sup.robot());
-                    events.row(now, &who, "info", &format!("{instance} is back; engage to resume"));
+                    events.row(
+                        now,
+                        &who,
+                        "info",
+                        &format!("{instance} is back; engage to resume"),
+                    );
                 } else {
                     let prefix = format!("trocar/{}/{instance}/", self.workspace.name);
                     let age = s.sup.source_age_s(&prefix, now).map_or_else(
@@ -98,7 +110,10 @@ impl Prepared {
     /// others go on, and a `safety = true` instance's fault holds its robot.
     pub fn run(mut self, opts: &RunOptions, mut progress: impl FnMut(Progress)) -> RunReport {
         let rate = self.workspace.rate_hz;
-        let duration = opts.duration_s.or(self.workspace.duration_s).unwrap_or(10.0);
+        let duration = opts
+            .duration_s
+            .or(self.workspace.duration_s)
+            .unwrap_or(10.0);
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let total = (duration * rate).round().max(1.0) as u64;
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -132,7 +147,9 @@ impl Prepared {
             .map(|l| {
                 opts.replay.get(&l.name).map(|msgs| {
                     msgs.iter()
-                        .filter_map(|(t, port, b)| l.outputs.get(port).map(|slot| (*t, *slot, b.clone())))
+                        .filter_map(|(t, port, b)| {
+                            l.outputs.get(port).map(|slot| (*t, *slot, b.clone()))
+                        })
                         .collect()
                 })
             })
@@ -197,7 +214,13 @@ impl Prepared {
     }
 
     /// Steps instance `k`; true when it faulted.
-    fn step_instance(&mut self, k: usize, now: u64, report: &mut RunReport, events: &mut Events) -> bool {
+    fn step_instance(
+        &mut self,
+        k: usize,
+        now: u64,
+        report: &mut RunReport,
+        events: &mut Events,
+    ) -> bool {
         let l = &mut self.instances[k];
         l.plugin.ports_mut().pull(&self.bus);
         let code = l.plugin.step(now);
@@ -219,7 +242,13 @@ impl Prepared {
         }
         let reason = PluginInstance::fault_reason(&log, code);
         tracing::error!(instance = %name, "faulted: {reason}");
-        events.publish(&mut self.bus, now, EventKind::Fault, name.clone(), reason.clone());
+        events.publish(
+            &mut self.bus,
+            now,
+            EventKind::Fault,
+            name.clone(),
+            reason.clone(),
+        );
         if let Some(s) = self.instances[k].guards {
             let sup = &mut self.supervisors[s].sup;
             sup.block(

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use trocar_kinematics::SerialChain;
 use trocar_msg::{Event, GripperCommand, GripperState, JointCommand, JointState, Message};
 
-use crate::check::{Bound, Guard, GripperGuard, Source, port_of, problem, supervisor_key};
+use crate::check::{Bound, GripperGuard, Guard, Source, port_of, problem, supervisor_key};
 use crate::error::{Problem, Problems};
 use crate::ffi::PluginLibrary;
 use crate::graph::{Edge, Graph, Node, NodeKind, supervisor_node, supervisor_ports as sp};
@@ -75,7 +75,13 @@ pub(crate) fn guard_actuators(
                 continue;
             }
             if t == GripperCommand::TYPE_ID {
-                grippers.push((robot, i, port, command_key, first_output(lib, GripperState::TYPE_ID)));
+                grippers.push((
+                    robot,
+                    i,
+                    port,
+                    command_key,
+                    first_output(lib, GripperState::TYPE_ID),
+                ));
                 continue;
             }
             if let Some(g) = guards.iter().find(|g| g.robot == robot) {
@@ -112,7 +118,11 @@ pub(crate) fn guard_actuators(
                 {
                     if let Some(k) = inputs[c].get(&p.name)
                         && key_owner(ws, k).is_none_or(|(o, _)| o != i)
-                        && !k.starts_with(&format!("trocar/{}/{}/", ws.name, crate::workspace::SUPERVISOR))
+                        && !k.starts_with(&format!(
+                            "trocar/{}/{}/",
+                            ws.name,
+                            crate::workspace::SUPERVISOR
+                        ))
                         && !sources.contains(k)
                     {
                         sources.push(k.clone());
@@ -198,7 +208,9 @@ pub(crate) fn actuator_outputs_feed_actuators(
     problems: &mut Vec<Problem>,
 ) {
     for b in bound {
-        let Source::Instance(fi) = b.from else { continue };
+        let Source::Instance(fi) = b.from else {
+            continue;
+        };
         if !trocar_msg::is_actuator(b.msg_type) {
             continue;
         }
@@ -246,7 +258,8 @@ pub(crate) fn build_graph(
         g.nodes.push(Node {
             name: inst.name.clone(),
             plugin: inst.plugin.clone(),
-            kind: trocar_plugin_api::Kind::from_raw(k).map_or(NodeKind::Unknown(k), NodeKind::Plugin),
+            kind: trocar_plugin_api::Kind::from_raw(k)
+                .map_or(NodeKind::Unknown(k), NodeKind::Plugin),
             robot: inst.robot.clone(),
             node: inst.node.clone(),
             instance: Some(g.nodes.len()),
@@ -267,31 +280,51 @@ pub(crate) fn build_graph(
         });
     }
     let mut rewired = Vec::new();
-    let edge = |from: (usize, &str), to: (usize, &str), t: u8, feedback: bool, key: String, at| Edge {
-        from: (from.0, from.1.to_string()),
-        to: (to.0, to.1.to_string()),
-        msg_type: t,
-        feedback,
-        key,
-        at,
-    };
+    let edge =
+        |from: (usize, &str), to: (usize, &str), t: u8, feedback: bool, key: String, at| Edge {
+            from: (from.0, from.1.to_string()),
+            to: (to.0, to.1.to_string()),
+            msg_type: t,
+            feedback,
+            key,
+            at,
+        };
     for b in bound {
         match &b.from {
             Source::Instance(fi) if trocar_msg::is_actuator(b.msg_type) => {
                 let guard = guards.iter().find(|x| {
                     (x.driver == b.to && b.msg_type == JointCommand::TYPE_ID)
-                        || x.gripper.as_ref().is_some_and(|gr| gr.driver == b.to && gr.port == b.to_port)
+                        || x.gripper
+                            .as_ref()
+                            .is_some_and(|gr| gr.driver == b.to && gr.port == b.to_port)
                 });
                 let Some(guard) = guard else { continue };
                 let s = sup[&guard.robot];
                 let (port, safe) = if b.msg_type == JointCommand::TYPE_ID {
                     (sp::JOINT_COMMAND, guard.safe_key.clone())
                 } else {
-                    (sp::GRIPPER_COMMAND, supervisor_key(ws, &guard.robot, sp::GRIPPER_COMMAND))
+                    (
+                        sp::GRIPPER_COMMAND,
+                        supervisor_key(ws, &guard.robot, sp::GRIPPER_COMMAND),
+                    )
                 };
                 let src = ws.key(&ws.instances[*fi].name, &b.from_port);
-                g.edges.push(edge((*fi, &b.from_port), (s, port), b.msg_type, b.feedback, src, Some(b.at)));
-                g.edges.push(edge((s, port), (b.to, &b.to_port), b.msg_type, false, safe, Some(b.at)));
+                g.edges.push(edge(
+                    (*fi, &b.from_port),
+                    (s, port),
+                    b.msg_type,
+                    b.feedback,
+                    src,
+                    Some(b.at),
+                ));
+                g.edges.push(edge(
+                    (s, port),
+                    (b.to, &b.to_port),
+                    b.msg_type,
+                    false,
+                    safe,
+                    Some(b.at),
+                ));
                 rewired.push((
                     b.at,
                     format!(
@@ -306,7 +339,14 @@ pub(crate) fn build_graph(
             }
             Source::Instance(fi) => {
                 let key = ws.key(&ws.instances[*fi].name, &b.from_port);
-                g.edges.push(edge((*fi, &b.from_port), (b.to, &b.to_port), b.msg_type, b.feedback, key, Some(b.at)));
+                g.edges.push(edge(
+                    (*fi, &b.from_port),
+                    (b.to, &b.to_port),
+                    b.msg_type,
+                    b.feedback,
+                    key,
+                    Some(b.at),
+                ));
             }
             Source::Supervisor(Some(robot)) => {
                 let Some(s) = sup.get(robot) else {
@@ -318,12 +358,26 @@ pub(crate) fn build_graph(
                     continue;
                 };
                 let key = supervisor_key(ws, robot, &b.from_port);
-                g.edges.push(edge((*s, &b.from_port), (b.to, &b.to_port), b.msg_type, b.feedback, key, Some(b.at)));
+                g.edges.push(edge(
+                    (*s, &b.from_port),
+                    (b.to, &b.to_port),
+                    b.msg_type,
+                    b.feedback,
+                    key,
+                    Some(b.at),
+                ));
             }
             Source::Supervisor(None) => {
                 for s in sup.values() {
                     let key = supervisor_key(ws, "", sp::EVENTS);
-                    g.edges.push(edge((*s, sp::EVENTS), (b.to, &b.to_port), b.msg_type, b.feedback, key, Some(b.at)));
+                    g.edges.push(edge(
+                        (*s, sp::EVENTS),
+                        (b.to, &b.to_port),
+                        b.msg_type,
+                        b.feedback,
+                        key,
+                        Some(b.at),
+                    ));
                 }
             }
         }
@@ -334,7 +388,8 @@ pub(crate) fn build_graph(
         let s = sup[&x.robot];
         let add = |key: &str, port: &str, t: u8, g: &mut Graph| {
             if let Some((i, p)) = key_owner(ws, key) {
-                g.edges.push(edge((i, &p), (s, port), t, true, key.to_string(), None));
+                g.edges
+                    .push(edge((i, &p), (s, port), t, true, key.to_string(), None));
             }
         };
         add(&x.state_key, sp::JOINT_STATE, JointState::TYPE_ID, &mut g);
@@ -353,7 +408,14 @@ pub(crate) fn build_graph(
         }
         for key in &x.sources[1..] {
             let t = key_owner(ws, key)
-                .and_then(|(i, p)| libraries[i].info().ports.iter().find(|q| q.name == p).map(|q| q.msg_type))
+                .and_then(|(i, p)| {
+                    libraries[i]
+                        .info()
+                        .ports
+                        .iter()
+                        .find(|q| q.name == p)
+                        .map(|q| q.msg_type)
+                })
                 .unwrap_or(trocar_plugin_api::raw::MSG_ANY);
             add(key, sp::WATCH, t, &mut g);
         }

@@ -31,8 +31,7 @@ mod params;
 pub use params::{
     DEFAULT_DRIVER_TIMEOUT_MS, DEFAULT_GRIPPER_SPEED, DEFAULT_RCM_BOUND_M, DEFAULT_SHAFT_LENGTH_M,
     DEFAULT_SHAFT_MARGIN_M, DEFAULT_SINGULARITY_SIGMA_MIN, DEFAULT_STALE_COMMAND_MS,
-    DEFAULT_TRACKING_BOUND_M, EngageMode,
-    RcmSetting, SafetyParams, resolve,
+    DEFAULT_TRACKING_BOUND_M, EngageMode, RcmSetting, SafetyParams, resolve,
 };
 
 /// The supervisor's state of one robot.
@@ -826,4 +825,3 @@ impl Supervisor {
         })
     }
 }
-
