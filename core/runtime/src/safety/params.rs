@@ -21,7 +21,7 @@ pub enum EngageMode {
     /// The first fresh command engages (simulations, scripted runs). Every
     /// later engage (after a hold or a reset) still needs a command.
     Auto,
-    /// Only an explicit [`SafetyAction::Engage`] engages.
+    /// Only an explicit [`trocar_msg::SafetyAction::Engage`] engages.
     Command,
 }
 
