@@ -278,8 +278,15 @@ pub(crate) fn port_of(
         .and_then(|l| l.info().ports.iter().find(|p| p.name == name).cloned())
 }
 
-fn port_names(libraries: &[Option<Arc<PluginLibrary>>], i: usize, input: bool) -> String {
-    libraries[i].as_ref().map_or_else(String::new, |l| {
+/// `from = "a/p": `a` has no output `p` (outputs: …)`, or the same for an
+/// input.
+fn no_port(
+    libraries: &[Option<Arc<PluginLibrary>>],
+    end: &(String, String),
+    i: usize,
+    input: bool,
+) -> String {
+    let names = libraries[i].as_ref().map_or_else(String::new, |l| {
         l.info()
             .ports
             .iter()
@@ -287,7 +294,16 @@ fn port_names(libraries: &[Option<Arc<PluginLibrary>>], i: usize, input: bool) -
             .map(|p| p.name.as_str())
             .collect::<Vec<_>>()
             .join(", ")
-    })
+    });
+    let (field, what) = if input {
+        ("to", "input")
+    } else {
+        ("from", "output")
+    };
+    format!(
+        "{field} = \"{}/{}\": `{}` has no {what} `{}` ({what}s: {names})",
+        end.0, end.1, end.0, end.1
+    )
 }
 
 /// A supervisor output named in a binding (`supervisor/<port>`): its robot
@@ -368,14 +384,7 @@ fn resolve_bindings(
                     problems.push(problem(
                         ws,
                         b.from_at,
-                        format!(
-                            "from = \"{}/{}\": `{}` has no output `{}` (outputs: {})",
-                            b.from.0,
-                            b.from.1,
-                            b.from.0,
-                            b.from.1,
-                            port_names(libraries, fi, false)
-                        ),
+                        no_port(libraries, &b.from, fi, false),
                     ));
                     continue;
                 }
@@ -387,18 +396,7 @@ fn resolve_bindings(
         };
         let Some(t) = to.filter(|t| t.input) else {
             if libraries[ti].is_some() {
-                problems.push(problem(
-                    ws,
-                    b.to_at,
-                    format!(
-                        "to = \"{}/{}\": `{}` has no input `{}` (inputs: {})",
-                        b.to.0,
-                        b.to.1,
-                        b.to.0,
-                        b.to.1,
-                        port_names(libraries, ti, true)
-                    ),
-                ));
+                problems.push(problem(ws, b.to_at, no_port(libraries, &b.to, ti, true)));
             }
             continue;
         };

@@ -337,29 +337,24 @@ pub(crate) fn build_graph(
                     ),
                 ));
             }
-            Source::Instance(fi) => {
-                let key = ws.key(&ws.instances[*fi].name, &b.from_port);
-                g.edges.push(edge(
-                    (*fi, &b.from_port),
-                    (b.to, &b.to_port),
-                    b.msg_type,
-                    b.feedback,
-                    key,
-                    Some(b.at),
-                ));
-            }
-            Source::Supervisor(Some(robot)) => {
-                let Some(s) = sup.get(robot) else {
-                    problems.push(problem(
-                        ws,
-                        b.at,
-                        format!("robot `{robot}` has no supervisor (no instance takes its JointCommand), so supervisor/{robot}_{} carries nothing", b.from_port),
-                    ));
-                    continue;
+            Source::Instance(_) | Source::Supervisor(Some(_)) => {
+                let (node, key) = match &b.from {
+                    Source::Instance(fi) => (*fi, ws.key(&ws.instances[*fi].name, &b.from_port)),
+                    Source::Supervisor(Some(robot)) => {
+                        let Some(s) = sup.get(robot) else {
+                            problems.push(problem(
+                                ws,
+                                b.at,
+                                format!("robot `{robot}` has no supervisor (no instance takes its JointCommand), so supervisor/{robot}_{} carries nothing", b.from_port),
+                            ));
+                            continue;
+                        };
+                        (*s, supervisor_key(ws, robot, &b.from_port))
+                    }
+                    Source::Supervisor(None) => continue,
                 };
-                let key = supervisor_key(ws, robot, &b.from_port);
                 g.edges.push(edge(
-                    (*s, &b.from_port),
+                    (node, &b.from_port),
                     (b.to, &b.to_port),
                     b.msg_type,
                     b.feedback,
