@@ -160,10 +160,33 @@ fn or_three_arms_has_a_supervisor_node_on_every_actuator() {
             "{c} → {s} → {d} in one cycle"
         );
     }
-    // DOT for Graphviz: every node is drawn.
+    // DOT that Graphviz lays out, every node drawn (`dot -Tplain` lists
+    // each node on a line of its own).
     let dot = trocar(&["graph", ws.to_str().unwrap(), "--dot"]);
-    let text = String::from_utf8(dot.stdout).unwrap();
-    assert!(text.starts_with("digraph") && text.contains("\"supervisor/tool_left\" [label="));
+    let file = dir.join("or.dot");
+    std::fs::write(&file, &dot.stdout).unwrap();
+    let plain = Command::new("dot")
+        .arg("-Tplain")
+        .arg(&file)
+        .output()
+        .expect("Graphviz (dot) is installed; scripts/test installs it");
+    assert!(
+        plain.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plain.stderr)
+    );
+    let plain = String::from_utf8(plain.stdout).unwrap();
+    for n in nodes {
+        let name = n["name"].as_str().unwrap();
+        // Graphviz quotes only names that need it (`supervisor/…`).
+        assert!(
+            plain.lines().any(|l| {
+                l.starts_with(&format!("node {name} "))
+                    || l.starts_with(&format!("node \"{name}\" "))
+            }),
+            "{name} drawn"
+        );
+    }
 }
 
 #[test]

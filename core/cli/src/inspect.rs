@@ -121,7 +121,6 @@ pub(crate) fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String
 
 pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
     let c = load_checked(&a.file)?;
-    let c = if a.create { create_all(c)? } else { c };
     let ws = &c.workspace;
     let fmu_lines = check_fmus(ws, &[])?;
     println!(
@@ -178,6 +177,9 @@ pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
             println!("    watched for staleness: {}", g.sources.join(", "));
         }
     }
+    if a.create {
+        create_all(c)?;
+    }
     Ok(())
 }
 
@@ -227,8 +229,8 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
 }
 
 /// Creates every instance of `c` in a scratch run directory and destroys
-/// them again; gives the checked workspace back.
-fn create_all(c: trocar_runtime::Checked) -> CliResult<trocar_runtime::Checked> {
+/// them again.
+fn create_all(c: trocar_runtime::Checked) -> CliResult {
     let scratch = std::env::temp_dir().join(format!("trocar-check-create-{}", std::process::id()));
     let file = c.workspace.path.clone();
     let n = c.workspace.instances.len();
@@ -240,7 +242,7 @@ fn create_all(c: trocar_runtime::Checked) -> CliResult<trocar_runtime::Checked> 
         "{}: every instance created and destroyed ({n})",
         file.display()
     );
-    load_checked(&file)
+    Ok(())
 }
 
 pub(crate) fn run_graph(a: &GraphArgs) -> CliResult {

@@ -3,6 +3,7 @@
 
 mod bench;
 mod bench_latency;
+mod bench_loops;
 mod bench_zenoh;
 mod error;
 mod experiment;

@@ -105,14 +105,22 @@ impl Bus {
     /// feedback edges read during the coming cycle.
     pub fn latch(&mut self) {
         for (src, copy, seen) in &mut self.delayed {
-            let s = &self.slots[*src];
-            if s.seq > *seen {
-                *seen = s.seq;
-                let bytes = s.bytes.clone();
-                let c = &mut self.slots[*copy];
-                c.bytes = bytes;
-                c.seq += 1;
+            if self.slots[*src].seq <= *seen {
+                continue;
             }
+            // Copy in place (no allocation once the copy's buffer is warm):
+            // the two slots are distinct, borrowed through one split.
+            let (s, c) = if *src < *copy {
+                let (lo, hi) = self.slots.split_at_mut(*copy);
+                (&lo[*src], &mut hi[0])
+            } else {
+                let (lo, hi) = self.slots.split_at_mut(*src);
+                (&hi[0], &mut lo[*copy])
+            };
+            *seen = s.seq;
+            c.bytes.clear();
+            c.bytes.extend_from_slice(&s.bytes);
+            c.seq += 1;
         }
     }
 

@@ -275,7 +275,15 @@ impl Graph {
     /// numbers the nodes.
     #[must_use]
     pub fn to_dot(&self, title: &str) -> String {
-        let q = |s: &str| format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""));
+        // A quoted DOT string of one or more lines (`\n` between them).
+        let ql = |lines: &[&str]| {
+            let esc: Vec<String> = lines
+                .iter()
+                .map(|s| s.replace('\\', "\\\\").replace('"', "\\\""))
+                .collect();
+            format!("\"{}\"", esc.join("\\n"))
+        };
+        let q = |s: &str| ql(&[s]);
         let mut out = format!(
             "digraph {} {{\n  rankdir=LR;\n  labelloc=t;\n  label={};\n  node [fontname=\"Helvetica\", fontsize=11];\n  edge [fontname=\"Helvetica\", fontsize=9];\n",
             q(title),
@@ -292,11 +300,11 @@ impl Graph {
                 NodeKind::Plugin(Kind::Driver) => ("box", "#fff2cc"),
                 _ => ("box", "#eeeeee"),
             };
-            let label = format!("{}. {}\\n{}", step + 1, n.name, n.plugin);
+            let first = format!("{}. {}", step + 1, n.name);
             out.push_str(&format!(
                 "  {} [label={}, shape={shape}, style=filled, fillcolor=\"{color}\"];\n",
                 q(&n.name),
-                q(&label).replace("\\\\n", "\\n")
+                ql(&[&first, &n.plugin])
             ));
         }
         for e in &self.edges {
@@ -310,13 +318,10 @@ impl Graph {
                 "  {} -> {} [label={}{style}];\n",
                 q(&self.nodes[e.from.0].name),
                 q(&self.nodes[e.to.0].name),
-                q(&format!(
-                    "{} → {}\\n{}",
-                    e.from.1,
-                    e.to.1,
+                ql(&[
+                    &format!("{} → {}", e.from.1, e.to.1),
                     type_label(e.msg_type)
-                ))
-                .replace("\\\\n", "\\n")
+                ])
             ));
         }
         out.push_str("}\n");

@@ -20,13 +20,12 @@
 //! In HOLD and FAULT it sends a standing command; in IDLE and READY it sends
 //! nothing. Every transition is a [`Transition`] with its reason.
 
-use nalgebra::DMatrix;
-use trocar_control::geometry::{Segment, segment_distance};
-use trocar_control::rcm::rcm_error;
+use trocar_control::geometry::Segment;
 use trocar_kinematics::{Matrix6xX, SerialChain};
 use trocar_msg::{CommandMode, EventKind, JointCommand, JointState, SafetyAction, SafetyCommand};
 
 mod params;
+mod step;
 
 pub use params::{
     DEFAULT_DRIVER_TIMEOUT_MS, DEFAULT_GRIPPER_SPEED, DEFAULT_RCM_BOUND_M, DEFAULT_SHAFT_LENGTH_M,
@@ -165,48 +164,6 @@ pub fn shaft_of(chain: &SerialChain, q: &[f64], length: f64) -> Option<Segment> 
         ],
         b: tip,
     })
-}
-
-/// The largest factor `s` in [0, 1] by which a step `dq` can be scaled so
-/// that no joint exceeds its speed and — given the previous velocity `prev`
-/// — its acceleration. With an acceleration limit no factor may exist (the
-/// previous velocity cannot be left that fast even by standing still): the
-/// speed-limited factor is then returned and the caller's acceleration
-/// check refuses the step.
-fn limit_factor(
-    dq: &[f64],
-    period: f64,
-    velocity: &[f64],
-    prev: &[f64],
-    acceleration: Option<&[f64]>,
-) -> f64 {
-    let mut hi: f64 = 1.0;
-    for (d, v) in dq.iter().zip(velocity) {
-        let max = v * period;
-        if d.abs() > max {
-            hi = hi.min(max / d.abs());
-        }
-    }
-    let Some(acc) = acceleration else {
-        return hi;
-    };
-    // |s·v_i − p_i| ≤ a_i·T for every joint: an interval of s per joint.
-    let mut lo: f64 = 0.0;
-    let mut top = hi;
-    for ((d, p), a) in dq.iter().zip(prev).zip(acc) {
-        let v = d / period;
-        let band = a * period;
-        if v == 0.0 {
-            if p.abs() > band {
-                return hi;
-            }
-            continue;
-        }
-        let (x, y) = ((p - band) / v, (p + band) / v);
-        lo = lo.max(x.min(y));
-        top = top.min(x.max(y));
-    }
-    if lo <= top { top } else { hi }
 }
 
 impl Supervisor {
@@ -686,142 +643,5 @@ impl Supervisor {
 
     fn valid_command(&self, c: &JointCommand) -> bool {
         c.values.len() == self.chain.dof() && c.values.iter().all(|v| v.is_finite())
-    }
-
-    /// The standing command of HOLD and FAULT.
-    fn standing(&mut self, now: u64) -> JointCommand {
-        self.counts.holds_sent += 1;
-        self.last_velocity.iter_mut().for_each(|v| *v = 0.0);
-        match self.mode {
-            CommandMode::Position => JointCommand {
-                time_ns: now,
-                mode: CommandMode::Position,
-                values: self
-                    .target
-                    .clone()
-                    .or_else(|| self.measured.clone())
-                    .unwrap_or_else(|| vec![0.0; self.chain.dof()]),
-            },
-            CommandMode::Velocity => JointCommand {
-                time_ns: now,
-                mode: CommandMode::Velocity,
-                values: vec![0.0; self.chain.dof()],
-            },
-        }
-    }
-
-    fn sigma_min(&mut self, q: &[f64]) -> Option<f64> {
-        self.chain.twist_jacobian_into(q, &mut self.w).ok()?;
-        let m = DMatrix::from_column_slice(6, self.chain.dof(), self.w.as_slice());
-        m.singular_values().iter().copied().reduce(f64::min)
-    }
-
-    /// Checks (and scales) one command; the command to send, or why not.
-    fn check(&mut self, c: &JointCommand) -> Result<JointCommand, String> {
-        let Some(from) = self.target.clone() else {
-            return Err("no joint state yet".into());
-        };
-        let dq: Vec<f64> = match c.mode {
-            CommandMode::Position => c.values.iter().zip(&from).map(|(a, b)| a - b).collect(),
-            CommandMode::Velocity => c.values.iter().map(|v| v * self.period_s).collect(),
-        };
-        let s = limit_factor(
-            &dq,
-            self.period_s,
-            &self.params.velocity,
-            &self.last_velocity,
-            self.params.acceleration.as_deref(),
-        );
-        if s < 1.0 {
-            self.counts.scaled += 1;
-        }
-        let next: Vec<f64> = from.iter().zip(&dq).map(|(q, d)| q + s * d).collect();
-        let velocity: Vec<f64> = dq.iter().map(|d| s * d / self.period_s).collect();
-        if let Some(acc) = &self.params.acceleration {
-            for (i, ((v, p), a)) in velocity
-                .iter()
-                .zip(&self.last_velocity)
-                .zip(acc)
-                .enumerate()
-            {
-                if (v - p).abs() > a * self.period_s * (1.0 + 1e-9) {
-                    return Err(format!(
-                        "joint {} would need {:.3} /s² (limit {a})",
-                        i + 1,
-                        (v - p) / self.period_s
-                    ));
-                }
-            }
-        }
-        for (i, ((q, lo), hi)) in next
-            .iter()
-            .zip(&self.params.lower)
-            .zip(&self.params.upper)
-            .enumerate()
-        {
-            if q < lo || q > hi {
-                return Err(format!(
-                    "step refused: joint {} would go to {q:.4}, outside [{lo:.4}, {hi:.4}]",
-                    i + 1
-                ));
-            }
-        }
-        if let Some(p) = self.p_rcm
-            && self.params.rcm != RcmSetting::Off
-        {
-            let x = self.chain.fkm(&next).map_err(|e| e.to_string())?;
-            let e = rcm_error(&x, p);
-            if e > self.params.rcm_bound_m {
-                return Err(format!(
-                    "step refused: its RCM error would be {:.2} mm (bound {:.2} mm; an arm that holds nothing through a trocar sets [robots.safety] rcm = \"off\")",
-                    e * 1e3,
-                    self.params.rcm_bound_m * 1e3
-                ));
-            }
-        }
-        if !self.obstacles.is_empty()
-            && let (Some(cur), Some(nxt)) = (self.shaft(&from), self.shaft(&next))
-        {
-            for (name, o) in &self.obstacles {
-                let d_next = segment_distance(&nxt, o).0;
-                let d_now = segment_distance(&cur, o).0;
-                if self.closest.as_ref().is_none_or(|(d, _)| d_next < *d) {
-                    self.closest = Some((d_next, name.clone()));
-                }
-                if d_next < self.params.shaft_margin_m && d_next < d_now {
-                    return Err(format!(
-                        "step refused: the shaft would come within {:.1} mm of {name}'s (margin {:.1} mm)",
-                        d_next * 1e3,
-                        self.params.shaft_margin_m * 1e3
-                    ));
-                }
-            }
-        }
-        if self.params.singularity_sigma_min > 0.0 {
-            let now_s = match self.sigma_target {
-                Some(s) => s,
-                None => self.sigma_min(&from).unwrap_or(0.0),
-            };
-            let next_s = self.sigma_min(&next).unwrap_or(0.0);
-            self.sigma_computed = Some(next_s);
-            if next_s < self.params.singularity_sigma_min && next_s < now_s {
-                return Err(format!(
-                    "step refused: singular configuration ahead (σ_min {next_s:.2e} < {:.1e}); reconfigure the arm",
-                    self.params.singularity_sigma_min
-                ));
-            }
-        }
-        self.sigma_target = self.sigma_computed.take();
-        self.target = Some(next.clone());
-        self.last_velocity = velocity.clone();
-        self.mode = c.mode;
-        Ok(JointCommand {
-            time_ns: c.time_ns,
-            mode: c.mode,
-            values: match c.mode {
-                CommandMode::Position => next,
-                CommandMode::Velocity => velocity,
-            },
-        })
     }
 }
