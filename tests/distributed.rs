@@ -587,7 +587,21 @@ fn access_control_keeps_an_intruder_from_commanding_the_robot() {
 
     let guarded = dir.join("acl");
     std::fs::create_dir_all(&guarded).unwrap();
-    let (out, run, sent) = run_with_intruder(&guarded, &certs, &certs.join("robot.json5"));
+    let (mut out, mut run, mut sent) =
+        run_with_intruder(&guarded, &certs, &certs.join("robot.json5"));
+    // When the intruder's session joins, Zenoh sometimes reports the
+    // controller's liveliness token gone for one cycle; the supervisor then
+    // holds the arm (the safe answer, but not the undisturbed run this test
+    // compares with). Seen once in five runs; the run is repeated once, and
+    // says so.
+    if out.contains("camera_controller is lost") {
+        println!(
+            "acl: a liveliness flap of camera_controller held the arm; repeating the run once"
+        );
+        let again = dir.join("acl-again");
+        std::fs::create_dir_all(&again).unwrap();
+        (out, run, sent) = run_with_intruder(&again, &certs, &certs.join("robot.json5"));
+    }
     let got = tracker_last(&run, &TRACKED[1..]);
     let diff = reference
         .iter()

@@ -347,6 +347,34 @@ fn workspaces_without_limits_or_with_bad_safety_tables_are_refused() {
         "plugin = \"driver-sim\"\nrobot = \"arm\"",
         "plugin = \"driver-sim\"",
     );
+    // Limits only tighten: wider than the model is refused, joint and line
+    // named; narrower is taken.
+    let wide = base.replace(
+        "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]",
+        "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\nsafety = { upper = [2.9, 2.9, 2.9, 2.9, 2.9, 2.9, 100.0], velocity = [0.8, 0.8, 0.8, 0.8, 0.8, 0.8, 100.0] }",
+    );
+    let line = wide
+        .lines()
+        .position(|l| l.starts_with("safety = {"))
+        .unwrap()
+        + 1;
+    let e = problems(&wide, "safety-wide");
+    println!("widened limits refused: {e}");
+    assert!(
+        e.contains(&format!("ws.toml:{line}:"))
+            && e.contains("safety.upper: joint 7")
+            && e.contains("= 100 is above the model's")
+            && e.contains("safety.velocity: joint 7")
+            && e.contains("never widen"),
+        "{e}"
+    );
+    let narrow = base.replace(
+        "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]",
+        "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\nsafety = { velocity = [0.4, 0.4, 0.4, 0.4, 0.4, 0.4, 0.4] }",
+    );
+    let ws = write_workspace(&temp_dir("safety-narrow"), "ws.toml", &narrow);
+    let c = check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}"));
+    assert_eq!(c.safety["arm"].velocity, vec![0.4; 7]);
     let e = problems(&no_robot, "safety-norobot");
     assert!(
         e.contains("`arm_driver` takes actuator commands") && e.contains("has no robot"),

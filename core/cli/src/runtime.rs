@@ -395,15 +395,12 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             );
         }
     }
-    for (inst, ports) in &report.refused {
-        let n = report
-            .rejected
-            .iter()
-            .find(|(i, _)| i == inst)
-            .map_or(0, |r| r.1);
+    for r in &report.refused {
         println!(
-            "{inst}: {n} writes refused by the host (on {})",
-            ports.join(", ")
+            "{}: {} writes refused by the host (on {})",
+            r.instance,
+            r.count,
+            r.ports.join(", ")
         );
     }
     if zenoh {

@@ -294,9 +294,8 @@ pub struct Ports {
     pending_len: usize,
     /// Writes refused (wrong type, malformed, NaN, no such port), counted.
     pub rejected: u64,
-    /// Why the last write was refused.
-    pub last_rejection: Option<String>,
-    /// Ports (or bad port numbers) with a refused write so far.
+    /// Port numbers with a refused write so far, and their labels.
+    refused_at: Vec<usize>,
     refused_ports: Vec<String>,
     /// The first refusal of each port, not yet reported.
     new_refusals: Vec<Refusal>,
@@ -386,12 +385,23 @@ impl Ports {
         }
     }
 
-    fn refuse(&mut self, port: String, reason: String, code: i32) -> i32 {
+    /// Counts a refused write on `port`; the first of each port is kept,
+    /// with its label and `reason()` (only then formatted: a plugin that
+    /// floods a wrong port costs a count, not a string per write).
+    fn refuse(&mut self, port: usize, code: i32, reason: impl FnOnce(&Self) -> String) -> i32 {
         self.rejected += 1;
-        self.last_rejection = Some(format!("{port}: {reason}"));
-        if !self.refused_ports.contains(&port) {
-            self.refused_ports.push(port.clone());
-            self.new_refusals.push(Refusal { port, reason });
+        if !self.refused_at.contains(&port) {
+            self.refused_at.push(port);
+            let label = self
+                .names
+                .get(port)
+                .map_or_else(|| format!("port {port}"), |n| format!("`{n}`"));
+            let reason = reason(self);
+            self.refused_ports.push(label.clone());
+            self.new_refusals.push(Refusal {
+                port: label,
+                reason,
+            });
         }
         code
     }
@@ -401,26 +411,22 @@ impl Ports {
         let (bus, msg_type) = match self.slots.get(port) {
             Some(PortSlot::Output { bus, msg_type }) => (*bus, *msg_type),
             Some(PortSlot::Input { .. }) => {
-                let name = format!("`{}`", self.names[port]);
-                return self.refuse(
-                    name,
+                return self.refuse(port, raw::ERR_BAD_PORT, |_| {
                     format!(
                         "port {port} is an input; the plugin wrote to it as if it were an output"
-                    ),
-                    raw::ERR_BAD_PORT,
-                );
+                    )
+                });
             }
             None => {
-                let outputs: Vec<String> = self
-                    .slots
-                    .iter()
-                    .zip(&self.names)
-                    .enumerate()
-                    .filter(|(_, (s, _))| matches!(s, PortSlot::Output { .. }))
-                    .map(|(i, (_, n))| format!("{i} `{n}`"))
-                    .collect();
-                return self.refuse(
-                    format!("port {port}"),
+                return self.refuse(port, raw::ERR_BAD_PORT, |p| {
+                    let outputs: Vec<String> = p
+                        .slots
+                        .iter()
+                        .zip(&p.names)
+                        .enumerate()
+                        .filter(|(_, (s, _))| matches!(s, PortSlot::Output { .. }))
+                        .map(|(i, (_, n))| format!("{i} `{n}`"))
+                        .collect();
                     format!(
                         "the plugin declares no port {port} (its outputs: {})",
                         if outputs.is_empty() {
@@ -428,12 +434,10 @@ impl Ports {
                         } else {
                             outputs.join(", ")
                         }
-                    ),
-                    raw::ERR_BAD_PORT,
-                );
+                    )
+                });
             }
         };
-        let name = format!("`{}`", self.names[port]);
         match trocar_msg::validate(bytes) {
             Ok(t) if msg_type == raw::MSG_ANY || t == msg_type => {
                 if self.pending_len == self.pending.len() {
@@ -446,20 +450,16 @@ impl Ports {
                 self.pending_len += 1;
                 0
             }
-            Ok(t) => self.refuse(
-                name,
+            Ok(t) => self.refuse(port, raw::ERR_BAD_MESSAGE, |_| {
                 format!(
                     "it carries {}, the plugin wrote a {}",
                     trocar_msg::type_name(msg_type),
                     trocar_msg::type_name(t)
-                ),
-                raw::ERR_BAD_MESSAGE,
-            ),
-            Err(e) => self.refuse(
-                name,
-                format!("malformed message: {e}"),
-                raw::ERR_BAD_MESSAGE,
-            ),
+                )
+            }),
+            Err(e) => self.refuse(port, raw::ERR_BAD_MESSAGE, |_| {
+                format!("malformed message: {e}")
+            }),
         }
     }
 }

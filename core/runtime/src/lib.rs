@@ -25,5 +25,5 @@ pub use error::{Error, LoadError, Problem, Problems, Result};
 pub use ffi::{PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use graph::Graph;
 pub use prepare::{Prepared, create_problem_at, prepare, prepare_node};
-pub use report::{InstanceFault, Progress, RunOptions, RunReport, SafetySummary};
+pub use report::{InstanceFault, Progress, RefusedWrites, RunOptions, RunReport, SafetySummary};
 pub use workspace::{ClockMode, Location, Workspace};

@@ -67,8 +67,9 @@ pub struct RunReport {
     pub metrics: BTreeMap<String, Vec<(String, f64)>>,
     /// Messages published per key.
     pub published: Vec<(String, u64)>,
-    /// Writes refused by the host (wrong type, malformed), per instance.
-    pub rejected: Vec<(String, u64)>,
+    /// Writes refused by the host (no such port, wrong type, malformed),
+    /// per instance that had any.
+    pub refused: Vec<RefusedWrites>,
     /// Wall clock only: cycles that started late.
     pub overruns: u64,
     /// The run was ended early by [`RunOptions::stop`].
@@ -83,9 +84,6 @@ pub struct RunReport {
     pub received: u64,
     /// Messages from the network dropped, per key: count and last reason.
     pub dropped: BTreeMap<String, (u64, String)>,
-    /// Per instance with refused writes: the ports (each refusal was
-    /// logged at ERROR and recorded as an event).
-    pub refused: Vec<(String, Vec<String>)>,
     /// Instances whose faults and refused writes do not fail the run.
     pub tolerated: Vec<String>,
     /// The schedule the run stepped, by node name.
@@ -118,22 +116,32 @@ impl RunReport {
                 )
             })
             .collect();
-        for (inst, ports) in &self.refused {
-            if self.tolerated.contains(inst) {
-                continue;
-            }
-            let n = self
-                .rejected
-                .iter()
-                .find(|(i, _)| i == inst)
-                .map_or(0, |r| r.1);
+        for r in self
+            .refused
+            .iter()
+            .filter(|r| !self.tolerated.contains(&r.instance))
+        {
             out.push(format!(
-                "{inst}: {n} write(s) refused by the host (first on {})",
-                ports.join(", ")
+                "{}: {} write(s) refused by the host (first on {})",
+                r.instance,
+                r.count,
+                r.ports.join(", ")
             ));
         }
         out
     }
+}
+
+/// The writes the host refused to one instance.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RefusedWrites {
+    /// The instance.
+    pub instance: String,
+    /// How many writes were refused.
+    pub count: u64,
+    /// The ports they were refused on, each logged at ERROR and recorded as
+    /// an event the first time.
+    pub ports: Vec<String>,
 }
 
 /// What one robot's supervisor did in a run.

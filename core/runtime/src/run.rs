@@ -10,7 +10,7 @@ use trocar_plugin_api::raw;
 
 use crate::ffi::PluginInstance;
 use crate::prepare::{Prepared, Step};
-use crate::report::{InstanceFault, Progress, RunOptions, RunReport, SafetySummary};
+use crate::report::{InstanceFault, Progress, RefusedWrites, RunOptions, RunReport, SafetySummary};
 use crate::safety::Transition;
 use crate::workspace::{ClockMode, SUPERVISOR};
 
@@ -278,10 +278,11 @@ impl Prepared {
         for l in &mut self.instances {
             let ports = l.plugin.ports_mut();
             if ports.rejected > 0 {
-                report.rejected.push((l.name.clone(), ports.rejected));
-                report
-                    .refused
-                    .push((l.name.clone(), ports.refused_ports().to_vec()));
+                report.refused.push(RefusedWrites {
+                    instance: l.name.clone(),
+                    count: ports.rejected,
+                    ports: ports.refused_ports().to_vec(),
+                });
             }
         }
         report.safety = self

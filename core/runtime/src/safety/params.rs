@@ -127,6 +127,39 @@ pub fn resolve(
         .acceleration
         .as_ref()
         .map(|a| list("acceleration", Some(a), &|_| f64::INFINITY));
+    // The table may tighten the model's limits, never widen them: a
+    // supervisor that allows more than the robot was built for protects
+    // nothing.
+    for (name, given, wider, model) in [
+        (
+            "lower",
+            spec.lower.is_some(),
+            &lower,
+            &(|i: usize| joints[i].limits.lower) as &dyn Fn(usize) -> f64,
+        ),
+        ("upper", spec.upper.is_some(), &upper, &|i| {
+            joints[i].limits.upper
+        }),
+        ("velocity", spec.velocity.is_some(), &velocity, &|i| {
+            joints[i].limits.velocity
+        }),
+    ] {
+        if !given || wider.len() != n {
+            continue;
+        }
+        for (i, x) in wider.iter().enumerate() {
+            let m = model(i);
+            let widens = m.is_finite() && if name == "lower" { *x < m } else { *x > m };
+            if widens {
+                problems.push(format!(
+                    "safety.{name}: joint {} ({}) = {x} is {} the model's {m}: [robots.safety] may tighten a model's limits, never widen them",
+                    i + 1,
+                    joints[i].name,
+                    if name == "lower" { "below" } else { "above" }
+                ));
+            }
+        }
+    }
     for (i, (lo, hi)) in lower.iter().zip(&upper).enumerate() {
         if lo > hi {
             problems.push(format!(
