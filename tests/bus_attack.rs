@@ -5,25 +5,40 @@
 //! and jaw commands on the supervisors' output keys, on the controllers'
 //! keys and on the previous-cycle copies; forged joint and jaw states on
 //! the drivers' keys; messages for instances that do not exist; and
-//! wrongly typed messages on the keys the room does read from the network.
-//! Nothing of it is applied: every arm and jaw moves exactly as in the run
-//! without the attacker.
+//! wrongly typed messages on the keys the room does read from the network;
+//! and on those keys, well-typed commands in bad envelopes: none, another
+//! sender, another node, the console's previous message replayed, stale,
+//! from the future, from an earlier run of the console. Nothing of it is
+//! applied: every arm and jaw moves exactly as in the run without the
+//! attacker, and every message on a key the room reads is counted.
 #![allow(
     clippy::expect_used,
     clippy::unwrap_used,
     reason = "tests: a panic is a failed test"
 )]
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::sync::{Arc, Mutex};
 
 use trocar_integration_tests::plugins::{temp_dir, write_workspace};
 use trocar_integration_tests::repo_root;
-use trocar_msg::{CommandMode, GripperCommand, GripperState, JointCommand, JointState, Message};
-use trocar_runtime::distributed::{Remote, plan};
+use trocar_msg::{
+    CameraCommandMsg, CommandMode, Envelope, GripperCommand, GripperState, JointCommand,
+    JointState, Message, ToolCommand,
+};
+use trocar_runtime::distributed::{Incoming, Remote, plan};
 use trocar_runtime::{RunOptions, RunReport, Workspace, check, prepare, prepare_node};
 
 const WS: &str = "or-three-arms";
 const DT_NS: u64 = 10_000_000;
+/// When the console's process started, on the test's clock (10 s).
+const T0_NS: u64 = 10_000_000_000;
+/// The keys the room reads from the console.
+const READ: [(&str, &str); 3] = [
+    ("left_hand", "tool_command"),
+    ("right_hand", "tool_command"),
+    ("camera_surgeon", "camera_command"),
+];
 
 fn text() -> String {
     let robots = repo_root().join("workspaces/robots");
@@ -38,13 +53,105 @@ struct Console {
     script: BTreeMap<u64, Vec<(String, Vec<u8>)>>,
     cycle: u64,
     attack: bool,
+    /// Per key: the console's sequence number and last message sent.
+    sent: HashMap<String, (u64, Incoming)>,
+    /// Forgeries sent on the keys the room reads.
+    on_read_keys: Arc<Mutex<u64>>,
 }
 
 fn key(inst: &str, port: &str) -> String {
     format!("trocar/{WS}/{inst}/{port}")
 }
 
+fn bare(key: String, bytes: Vec<u8>) -> Incoming {
+    Incoming {
+        key,
+        bytes,
+        envelope: None,
+    }
+}
+
+fn sealed(key: String, bytes: Vec<u8>, e: &Envelope) -> Incoming {
+    Incoming {
+        key,
+        bytes,
+        envelope: Some(e.encode()),
+    }
+}
+
 impl Console {
+    /// Well-typed commands far from the surgeon's on the keys the room
+    /// reads, in envelopes that must not pass.
+    fn bad_envelopes(&self, now: u64) -> Vec<Incoming> {
+        let mut out = Vec::new();
+        for (inst, port) in READ {
+            let k = key(inst, port);
+            let bytes = if port == "tool_command" {
+                ToolCommand {
+                    time_ns: now,
+                    position: [0.05, -0.05, 0.05],
+                    roll: 1.0,
+                    grip: 1.0,
+                    buttons: 0,
+                }
+                .encode()
+            } else {
+                CameraCommandMsg {
+                    time_ns: now,
+                    u_alpha: 0.5,
+                    u_beta: 0.5,
+                    u_gamma: 0.5,
+                    u_z: 0.5,
+                    buttons: 0,
+                }
+                .encode()
+            };
+            let seq = self.sent.get(&k).map_or(0, |(s, _)| *s);
+            let genuine = Envelope {
+                node: "console".into(),
+                instance: inst.into(),
+                epoch_ns: T0_NS,
+                seq: seq + 1_000,
+                sent_ns: now,
+            };
+            out.push(bare(k.clone(), bytes.clone()));
+            for e in [
+                Envelope {
+                    instance: "intruder".into(),
+                    ..genuine.clone()
+                },
+                Envelope {
+                    node: "controllers".into(),
+                    ..genuine.clone()
+                },
+                Envelope {
+                    sent_ns: now - 2_000_000_000,
+                    ..genuine.clone()
+                },
+                Envelope {
+                    sent_ns: now + 10_000_000_000,
+                    ..genuine.clone()
+                },
+            ] {
+                out.push(sealed(k.clone(), bytes.clone(), &e));
+            }
+            // Once the console was heard: its own last message, replayed as
+            // it was, and one as from an earlier run of it. (Before that, a
+            // well-formed envelope naming the right sender is a forged
+            // identity, which only the network's authentication stops.)
+            if let Some((_, last)) = self.sent.get(&k) {
+                out.push(last.clone());
+                let earlier = Envelope {
+                    epoch_ns: T0_NS - 1,
+                    seq: u64::MAX,
+                    ..genuine
+                };
+                out.push(sealed(k.clone(), bytes.clone(), &earlier));
+            }
+        }
+        out
+    }
+
     fn forgeries(now: u64) -> Vec<(String, Vec<u8>)> {
         // Joint 7 of every arm 1.5 rad away, the jaws wide open.
         let joints = |robot: &str| {
@@ -103,11 +210,7 @@ impl Console {
         }
         out.push((key("intruder", "joint_command"), joints("tool_left")));
         // The keys the room reads from the console, with the wrong type.
-        for (inst, port) in [
-            ("left_hand", "tool_command"),
-            ("right_hand", "tool_command"),
-            ("camera_surgeon", "camera_command"),
-        ] {
+        for (inst, port) in READ {
             out.push((key(inst, port), joints("tool_left")));
         }
         out
@@ -115,26 +218,50 @@ impl Console {
 }
 
 impl Remote for Console {
-    fn publish(&mut self, _: &str, _: &[u8]) {}
-    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>) {
-        let now = self.cycle * DT_NS;
+    fn publish(&mut self, _: &str, _: &[u8], _: &[u8]) {}
+    fn poll(&mut self, out: &mut Vec<Incoming>) {
+        let t = self.cycle * DT_NS;
+        let now = T0_NS + t;
         if self.attack {
-            out.extend(Self::forgeries(now));
+            let read: Vec<String> = READ.iter().map(|(i, p)| key(i, p)).collect();
+            let mut forged: Vec<Incoming> = Self::forgeries(now)
+                .into_iter()
+                .map(|(k, b)| bare(k, b))
+                .collect();
+            forged.extend(self.bad_envelopes(now));
+            *self.on_read_keys.lock().unwrap() +=
+                forged.iter().filter(|m| read.contains(&m.key)).count() as u64;
+            out.extend(forged);
         }
-        // The console's messages of this cycle, as a real console's arrive
-        // before the cycle that reads them.
-        if let Some(msgs) = self.script.remove(&now) {
-            out.extend(msgs);
+        // The console's messages of this cycle, each in its envelope, as a
+        // real console's arrive before the cycle that reads them.
+        for (k, b) in self.script.remove(&t).unwrap_or_default() {
+            let inst = k.split('/').nth(2).unwrap_or_default().to_string();
+            let seq = self.sent.get(&k).map_or(0, |(s, _)| *s) + 1;
+            let e = Envelope {
+                node: "console".into(),
+                instance: inst,
+                epoch_ns: T0_NS,
+                seq,
+                sent_ns: now,
+            };
+            let m = sealed(k.clone(), b, &e);
+            self.sent.insert(k, (seq, m.clone()));
+            out.push(m);
         }
         self.cycle += 1;
     }
     fn liveliness(&mut self, _: &mut Vec<(String, bool)>) {}
+    fn now_ns(&self) -> u64 {
+        T0_NS + self.cycle * DT_NS
+    }
 }
 
 fn room_without_console(
     tag: &str,
     script: BTreeMap<u64, Vec<(String, Vec<u8>)>>,
     attack: bool,
+    on_read_keys: &Arc<Mutex<u64>>,
 ) -> RunReport {
     let dir = temp_dir(tag);
     let ws = write_workspace(&dir, "or.toml", &text());
@@ -148,6 +275,8 @@ fn room_without_console(
         script,
         cycle: 0,
         attack,
+        sent: HashMap::new(),
+        on_read_keys: Arc::clone(on_read_keys),
     }));
     let mut o = RunOptions::new(dir.join("run"));
     o.duration_s = Some(9.0);
@@ -185,9 +314,10 @@ fn forged_commands_and_states_from_the_network_move_nothing() {
             script.entry(*t).or_default().push((k.clone(), b.clone()));
         }
     }
-    let quiet = room_without_console("attack-quiet", script.clone(), false);
-    let attacked = room_without_console("attack-forged", script, true);
-    let forged_per_cycle = Console::forgeries(0).len() as u64;
+    let counted = Arc::new(Mutex::new(0));
+    let quiet = room_without_console("attack-quiet", script.clone(), false, &counted);
+    let attacked = room_without_console("attack-forged", script, true, &counted);
+    let on_read_keys = *counted.lock().unwrap();
     let a = arm_states(&quiet);
     let b = arm_states(&attacked);
     let jaw_moves = a
@@ -213,11 +343,13 @@ fn forged_commands_and_states_from_the_network_move_nothing() {
         })
         .fold(0.0, f64::max);
     let dropped: u64 = attacked.dropped.values().map(|(n, _)| n).sum();
+    let forged_per_cycle = Console::forgeries(0).len() as u64;
     println!(
-        "bus_attack forged_messages={} (per cycle {forged_per_cycle}) accepted_quiet={} accepted_attacked={} dropped_with_reason={dropped} arm_states={} identical={} motion_caused_rad={motion:e} jaw_opened_to={jaw_moves:.3}",
+        "bus_attack forged_messages={} (bare, on every key) + bad envelopes; on the keys the room reads: {on_read_keys}, dropped_with_reason={dropped} accepted_quiet={} accepted_attacked={} superseded={} arm_states={} identical={} motion_caused_rad={motion:e} jaw_opened_to={jaw_moves:.3}",
         forged_per_cycle * attacked.cycles,
         quiet.received,
         attacked.received,
+        attacked.superseded,
         a.len(),
         a == b
     );
@@ -231,16 +363,12 @@ fn forged_commands_and_states_from_the_network_move_nothing() {
         a, b,
         "every arm and jaw moved exactly as without the attacker"
     );
-    // The wrongly typed messages on keys the room reads are dropped and
-    // counted, with the reason.
-    for k in [
-        key("left_hand", "tool_command"),
-        key("camera_surgeon", "camera_command"),
-    ] {
-        let (n, why) = &attacked.dropped[&k];
-        assert_eq!(*n, attacked.cycles, "{k}");
-        assert!(why.contains("carries JointCommand"), "{why}");
-    }
+    // Every forgery on a key the room reads is dropped and counted (with
+    // its reason); nothing was superseded (no forgery passed to compete).
+    assert!(on_read_keys > 20 * attacked.cycles, "{on_read_keys}");
+    assert_eq!(dropped, on_read_keys, "{:?}", attacked.dropped);
+    assert_eq!(attacked.superseded, 0);
+    assert_eq!(quiet.dropped.len(), 0, "{:?}", quiet.dropped);
     // And the robot nodes still supervise every actuator: each arm's
     // commands reached its driver only from its supervisor.
     for robot in ["camera_arm", "tool_left", "tool_right"] {

@@ -10,203 +10,13 @@
     reason = "tests: a panic is a failed test; figures are printed as floats"
 )]
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use trocar_integration_tests::plugins::{built_plugins_dir, free_port, temp_dir};
+use trocar_integration_tests::plugins::{free_port, temp_dir};
 use trocar_integration_tests::{python, repo_root};
 
-const WS: &str = "workspaces/lwa3-camera-3nodes.toml";
-
-/// One multi-process test at a time: each starts three or more `trocar`
-/// processes on the wall clock, and several at once on two cores starve
-/// them into stale-command holds (the supervisor doing its job, but not
-/// what these tests measure).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-const NAME: &str = "lwa3-camera-3nodes";
-
-fn trocar() -> PathBuf {
-    let p = built_plugins_dir().join("trocar");
-    assert!(
-        p.is_file(),
-        "build the CLI first: cargo build --release --workspace"
-    );
-    p
-}
-
-fn ep(port: u16) -> String {
-    format!("tcp/127.0.0.1:{port}")
-}
-
-/// Starts `trocar run WS --bus zenoh` for `nodes`, its output in `dir/<tag>.out`.
-fn node(
-    dir: &Path,
-    tag: &str,
-    nodes: &[&str],
-    listen: Option<u16>,
-    connect: &[u16],
-    duration: f64,
-) -> Child {
-    let mut c = Command::new(trocar());
-    c.arg("run")
-        .arg(repo_root().join(WS))
-        .args(["--bus", "zenoh", "-q", "--duration", &duration.to_string()])
-        .arg("--runs-dir")
-        .arg(dir.join(tag));
-    for n in nodes {
-        c.args(["--node", n]);
-    }
-    if let Some(p) = listen {
-        c.args(["--listen", &ep(p)]);
-    }
-    for p in connect {
-        c.args(["--connect", &ep(*p)]);
-    }
-    let out = std::fs::File::create(dir.join(format!("{tag}.out"))).unwrap();
-    c.stdout(out.try_clone().unwrap()).stderr(out);
-    c.spawn().unwrap()
-}
-
-/// Waits (up to 60 s) until `dir/<tag>.out` has a line containing `text`.
-fn wait_for_line(dir: &Path, tag: &str, text: &str) {
-    let start = std::time::Instant::now();
-    loop {
-        let out = std::fs::read_to_string(dir.join(format!("{tag}.out"))).unwrap_or_default();
-        if out.contains(text) {
-            return;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "{tag} never printed {text:?}:\n{out}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn finish(mut c: Child, dir: &Path, tag: &str) -> String {
-    let status = c.wait().unwrap();
-    let out = std::fs::read_to_string(dir.join(format!("{tag}.out"))).unwrap();
-    assert!(status.success(), "{tag} failed:\n{out}");
-    out
-}
-
-/// The single run directory under `dir/<tag>`.
-fn run_dir(dir: &Path, tag: &str) -> PathBuf {
-    let mut d: Vec<PathBuf> = std::fs::read_dir(dir.join(tag))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(d.len(), 1, "{d:?}");
-    d.pop().unwrap()
-}
-
-/// A logger CSV: header names and rows.
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let head = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    (
-        head,
-        lines
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
-    )
-}
-
-fn column(head: &[String], name: &str) -> usize {
-    head.iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {head:?}"))
-}
-
-/// The tracker's last values of `names`, from a run directory.
-fn tracker_last(dir: &Path, names: &[&str]) -> Vec<f64> {
-    let (head, rows) = csv(&dir.join("tracker.metrics.csv"));
-    let last = rows.last().unwrap();
-    names
-        .iter()
-        .map(|n| last[column(&head, n)].parse().unwrap())
-        .collect()
-}
-
-/// Joint positions from the driver's logged states: `(time s, q)`.
-fn joint_states(dir: &Path) -> Vec<(f64, Vec<f64>)> {
-    let (_, rows) = csv(&dir.join("camera_arm_driver.joint_state.csv"));
-    rows.iter()
-        .map(|r| {
-            let v: Vec<f64> = r.iter().map(|x| x.parse().unwrap()).collect();
-            (v[0], v[1..8].to_vec())
-        })
-        .collect()
-}
-
-/// The supervisor's transitions from a run's events.csv: `(time s, text)`.
-fn transitions(dir: &Path) -> Vec<(f64, String)> {
-    std::fs::read_to_string(dir.join("events.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .filter(|l| l.contains(",supervisor/"))
-        .map(|l| {
-            let (t, rest) = l.split_once(',').unwrap();
-            (t.parse().unwrap(), rest.to_string())
-        })
-        .collect()
-}
-
-fn max_motion_after(states: &[(f64, Vec<f64>)], t0: f64, t1: f64) -> f64 {
-    let window: Vec<&Vec<f64>> = states
-        .iter()
-        .filter(|(t, _)| *t >= t0 && *t < t1)
-        .map(|(_, q)| q)
-        .collect();
-    let Some(base) = window.first() else {
-        return 0.0;
-    };
-    window
-        .iter()
-        .flat_map(|q| q.iter().zip(base.iter()).map(|(a, b)| (a - b).abs()))
-        .fold(0.0, f64::max)
-}
-
-fn largest_step(states: &[(f64, Vec<f64>)]) -> f64 {
-    states
-        .windows(2)
-        .flat_map(|w| w[0].1.iter().zip(&w[1].1).map(|(a, b)| (a - b).abs()))
-        .fold(0.0, f64::max)
-}
-
-/// The tracker's last `names` of the workspace run in one process (on the
-/// in-process bus, simulated clock), in `dir/single`.
-fn single_process(dir: &Path, names: &[&str]) -> Vec<f64> {
-    let single = Command::new(trocar())
-        .arg("run")
-        .arg(repo_root().join(WS))
-        .args(["-q", "--runs-dir"])
-        .arg(dir.join("single"))
-        .output()
-        .unwrap();
-    assert!(
-        single.status.success(),
-        "{}",
-        String::from_utf8_lossy(&single.stderr)
-    );
-    tracker_last(&run_dir(dir, "single"), names)
-}
-
-const TRACKED: [&str; 4] = ["rcm_error_max_m", "tip_x_m", "tip_y_m", "tip_z_m"];
+use trocar_integration_tests::nodes::*;
 
 /// The main camera workspace split over three processes (console;
 /// controller; robot with driver, tracker and logger) gives the tracker
@@ -458,6 +268,7 @@ fn a_missing_node_is_a_clear_error() {
         .args([
             "--bus",
             "zenoh",
+            "--insecure",
             "--node",
             "robot",
             "--wait",
@@ -478,7 +289,15 @@ fn a_missing_node_is_a_clear_error() {
     let out = Command::new(trocar())
         .arg("run")
         .arg(repo_root().join(WS))
-        .args(["--bus", "zenoh", "--node", "operating-table", "--wait", "1"])
+        .args([
+            "--bus",
+            "zenoh",
+            "--insecure",
+            "--node",
+            "operating-table",
+            "--wait",
+            "1",
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -487,159 +306,5 @@ fn a_missing_node_is_a_clear_error() {
             "no instance is placed on node `operating-table` (nodes: console, controller, robot)"
         ),
         "{err}"
-    );
-}
-
-/// Runs the three nodes on TLS with the role certificates of
-/// `scripts/make-test-certs.sh`, the robot with `robot_config`, while an
-/// `intruder` certificate publishes joint commands on the controller's key.
-/// Returns the robot's output and run directory, and how many it sent.
-fn run_with_intruder(dir: &Path, certs: &Path, robot_config: &Path) -> (String, PathBuf, u64) {
-    let (pr, pc, pk) = (free_port(), free_port(), free_port());
-    let tls = |p: u16| format!("tls/localhost:{p}");
-    let spawn =
-        |tag: &str, node_name: &str, listen: Option<u16>, connect: &[u16], config: &Path| {
-            let mut c = Command::new(trocar());
-            c.arg("run")
-                .arg(repo_root().join(WS))
-                .args([
-                    "--bus",
-                    "zenoh",
-                    "-q",
-                    "--duration",
-                    "6",
-                    "--node",
-                    node_name,
-                ])
-                .arg("--zenoh-config")
-                .arg(config)
-                .arg("--runs-dir")
-                .arg(dir.join(tag));
-            if let Some(p) = listen {
-                c.args(["--listen", &tls(p)]);
-            }
-            for p in connect {
-                c.args(["--connect", &tls(*p)]);
-            }
-            let out = std::fs::File::create(dir.join(format!("{tag}.out"))).unwrap();
-            c.stdout(out.try_clone().unwrap()).stderr(out);
-            c.spawn().unwrap()
-        };
-    let robot = spawn("robot", "robot", Some(pr), &[], robot_config);
-    let ctrl = spawn(
-        "controller",
-        "controller",
-        Some(pc),
-        &[pr],
-        &certs.join("controller.json5"),
-    );
-    // Every node listens on TLS only: a plain TCP listener anywhere would
-    // let a link without a certificate in (see workspaces/zenoh/robot-acl.json5).
-    let console = spawn(
-        "console",
-        "console",
-        Some(pk),
-        &[pr, pc],
-        &certs.join("console.json5"),
-    );
-    wait_for_line(dir, "robot", "every node is up");
-    std::thread::sleep(Duration::from_millis(1000));
-    let intruder = Command::new(python())
-        .arg(repo_root().join("tests/python/zenoh_intruder.py"))
-        .arg("--config")
-        .arg(certs.join("intruder.json5"))
-        .args(["--connect", &tls(pr), "--seconds", "2"])
-        .args([
-            "--key",
-            &format!("trocar/{NAME}/camera_controller/joint_command"),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        intruder.status.success(),
-        "{}",
-        String::from_utf8_lossy(&intruder.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&intruder.stdout).unwrap();
-    let out = finish(robot, dir, "robot");
-    finish(ctrl, dir, "controller");
-    finish(console, dir, "console");
-    (out, run_dir(dir, "robot"), v["sent"].as_u64().unwrap())
-}
-
-/// With the access-control example, a peer whose certificate is not the
-/// controller's cannot move the robot (the run is the undisturbed one),
-/// while the controller's commands do; with the same certificates and no
-/// access control, the same intruder reaches the supervisor (which refuses
-/// its step and holds) — so the test can tell the two apart.
-#[test]
-fn access_control_keeps_an_intruder_from_commanding_the_robot() {
-    let _serial = serial();
-    let dir = temp_dir("dist-acl");
-    let certs = dir.join("certs");
-    let status = Command::new(repo_root().join("scripts/make-test-certs.sh"))
-        .arg(&certs)
-        .arg(NAME)
-        .status()
-        .expect("openssl and bash are installed");
-    assert!(status.success());
-    let reference = single_process(&dir, &TRACKED[1..]);
-
-    let guarded = dir.join("acl");
-    std::fs::create_dir_all(&guarded).unwrap();
-    let (mut out, mut run, mut sent) =
-        run_with_intruder(&guarded, &certs, &certs.join("robot.json5"));
-    // When the intruder's session joins, Zenoh sometimes reports the
-    // controller's liveliness token gone for one cycle; the supervisor then
-    // holds the arm (the safe answer, but not the undisturbed run this test
-    // compares with). Seen once in five runs; the run is repeated once, and
-    // says so.
-    if out.contains("camera_controller is lost") {
-        println!(
-            "acl: a liveliness flap of camera_controller held the arm; repeating the run once"
-        );
-        let again = dir.join("acl-again");
-        std::fs::create_dir_all(&again).unwrap();
-        (out, run, sent) = run_with_intruder(&again, &certs, &certs.join("robot.json5"));
-    }
-    let got = tracker_last(&run, &TRACKED[1..]);
-    let diff = reference
-        .iter()
-        .zip(&got)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    let moved = {
-        let s = joint_states(&run);
-        max_motion_after(&s, 0.0, f64::INFINITY)
-    };
-    assert!(sent > 50, "the intruder published {sent}");
-    assert!(out.contains(" 0 refused,"), "{out}");
-    assert!(
-        diff <= 1e-6,
-        "the intruder changed the run: {got:?} vs {reference:?}"
-    );
-    assert!(moved > 0.3, "the controller moved the arm: {moved}");
-
-    // The same certificates, the robot without access control.
-    let open_cfg = certs.join("robot-open.json5");
-    let template =
-        std::fs::read_to_string(repo_root().join("workspaces/zenoh/peer-tls.json5")).unwrap();
-    std::fs::write(
-        &open_cfg,
-        template
-            .replace("@DIR@", &certs.display().to_string())
-            .replace("@ROLE@", "robot"),
-    )
-    .unwrap();
-    let open = dir.join("open");
-    std::fs::create_dir_all(&open).unwrap();
-    let (out_open, _, sent_open) = run_with_intruder(&open, &certs, &open_cfg);
-    let reached = !out_open.contains(" 0 refused,") || out_open.contains("RCM error would be");
-    println!(
-        "acl intruder_sent={sent} with_acl: refused=0 tip_vs_single_max_diff_m={diff:.3e} arm_moved_rad={moved:.3}; without_acl: intruder_sent={sent_open} reached_the_supervisor={reached}"
-    );
-    assert!(
-        reached,
-        "without access control the intruder must reach the robot:\n{out_open}"
     );
 }

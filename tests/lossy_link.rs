@@ -17,11 +17,11 @@ use std::time::Instant;
 use trocar_integration_tests::plugins::{built_plugins_dir, temp_dir};
 use trocar_integration_tests::repo_root;
 use trocar_msg::{JointState, Message};
-use trocar_runtime::distributed::{Remote, plan};
+use trocar_runtime::distributed::{Incoming, Remote, plan};
 use trocar_runtime::safety::State;
 use trocar_runtime::{ClockMode, RunOptions, RunReport, Workspace, check, prepare_node};
 
-type Inbox = Arc<Mutex<VecDeque<(String, Vec<u8>)>>>;
+type Inbox = Arc<Mutex<VecDeque<Incoming>>>;
 
 /// Decides, per message from the console/controller side, whether the link
 /// loses it: `(seconds since start, key) → lost`.
@@ -36,14 +36,14 @@ struct LossyLink {
     inbox: Inbox,
     loss: Option<Loss>,
     delay: Option<Delay>,
-    /// Messages held back: when to deliver, key, bytes.
-    held: VecDeque<(f64, String, Vec<u8>)>,
+    /// Messages held back: when to deliver, and the message.
+    held: VecDeque<(f64, Incoming)>,
     start: Instant,
     lost: Arc<Mutex<u64>>,
 }
 
 impl Remote for LossyLink {
-    fn publish(&mut self, key: &str, bytes: &[u8]) {
+    fn publish(&mut self, key: &str, bytes: &[u8], envelope: &[u8]) {
         let t = self.start.elapsed().as_secs_f64();
         if let Some(l) = &mut self.loss
             && l(t, key)
@@ -51,24 +51,22 @@ impl Remote for LossyLink {
             *self.lost.lock().unwrap() += 1;
             return;
         }
+        let m = Incoming {
+            key: key.to_string(),
+            bytes: bytes.to_vec(),
+            envelope: Some(envelope.to_vec()),
+        };
         match &self.delay {
-            Some(d) if d(t) > 0.0 => {
-                self.held
-                    .push_back((t + d(t), key.to_string(), bytes.to_vec()));
-            }
-            _ => self
-                .peer
-                .lock()
-                .unwrap()
-                .push_back((key.to_string(), bytes.to_vec())),
+            Some(d) if d(t) > 0.0 => self.held.push_back((t + d(t), m)),
+            _ => self.peer.lock().unwrap().push_back(m),
         }
     }
-    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>) {
+    fn poll(&mut self, out: &mut Vec<Incoming>) {
         // Release what is due: this side's held messages go to the peer.
         let t = self.start.elapsed().as_secs_f64();
-        while self.held.front().is_some_and(|(due, _, _)| *due <= t) {
-            if let Some((_, k, b)) = self.held.pop_front() {
-                self.peer.lock().unwrap().push_back((k, b));
+        while self.held.front().is_some_and(|(due, _)| *due <= t) {
+            if let Some((_, m)) = self.held.pop_front() {
+                self.peer.lock().unwrap().push_back(m);
             }
         }
         out.extend(self.inbox.lock().unwrap().drain(..));

@@ -10,6 +10,9 @@
 #[path = "plugins_support.rs"]
 pub mod plugins;
 
+#[path = "nodes_support.rs"]
+pub mod nodes;
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};

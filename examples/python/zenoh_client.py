@@ -3,13 +3,18 @@
 camera with CameraCommand, in the wire format of docs/wire-format.md.
 
     pip install eclipse-zenoh
-    trocar run workspaces/lwa3-camera-3nodes.toml --bus zenoh \
-        --node controller --node robot --listen tcp/127.0.0.1:7447
-    python3 examples/python/zenoh_client.py --connect tcp/127.0.0.1:7447
+    W=workspaces/lwa3-camera-3nodes.toml
+    trocar secure init $W --out creds
+    trocar run $W --bus zenoh --secure creds --node robot --listen tls/127.0.0.1:7447 &
+    trocar run $W --bus zenoh --secure creds --node controller \
+        --listen tls/127.0.0.1:7448 --connect tls/127.0.0.1:7447 &
+    python3 examples/python/zenoh_client.py --secure creds \
+        --connect tls/127.0.0.1:7447 --connect tls/127.0.0.1:7448
 
-It stands in for the `console` node (it declares that node's liveliness
-token, so the others stop waiting), publishes the §3.3 step for a few
-seconds and prints what the arm did, as JSON.
+It stands in for the `console` node (with that node's credential; it
+declares the node's liveliness token, so the others stop waiting),
+publishes the §3.3 step for a few seconds, each message in its envelope
+(sender, sequence number, time), and prints what the arm did, as JSON.
 """
 
 import argparse
@@ -28,6 +33,15 @@ JOINT_STATE, CAMERA_COMMAND = 1, 4
 def encode_camera_command(time_ns, u_alpha, u_beta, u_gamma, u_z, buttons=0):
     payload = struct.pack("<QddddI", time_ns, u_alpha, u_beta, u_gamma, u_z, buttons)
     return HEADER.pack(b"TR", CAMERA_COMMAND, 1, len(payload)) + payload
+
+
+def envelope(node, instance, epoch_ns, seq, sent_ns):
+    """The attachment every trocar publication carries (docs/wire-format.md):
+    version 1, epoch, sequence number, send time (u64 LE each), node and
+    instance (u16 length + UTF-8 each)."""
+    n, i = node.encode(), instance.encode()
+    return (struct.pack("<BQQQ", 1, epoch_ns, seq, sent_ns)
+            + struct.pack("<H", len(n)) + n + struct.pack("<H", len(i)) + i)
 
 
 def decode_joint_state(b):
@@ -51,9 +65,23 @@ def main():
     ap.add_argument("--u", type=float, nargs=4, default=[0.0872, 0.61, 0.0, 0.05])
     ap.add_argument("--garbage", action="store_true",
                     help="also publish malformed messages (they must be dropped and counted)")
+    ap.add_argument("--secure", metavar="DIR",
+                    help="credentials of trocar secure init: connect with mutual TLS as --node")
     a = ap.parse_args()
 
     conf = zenoh.Config()
+    if a.secure:
+        d = a.secure
+        conf.insert_json5("transport/link/tls", json.dumps({
+            "root_ca_certificate": f"{d}/ca.pem",
+            "connect_certificate": f"{d}/{a.node}.pem",
+            "connect_private_key": f"{d}/{a.node}.key",
+            "listen_certificate": f"{d}/{a.node}.pem",
+            "listen_private_key": f"{d}/{a.node}.key",
+            "enable_mtls": True,
+            "verify_name_on_connect": False,
+        }))
+        conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("connect/endpoints", json.dumps(a.connect))
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -78,10 +106,18 @@ def main():
         return 1
     first = states[0]
     garbage_sent = 0
+    epoch = time.time_ns()
+    seq = 0
+
+    def put(b):
+        nonlocal seq
+        seq += 1
+        pub.put(b, attachment=envelope(a.node, a.input, epoch, seq, time.time_ns()))
+
     t0 = time.time()
     while time.time() - t0 < a.seconds:
         now_ns = int((time.time() - t0) * 1e9)
-        pub.put(encode_camera_command(now_ns, *a.u))
+        put(encode_camera_command(now_ns, *a.u))
         if a.garbage:
             good = encode_camera_command(now_ns, *a.u)
             bad = [
@@ -92,7 +128,7 @@ def main():
                 b"\x00" * 5,                                               # not a message
             ]
             for b in bad:
-                pub.put(b)
+                put(b)
             garbage_sent += len(bad)
         time.sleep(0.02)
     time.sleep(0.3)

@@ -5,11 +5,13 @@ use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 
-use trocar_runtime::distributed::{NodePlan, Remote};
+use trocar_runtime::distributed::{Incoming, NodePlan, Remote};
 use zenoh::Wait;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
+
+pub mod security;
 
 /// Why the Zenoh bus could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +31,9 @@ pub enum Error {
         /// Zenoh's reason.
         message: String,
     },
+    /// Credentials missing or unusable, or a run that is not secure.
+    #[error("security: {0}")]
+    Security(String),
     /// Some nodes did not appear in time.
     #[error(
         "nodes {missing:?} did not appear within {waited_s:.0} s; start them (trocar run FILE --node NAME) with endpoints that reach this one, or raise --wait"
@@ -68,6 +73,12 @@ pub struct Options {
     /// Multicast scouting (off unless asked for: explicit endpoints are
     /// predictable, and tests must not find each other by accident).
     pub multicast: bool,
+    /// Mutual TLS with this credential (`None`: whatever the file says,
+    /// plain TCP by default — an insecure run).
+    pub tls: Option<security::Tls>,
+    /// The access control to enforce (with `tls`), from
+    /// [`security::acl`].
+    pub acl: Option<serde_json::Value>,
 }
 
 fn json_list(v: &[String]) -> String {
@@ -101,6 +112,14 @@ pub fn config(opts: &Options) -> Result<zenoh::Config, Error> {
     if !opts.connect.is_empty() {
         set(&mut c, "connect/endpoints", &json_list(&opts.connect))?;
     }
+    if let Some(tls) = &opts.tls {
+        let endpoints: Vec<String> = opts.listen.iter().chain(&opts.connect).cloned().collect();
+        security::apply(&mut c, tls, opts.acl.as_ref(), &endpoints)?;
+        if opts.listen.is_empty() {
+            // Not Zenoh's default plain-TCP listener.
+            set(&mut c, "listen/endpoints", "[]")?;
+        }
+    }
     if opts.config_file.is_none() || opts.multicast {
         set(
             &mut c,
@@ -132,6 +151,7 @@ pub fn put_when_matched(
     session: &zenoh::Session,
     key: &str,
     bytes: &[u8],
+    envelope: &trocar_msg::Envelope,
     timeout: Duration,
 ) -> Result<(), Error> {
     let p = session
@@ -163,11 +183,48 @@ pub fn put_when_matched(
         std::thread::sleep(Duration::from_millis(20));
     }
     p.put(bytes.to_vec())
+        .attachment(envelope.encode())
         .wait()
         .map_err(|e| declare_err(key, e))?;
     // Let the message leave before the session closes.
     std::thread::sleep(Duration::from_millis(100));
     Ok(())
+}
+
+/// The payloads published on a key, as they arrive.
+#[derive(Debug)]
+pub struct Listener {
+    rx: Receiver<Vec<u8>>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Listener {
+    /// The next payload, or `Err` after `timeout`.
+    ///
+    /// # Errors
+    /// When nothing arrives within `timeout`.
+    pub fn recv_timeout(
+        &self,
+        timeout: Duration,
+    ) -> Result<Vec<u8>, std::sync::mpsc::RecvTimeoutError> {
+        self.rx.recv_timeout(timeout)
+    }
+}
+
+/// Subscribes to `key`.
+///
+/// # Errors
+/// [`Error::Declare`].
+pub fn subscribe(session: &zenoh::Session, key: &str) -> Result<Listener, Error> {
+    let (tx, rx) = channel();
+    let s = session
+        .declare_subscriber(key.to_string())
+        .callback(move |sample| {
+            let _ = tx.send(sample.payload().to_bytes().into_owned());
+        })
+        .wait()
+        .map_err(|e| declare_err(key, e))?;
+    Ok(Listener { rx, _subscriber: s })
 }
 
 /// A TCP port on loopback that was free a moment ago, for test and bench
@@ -214,7 +271,7 @@ pub fn instance_token(ws: &str, instance: &str) -> String {
 pub struct ZenohBus {
     session: zenoh::Session,
     publishers: HashMap<String, Publisher<'static>>,
-    rx: Receiver<(String, Vec<u8>)>,
+    rx: Receiver<Incoming>,
     live_rx: Receiver<(String, bool)>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
@@ -263,14 +320,15 @@ impl ZenohBus {
         let (tx, rx) = channel();
         let mut subscribers = Vec::new();
         for (key, _) in &plan.subscribe {
-            let tx: Sender<(String, Vec<u8>)> = tx.clone();
+            let tx: Sender<Incoming> = tx.clone();
             let s = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample| {
-                    let _ = tx.send((
-                        sample.key_expr().as_str().to_string(),
-                        sample.payload().to_bytes().into_owned(),
-                    ));
+                    let _ = tx.send(Incoming {
+                        key: sample.key_expr().as_str().to_string(),
+                        bytes: sample.payload().to_bytes().into_owned(),
+                        envelope: sample.attachment().map(|a| a.to_bytes().into_owned()),
+                    });
                 })
                 .wait()
                 .map_err(|e| declare_err(key, e))?;
@@ -376,15 +434,18 @@ impl ZenohBus {
 }
 
 impl Remote for ZenohBus {
-    fn publish(&mut self, key: &str, bytes: &[u8]) {
+    fn publish(&mut self, key: &str, bytes: &[u8], envelope: &[u8]) {
         if let Some(p) = self.publishers.get(key)
-            && p.put(bytes.to_vec()).wait().is_err()
+            && p.put(bytes.to_vec())
+                .attachment(envelope.to_vec())
+                .wait()
+                .is_err()
         {
             self.failed_puts += 1;
         }
     }
 
-    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>) {
+    fn poll(&mut self, out: &mut Vec<Incoming>) {
         while let Ok(m) = self.rx.try_recv() {
             out.push(m);
         }

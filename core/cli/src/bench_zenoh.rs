@@ -66,6 +66,9 @@ fn session(listen: Option<&str>, connect: &[String]) -> Result<zenoh::Session, C
         connect: connect.to_vec(),
         config_file: None,
         multicast: false,
+        // Loopback between this command's own processes.
+        tls: None,
+        acl: None,
     };
     trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))
 }

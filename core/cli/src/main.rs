@@ -10,6 +10,7 @@ mod experiment;
 mod fmu;
 mod inspect;
 mod kinematics;
+mod network;
 mod replay;
 mod runtime;
 
@@ -33,9 +34,12 @@ enum Command {
     Run(runtime::RunArgs),
     /// Send an order to the safety supervisors of a running workspace over
     /// Zenoh: engage, hold, reset or estop.
-    Safety(runtime::SafetyArgs),
+    Safety(network::SafetyArgs),
     /// Run a Zenoh router in this process (for labs that route through one).
-    Router(runtime::RouterArgs),
+    Router(network::RouterArgs),
+    /// Credentials and access control for distributed runs.
+    #[command(subcommand)]
+    Secure(network::SecureCommand),
     /// Check a workspace file: robots, plugins, bindings; every problem with its line.
     Check(inspect::CheckArgs),
     /// Show a workspace's runtime graph: nodes (supervisors included),
@@ -60,10 +64,15 @@ enum Command {
     Experiment(experiment::Command),
 }
 
+/// The default log filter: warnings, except two Zenoh says at every secure
+/// start that are by design (peers are known by their certificates' node
+/// names, not host names; a peer with only outgoing links scouts nothing).
+const QUIET: &str = "warn,zenoh_link_tls=error,zenoh::net::runtime::orchestrator=error";
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let filter = tracing_subscriber::EnvFilter::try_from_env("TROCAR_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(QUIET));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
@@ -77,8 +86,9 @@ fn main() -> ExitCode {
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => inspect::run_check(&a),
         Command::Graph(a) => inspect::run_graph(&a),
-        Command::Router(a) => runtime::run_router(&a),
-        Command::Safety(a) => runtime::run_safety(&a),
+        Command::Router(a) => network::run_router(&a),
+        Command::Safety(a) => network::run_safety(&a),
+        Command::Secure(c) => network::run_secure(&c),
         Command::Plugins(a) => inspect::run_plugins(&a),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),

@@ -8,6 +8,7 @@ use trocar_runtime::{RunOptions, prepare};
 use crate::inspect::{check_fmus, load_checked};
 
 use crate::error::{CliError, CliResult};
+use crate::network::ZenohArgs;
 
 /// Arguments of `trocar run`.
 #[derive(Debug, clap::Args)]
@@ -40,45 +41,6 @@ pub(crate) struct RunArgs {
     wait: f64,
 }
 
-/// How to reach the other Zenoh nodes.
-#[derive(Debug, clap::Args)]
-pub(crate) struct ZenohArgs {
-    /// Zenoh: listen on this endpoint (repeatable), e.g. tcp/0.0.0.0:7447.
-    #[arg(long, value_name = "ENDPOINT")]
-    listen: Vec<String>,
-    /// Zenoh: connect to this endpoint (repeatable).
-    #[arg(long, value_name = "ENDPOINT")]
-    connect: Vec<String>,
-    /// Zenoh: a JSON5 configuration file (TLS, access control, QoS…).
-    #[arg(long, value_name = "FILE")]
-    zenoh_config: Option<PathBuf>,
-    /// Zenoh: peer (default) or client (through a router).
-    #[arg(long, value_enum, default_value = "peer")]
-    mode: ZenohMode,
-    /// Zenoh: find peers by multicast scouting.
-    #[arg(long)]
-    multicast: bool,
-}
-
-impl ZenohArgs {
-    fn given(&self) -> bool {
-        !self.listen.is_empty() || !self.connect.is_empty() || self.zenoh_config.is_some()
-    }
-
-    fn options(&self) -> trocar_zenoh::Options {
-        trocar_zenoh::Options {
-            mode: match self.mode {
-                ZenohMode::Peer => trocar_zenoh::Mode::Peer,
-                ZenohMode::Client => trocar_zenoh::Mode::Client,
-            },
-            listen: self.listen.clone(),
-            connect: self.connect.clone(),
-            config_file: self.zenoh_config.clone(),
-            multicast: self.multicast,
-        }
-    }
-}
-
 /// Which bus a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum BusKind {
@@ -86,109 +48,6 @@ pub(crate) enum BusKind {
     Inproc,
     /// Eclipse Zenoh.
     Zenoh,
-}
-
-/// Zenoh session mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum ZenohMode {
-    /// Peer to peer.
-    Peer,
-    /// Through a router.
-    Client,
-}
-
-/// Arguments of `trocar router`.
-#[derive(Debug, clap::Args)]
-pub(crate) struct RouterArgs {
-    /// Listen on this endpoint (repeatable); default tcp/0.0.0.0:7447.
-    #[arg(long, value_name = "ENDPOINT")]
-    listen: Vec<String>,
-    /// Connect to other routers (repeatable).
-    #[arg(long, value_name = "ENDPOINT")]
-    connect: Vec<String>,
-    /// A Zenoh JSON5 configuration file.
-    #[arg(long, value_name = "FILE")]
-    zenoh_config: Option<PathBuf>,
-}
-
-/// Arguments of `trocar safety`.
-#[derive(Debug, clap::Args)]
-pub(crate) struct SafetyArgs {
-    /// engage, hold, reset or estop.
-    action: String,
-    /// The workspace's name (its `name`, not the file).
-    #[arg(long, value_name = "NAME")]
-    workspace: String,
-    /// The robot (default: every robot).
-    #[arg(long, value_name = "ROBOT", default_value = "")]
-    robot: String,
-    #[command(flatten)]
-    zenoh: ZenohArgs,
-}
-
-pub(crate) fn run_safety(a: &SafetyArgs) -> CliResult {
-    use trocar_msg::Message as _;
-    let action = trocar_msg::SafetyAction::from_name(&a.action).ok_or_else(|| {
-        CliError(format!(
-            "action `{}`: write engage, hold, reset or estop",
-            a.action
-        ))
-    })?;
-    let session = trocar_zenoh::open(&a.zenoh.options()).map_err(|e| CliError(e.to_string()))?;
-    let key = format!("trocar/{}/supervisor/command", a.workspace);
-    let msg = trocar_msg::SafetyCommand {
-        time_ns: 0,
-        action,
-        robot: a.robot.clone(),
-        source: "trocar safety".into(),
-    };
-    trocar_zenoh::put_when_matched(
-        &session,
-        &key,
-        &msg.encode(),
-        std::time::Duration::from_secs(5),
-    )
-    .map_err(|e| CliError(e.to_string()))?;
-    println!(
-        "{key}: {} sent to {}",
-        action.name(),
-        if a.robot.is_empty() {
-            "every robot"
-        } else {
-            &a.robot
-        }
-    );
-    Ok(())
-}
-
-pub(crate) fn run_router(a: &RouterArgs) -> CliResult {
-    let opts = trocar_zenoh::Options {
-        mode: trocar_zenoh::Mode::Router,
-        listen: if a.listen.is_empty() {
-            vec!["tcp/0.0.0.0:7447".into()]
-        } else {
-            a.listen.clone()
-        },
-        connect: a.connect.clone(),
-        config_file: a.zenoh_config.clone(),
-        multicast: false,
-    };
-    let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
-    println!(
-        "zenoh router {} listening on {}; Ctrl-C to stop",
-        session.zid(),
-        opts.listen.join(", ")
-    );
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
-            .map_err(|e| CliError(format!("cannot install the signal handler: {e}")))?;
-    }
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    println!("router stopped");
-    Ok(())
 }
 
 fn timestamp() -> String {
@@ -264,8 +123,20 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         k += 1;
     }
     let bus = if zenoh {
-        let session =
-            trocar_zenoh::open(&a.zenoh.options()).map_err(|e| CliError(e.to_string()))?;
+        // A node presents its own credential, and enforces the access
+        // control generated from the graph.
+        let identity = (a.node.len() == 1).then(|| a.node[0].as_str());
+        let acl = trocar_zenoh::security::acl(&checked).ok();
+        let opts = a
+            .zenoh
+            .options(checked.workspace.security.dir.as_deref(), identity, acl)?;
+        if opts.tls.is_some() && a.node.len() != 1 {
+            return Err(CliError(
+                "a secure run is one node per process (each presents its node's credential): give exactly one --node"
+                    .into(),
+            ));
+        }
+        let session = trocar_zenoh::open(&opts).map_err(|e| CliError(e.to_string()))?;
         let bus =
             trocar_zenoh::ZenohBus::new(session, &plan).map_err(|e| CliError(e.to_string()))?;
         if !plan.others.is_empty() {
@@ -404,7 +275,10 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         );
     }
     if zenoh {
-        println!("zenoh: {} messages received", report.received);
+        println!(
+            "zenoh: {} messages received ({} more superseded by a newer one in the same cycle)",
+            report.received, report.superseded
+        );
     }
     for (key, (n, why)) in &report.dropped {
         println!("{key}: {n} messages from the network dropped (last: {why})");

@@ -3,9 +3,12 @@
 
 use std::fmt;
 
+mod envelope;
 #[cfg(feature = "json")]
 pub mod json;
 mod orders;
+
+pub use envelope::{ENVELOPE_VERSION, Envelope};
 
 pub use orders::{
     ACTUATOR_TYPES, GripperCommand, GripperState, SafetyAction, SafetyCommand, ToolCommand,

@@ -11,22 +11,8 @@ use std::collections::HashMap;
 
 use trocar_plugin_api::raw;
 
-/// A network bus as the runtime sees it (the Zenoh bridge implements it).
-pub trait Remote {
-    /// Sends a local publication to the other processes.
-    fn publish(&mut self, key: &str, bytes: &[u8]);
-    /// Appends what arrived since the last call: `(key, bytes)`.
-    fn poll(&mut self, out: &mut Vec<(String, Vec<u8>)>);
-    /// Appends the liveliness changes since the last call: `(instance,
-    /// alive)` for the instances of `NodePlan::watch`.
-    fn liveliness(&mut self, out: &mut Vec<(String, bool)>);
-}
-
-impl std::fmt::Debug for dyn Remote {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("Remote")
-    }
-}
+use crate::net::Network;
+pub use crate::net::{Incoming, Link, Received, Remote, Source};
 
 /// A message slot of the bus.
 #[derive(Debug, Clone, Default)]
@@ -34,27 +20,6 @@ struct Slot {
     bytes: Vec<u8>,
     seq: u64,
     published: u64,
-}
-
-/// The network side of the bus.
-#[derive(Debug)]
-struct Network {
-    remote: Box<dyn Remote>,
-    /// Per slot: sent to the network when published here.
-    forward: Vec<bool>,
-    /// Keys read from the network: bus slot and required type.
-    incoming: HashMap<String, (usize, u8)>,
-}
-
-/// What the network brought in one cycle.
-#[derive(Debug, Default)]
-pub struct Received {
-    /// Messages validated and put on the bus.
-    pub accepted: u64,
-    /// Messages dropped: `(key, reason)`.
-    pub dropped: Vec<(String, String)>,
-    /// Liveliness changes: `(instance, alive)`.
-    pub liveliness: Vec<(String, bool)>,
 }
 
 /// The bus: keys `trocar/<workspace>/<instance>/<port>` and their latest
@@ -82,9 +47,6 @@ impl Bus {
         self.index.insert(key.to_string(), i);
         self.keys.push(key.to_string());
         self.slots.push(Slot::default());
-        if let Some(n) = &mut self.net {
-            n.forward.push(false);
-        }
         i
     }
 
@@ -157,71 +119,28 @@ impl Bus {
             s.published += 1;
         }
         if let Some(n) = &mut self.net
-            && n.forward.get(i).copied().unwrap_or(false)
+            && let Some(key) = self.keys.get(i)
         {
-            n.remote.publish(&self.keys[i], bytes);
+            n.send(i, key, bytes);
         }
     }
 
-    /// Connects the network: publications on `publish` keys are sent to it,
-    /// and `subscribe` keys (with the type each must carry) are read from it.
-    pub fn attach(
-        &mut self,
-        remote: Box<dyn Remote>,
-        publish: &[String],
-        subscribe: &[(String, u8)],
-    ) {
-        let mut incoming = HashMap::new();
-        for (key, t) in subscribe {
-            incoming.insert(key.clone(), (self.slot(key), *t));
-        }
-        for key in publish {
-            self.slot(key);
-        }
-        let mut forward = vec![false; self.slots.len()];
-        for key in publish {
-            if let Some(i) = self.index.get(key) {
-                forward[*i] = true;
-            }
-        }
-        self.net = Some(Network {
-            remote,
-            forward,
-            incoming,
-        });
+    /// Connects the network: publications on the link's keys are sent to
+    /// it, each in its envelope, and its subscriptions are read from it.
+    pub fn attach(&mut self, remote: Box<dyn Remote>, link: &Link) {
+        let net = Network::new(remote, link, |key| self.slot(key));
+        self.net = Some(net);
     }
 
-    /// Takes in what the network brought: every message for a key this
-    /// process reads is validated (type, version, length, finite numbers)
-    /// and put on the bus; anything else is dropped with its reason.
+    /// Takes in what the network brought (see [`crate::net`]): the newest
+    /// accepted message of each key is put on the bus; anything else is
+    /// dropped or superseded and counted.
     pub fn receive(&mut self) -> Received {
-        let mut out = Received::default();
         let Some(n) = &mut self.net else {
-            return out;
+            return Received::default();
         };
-        let mut got = Vec::new();
-        n.remote.poll(&mut got);
-        n.remote.liveliness(&mut out.liveliness);
-        let mut accepted = Vec::new();
-        for (key, bytes) in got {
-            let Some((slot, want)) = n.incoming.get(&key).copied() else {
-                continue;
-            };
-            match trocar_msg::validate(&bytes) {
-                Ok(t) if want == raw::MSG_ANY || t == want => accepted.push((slot, bytes)),
-                Ok(t) => out.dropped.push((
-                    key,
-                    format!(
-                        "carries {}, not {}",
-                        trocar_msg::type_name(t),
-                        trocar_msg::type_name(want)
-                    ),
-                )),
-                Err(e) => out.dropped.push((key, e.to_string())),
-            }
-        }
+        let (out, accepted) = n.take();
         for (slot, bytes) in accepted {
-            out.accepted += 1;
             self.publish(slot, &bytes);
         }
         out

@@ -16,7 +16,7 @@ use crate::check::Checked;
 use crate::error::{Error, Problem, Problems};
 use crate::workspace::SUPERVISOR;
 
-pub use crate::bus::Remote;
+pub use crate::net::{Incoming, Link, Remote, Source};
 
 /// What one process of a workspace does.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -40,6 +40,8 @@ pub struct NodePlan {
     /// The remote instances that local supervisors depend on (their
     /// controller and its inputs): losing one holds the robot.
     pub watch: Vec<String>,
+    /// The keys above with the source each is sent as or must come from.
+    pub link: Link,
 }
 
 impl NodePlan {
@@ -103,24 +105,7 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
         .enumerate()
         .map(|(k, i)| (i.name.as_str(), k))
         .collect();
-    // The process that publishes a key: its instance's, or for the
-    // supervisor's outputs the robot's driver's.
-    let producer_local = |key: &str| -> Option<bool> {
-        let rest = key.strip_prefix(&format!("trocar/{}/", ws.name))?;
-        let (inst, port) = rest.split_once('/')?;
-        if inst == SUPERVISOR {
-            if port == "events" || port == "command" {
-                return None; // many publishers / outside
-            }
-            let g = checked.guards.iter().find(|g| {
-                ["_joint_command", "_gripper_command", "_state"]
-                    .iter()
-                    .any(|s| port.strip_suffix(s) == Some(g.robot.as_str()))
-            })?;
-            return Some(local[g.driver]);
-        }
-        index.get(inst).map(|k| local[*k])
-    };
+    let producer_local = |key: &str| producer(checked, &index, key).map(|k| local[k]);
     let type_of = |key: &str| -> u8 {
         let Some(rest) = key.strip_prefix(&format!("trocar/{}/", ws.name)) else {
             return raw::MSG_ANY;
@@ -131,7 +116,7 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
         if inst == SUPERVISOR {
             return match port {
                 "events" => Event::TYPE_ID,
-                "command" => SafetyCommand::TYPE_ID,
+                "command" | "estop" => SafetyCommand::TYPE_ID,
                 p if p.ends_with("_joint_command") => trocar_msg::JointCommand::TYPE_ID,
                 p if p.ends_with("_gripper_command") => trocar_msg::GripperCommand::TYPE_ID,
                 _ => trocar_msg::Metrics::TYPE_ID,
@@ -193,6 +178,8 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
             }
         }
         subscribe.insert(ws.key(SUPERVISOR, "command"), SafetyCommand::TYPE_ID);
+        subscribe.insert(ws.key(SUPERVISOR, "estop"), SafetyCommand::TYPE_ID);
+        publish.insert(ws.key(SUPERVISOR, "ack"));
         // The other robots' states, for the shaft distance check.
         for o in checked.guards.iter().filter(|o| o.robot != g.robot) {
             if !local[o.driver] {
@@ -219,6 +206,33 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
     for key in &publish {
         subscribe.remove(key);
     }
+    // Who sends as whom: every key this process publishes, and the bound
+    // source of every key it reads (none for keys with many senders).
+    let here = Source {
+        node: nodes.first().cloned().unwrap_or_default(),
+        instance: SUPERVISOR.to_string(),
+    };
+    let source_of = |key: &str| {
+        producer(checked, &index, key).map(|k| Source {
+            node: ws.instances[k].node.clone().unwrap_or_default(),
+            instance: if key.starts_with(&ws.key(SUPERVISOR, "")) {
+                SUPERVISOR.to_string()
+            } else {
+                ws.instances[k].name.clone()
+            },
+        })
+    };
+    let link = Link {
+        publish: publish
+            .iter()
+            .map(|k| (k.clone(), source_of(k).unwrap_or_else(|| here.clone())))
+            .collect(),
+        subscribe: subscribe
+            .iter()
+            .map(|(k, t)| (k.clone(), (*t, source_of(k))))
+            .collect(),
+        max_age_ns: ws.security.max_age_ns,
+    };
     let others = all
         .iter()
         .filter(|n| !nodes.is_empty() && !nodes.contains(n))
@@ -239,5 +253,24 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
         publish: publish.into_iter().collect(),
         subscribe: subscribe.into_iter().collect(),
         watch: watch.into_iter().collect(),
+        link,
     })
+}
+
+/// The instance that publishes `key`: its own, or for a supervisor's
+/// outputs the robot's driver (`None` for keys with many publishers or
+/// publishers outside: `supervisor/events`, `command`, `estop`, `ack`).
+fn producer(checked: &Checked, index: &BTreeMap<&str, usize>, key: &str) -> Option<usize> {
+    let ws = &checked.workspace;
+    let rest = key.strip_prefix(&format!("trocar/{}/", ws.name))?;
+    let (inst, port) = rest.split_once('/')?;
+    if inst == SUPERVISOR {
+        let g = checked.guards.iter().find(|g| {
+            ["_joint_command", "_gripper_command", "_state"]
+                .iter()
+                .any(|s| port.strip_suffix(s) == Some(g.robot.as_str()))
+        })?;
+        return Some(g.driver);
+    }
+    index.get(inst).copied()
 }

@@ -11,10 +11,12 @@ pub mod error;
 )]
 mod ffi;
 pub mod graph;
+pub mod net;
 mod prepare;
 pub mod report;
 mod run;
 pub mod safety;
+pub mod security;
 mod supervision;
 mod supervisor_node;
 pub mod workspace;

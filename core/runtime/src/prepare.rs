@@ -50,8 +50,7 @@ pub struct Prepared {
     pub(crate) run_dir: PathBuf,
     pub(crate) events_slot: usize,
     /// Keys this process publishes to and reads from the network.
-    pub(crate) publish: Vec<String>,
-    pub(crate) subscribe: Vec<(String, u8)>,
+    pub(crate) link: crate::net::Link,
 }
 
 /// Creates every instance of a checked workspace (in schedule order),
@@ -178,20 +177,43 @@ fn prepare_inner(
         drop(created);
         return Err(Error::Workspace(Problems(problems)));
     }
-    // Orders from the outside key arrive with the cycle; orders and e-stop
+    // Orders from the outside keys arrive with the cycle; orders and e-stop
     // events of instances are read as of the previous cycle (feedback).
-    let outside = bus.slot(&ws.key(SUPERVISOR, "command"));
-    let mut orders = vec![outside];
+    // Engage, reset and hold-release come only from `supervisor/command`
+    // (operators' credentials, by the network's access control) and from
+    // instances on operator nodes ([security] operators) or on no node.
+    let mut orders = vec![
+        (bus.slot(&ws.key(SUPERVISOR, "command")), None),
+        (
+            bus.slot(&ws.key(SUPERVISOR, "estop")),
+            Some(format!(
+                "{} takes e-stop and hold only; engage and reset go to {} (operators)",
+                ws.key(SUPERVISOR, "estop"),
+                ws.key(SUPERVISOR, "command")
+            )),
+        ),
+    ];
     let mut events = Vec::new();
     for (inst, lib) in ws.instances.iter().zip(&libraries) {
         for p in lib.info().ports.iter().filter(|p| !p.input) {
             if p.msg_type == SafetyCommand::TYPE_ID {
-                orders.push(bus.delayed(&ws.key(&inst.name, &p.name)));
+                let limit = inst
+                    .node
+                    .as_ref()
+                    .filter(|n| !ws.security.is_operator(n))
+                    .map(|n| {
+                        format!(
+                            "`{}` runs on node `{n}`, which is not an operator (list it under [security] operators)",
+                            inst.name
+                        )
+                    });
+                orders.push((bus.delayed(&ws.key(&inst.name, &p.name)), limit));
             } else if p.msg_type == Event::TYPE_ID {
                 events.push(bus.delayed(&ws.key(&inst.name, &p.name)));
             }
         }
     }
+    let ack = bus.slot(&ws.key(SUPERVISOR, "ack"));
     let events_slot = bus.slot(&supervisor_key(&ws, "", sp::EVENTS));
     let period = 1.0 / ws.rate_hz;
     let mut supervisors = Vec::new();
@@ -255,7 +277,8 @@ fn prepare_inner(
             upstream: g.sources[1..].iter().map(|k| (bus.delayed(k), 0)).collect(),
             out: bus.slot(&g.safe_key),
             metrics,
-            orders: orders.iter().map(|o| (*o, 0)).collect(),
+            orders: orders.iter().map(|(o, l)| ((*o, 0), l.clone())).collect(),
+            ack,
             events: events.iter().map(|o| (*o, 0)).collect(),
             transitions: Vec::new(),
             others,
@@ -287,9 +310,14 @@ fn prepare_inner(
             _ => {}
         }
     }
-    let (publish, subscribe) = plan.map_or_else(Default::default, |p| {
-        (p.publish.clone(), p.subscribe.clone())
-    });
+    let link = plan.map_or_else(
+        || crate::net::Link {
+            publish: BTreeMap::new(),
+            subscribe: BTreeMap::new(),
+            max_age_ns: ws.security.max_age_ns,
+        },
+        |p| p.link.clone(),
+    );
     Ok(Prepared {
         workspace: ws,
         bus,
@@ -300,8 +328,7 @@ fn prepare_inner(
         metrics_keys,
         run_dir: run_dir.to_path_buf(),
         events_slot,
-        publish,
-        subscribe,
+        link,
     })
 }
 
@@ -323,6 +350,6 @@ impl Prepared {
     /// this process reads is validated and put on the local bus at the
     /// start of each cycle.
     pub fn attach(&mut self, remote: Box<dyn crate::bus::Remote>) {
-        self.bus.attach(remote, &self.publish, &self.subscribe);
+        self.bus.attach(remote, &self.link);
     }
 }

@@ -82,6 +82,9 @@ pub struct RunReport {
     pub safety: Vec<SafetySummary>,
     /// Messages taken from the network.
     pub received: u64,
+    /// Messages from the network that passed but were not the newest of
+    /// their key in their cycle (only the newest is put on the bus).
+    pub superseded: u64,
     /// Messages from the network dropped, per key: count and last reason.
     pub dropped: BTreeMap<String, (u64, String)>,
     /// Instances whose faults and refused writes do not fail the run.

@@ -71,6 +71,7 @@ impl Prepared {
     fn receive(&mut self, now: u64, report: &mut RunReport, events: &mut Events) {
         let rx = self.bus.receive();
         report.received += rx.accepted;
+        report.superseded += rx.superseded;
         for (key, why) in rx.dropped {
             report.note_drop(&key, why);
         }

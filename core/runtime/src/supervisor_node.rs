@@ -7,7 +7,7 @@ use trocar_control::geometry::{Segment, segment_distance};
 use trocar_kinematics::SerialChain;
 use trocar_msg::{
     Event, EventKind, GripperCommand, GripperState, JointCommand, JointState, Message, Metrics,
-    SafetyCommand,
+    SafetyAction, SafetyCommand,
 };
 
 use crate::bus::Bus;
@@ -65,8 +65,12 @@ pub(crate) struct SupervisorNode {
     pub(crate) upstream: Vec<Watched>,
     pub(crate) out: usize,
     pub(crate) metrics: usize,
-    /// SafetyCommand slots and Event slots (for e-stops).
-    pub(crate) orders: Vec<Watched>,
+    /// SafetyCommand slots, each with what its senders may not do (`None`:
+    /// anything; `Some(why)`: only e-stop and hold), and Event slots (for
+    /// e-stops).
+    pub(crate) orders: Vec<(Watched, Option<String>)>,
+    /// Where acknowledgements of orders go (`supervisor/ack`).
+    pub(crate) ack: usize,
     pub(crate) events: Vec<Watched>,
     pub(crate) transitions: Vec<Transition>,
     pub(crate) others: Vec<OtherShaft>,
@@ -80,10 +84,10 @@ impl SupervisorNode {
     /// One step, before its drivers step: returns the transitions.
     pub(crate) fn step(&mut self, bus: &mut Bus, now: u64) -> Vec<Transition> {
         for i in 0..self.orders.len() {
-            if let Some(b) = fresh(bus, &mut self.orders[i])
+            if let Some(b) = fresh(bus, &mut self.orders[i].0)
                 && let Ok(c) = SafetyCommand::decode(&b)
             {
-                self.sup.command(now, &c);
+                self.order(bus, now, &c, i);
             }
         }
         for i in 0..self.events.len() {
@@ -112,6 +116,43 @@ impl SupervisorNode {
         let t = self.sup.take_transitions();
         self.transitions.extend(t.iter().cloned());
         t
+    }
+
+    /// Obeys (or refuses) order `c` from order slot `i`, and acknowledges it
+    /// on `supervisor/ack`: an Event from the order's source, kind `info`
+    /// when done, `fault` when refused, text `<robot>: <action> done|refused: …`.
+    fn order(&mut self, bus: &mut Bus, now: u64, c: &SafetyCommand, i: usize) {
+        let stop_only = matches!(c.action, SafetyAction::EStop | SafetyAction::Hold);
+        let outcome = match &self.orders[i].1 {
+            Some(why) if !stop_only => {
+                if !(c.robot.is_empty() || c.robot == self.sup.robot()) {
+                    return;
+                }
+                self.sup.refuse_order(now, c, why);
+                Err(why.clone())
+            }
+            _ => match self.sup.command(now, c) {
+                Some(o) => o,
+                None => return,
+            },
+        };
+        let (kind, text) = match outcome {
+            Ok(done) => (
+                EventKind::Info,
+                format!("{}: {} done: {done}", self.sup.robot(), c.action.name()),
+            ),
+            Err(why) => (
+                EventKind::Fault,
+                format!("{}: {} refused: {why}", self.sup.robot(), c.action.name()),
+            ),
+        };
+        let ack = Event {
+            time_ns: now,
+            kind,
+            source: c.source.clone(),
+            text,
+        };
+        bus.publish(self.ack, &ack.encode());
     }
 
     /// Each other shaft where it is and where it will be after this cycle

@@ -125,6 +125,7 @@ struct WorkspaceSpec {
     instances: Vec<Spanned<InstanceSpec>>,
     #[serde(default)]
     bindings: Vec<Spanned<BindingSpec>>,
+    security: Option<Spanned<crate::security::SecuritySpec>>,
 }
 
 /// The reserved instance name of the safety supervisor's ports
@@ -234,6 +235,8 @@ pub struct Workspace {
     pub instances: Vec<Instance>,
     /// The bindings.
     pub bindings: Vec<Binding>,
+    /// The `[security]` table (distributed runs).
+    pub security: crate::security::Security,
 }
 
 pub(crate) fn line_col(src: &str, offset: usize) -> Location {
@@ -462,6 +465,15 @@ impl Workspace {
             }
         }
         let plugin_dirs = spec.plugin_dirs.iter().map(|d| dir.join(d)).collect();
+        let nodes = instances.iter().filter_map(|i| i.node.clone()).collect();
+        let security = crate::security::parse(
+            spec.security.as_ref(),
+            &dir,
+            &nodes,
+            &at,
+            &problem,
+            &mut problems,
+        );
         if !problems.is_empty() {
             return Err(Problems(problems));
         }
@@ -476,6 +488,7 @@ impl Workspace {
             robots,
             instances,
             bindings,
+            security,
         })
     }
 
