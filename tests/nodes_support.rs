@@ -51,10 +51,10 @@ pub fn ep(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
-/// A TLS endpoint on loopback.
+/// A QUIC endpoint (TLS 1.3 inside) on loopback: what secure runs use.
 #[must_use]
-pub fn tls(port: u16) -> String {
-    format!("tls/127.0.0.1:{port}")
+pub fn quic(port: u16) -> String {
+    format!("quic/127.0.0.1:{port}")
 }
 
 /// Starts `trocar run WS --bus zenoh --insecure` for `nodes` on plain TCP,
@@ -89,7 +89,7 @@ pub fn node_with(
         .arg(dir.join(tag));
     let at: fn(u16) -> String = if let Some(d) = secure {
         c.arg("--secure").arg(d);
-        tls
+        quic
     } else {
         c.arg("--insecure");
         ep

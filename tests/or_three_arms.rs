@@ -280,7 +280,9 @@ fn the_instruments_move_in_the_image_frame() {
 /// The distributed variant: console, controllers, and each robot (camera,
 /// left, right) in its own process on Zenoh give the per-arm results of the
 /// single process: both tools held by the shaft check, the same minimum
-/// shaft distance and RCM errors within the stated tolerance.
+/// shaft distance and RCM errors within the stated tolerance. Secure, as
+/// the docs start it: credentials of `trocar secure init`, mutual TLS, and
+/// the access control generated from the room's graph.
 #[test]
 fn the_distributed_room_gives_the_single_process_results() {
     let trocar: PathBuf = built_plugins_dir().join("trocar");
@@ -288,6 +290,19 @@ fn the_distributed_room_gives_the_single_process_results() {
     let file = write_workspace(&dir, "or.toml", &workspace_text());
     let (single, ws) = run(&workspace_text(), "or3-dist-single");
     let reference = summarize(&ws, &states(&single));
+    let creds = dir.join("creds");
+    let init = Command::new(&trocar)
+        .args(["secure", "init"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&creds)
+        .output()
+        .unwrap();
+    assert!(
+        init.status.success(),
+        "{}",
+        String::from_utf8_lossy(&init.stderr)
+    );
     let nodes = ["camera", "left", "right", "controllers", "console"];
     let ports: Vec<u16> = nodes.iter().map(|_| free_port()).collect();
     let mut children: Vec<(String, Child)> = Vec::new();
@@ -295,10 +310,12 @@ fn the_distributed_room_gives_the_single_process_results() {
         let mut c = Command::new(&trocar);
         c.arg("run")
             .arg(&file)
-            .args(["--bus", "zenoh", "-q", "--node", n, "--listen"]);
-        c.arg(format!("tcp/127.0.0.1:{}", ports[i]));
+            .args(["--bus", "zenoh", "-q", "--node", n, "--secure"])
+            .arg(&creds)
+            .arg("--listen");
+        c.arg(format!("quic/127.0.0.1:{}", ports[i]));
         for p in &ports[..i] {
-            c.arg("--connect").arg(format!("tcp/127.0.0.1:{p}"));
+            c.arg("--connect").arg(format!("quic/127.0.0.1:{p}"));
         }
         c.arg("--runs-dir").arg(dir.join(n));
         let out = std::fs::File::create(dir.join(format!("{n}.out"))).unwrap();

@@ -5,11 +5,11 @@ camera with CameraCommand, in the wire format of docs/wire-format.md.
     pip install eclipse-zenoh
     W=workspaces/lwa3-camera-3nodes.toml
     trocar secure init $W --out creds
-    trocar run $W --bus zenoh --secure creds --node robot --listen tls/127.0.0.1:7447 &
+    trocar run $W --bus zenoh --secure creds --node robot --listen quic/127.0.0.1:7447 &
     trocar run $W --bus zenoh --secure creds --node controller \
-        --listen tls/127.0.0.1:7448 --connect tls/127.0.0.1:7447 &
+        --listen quic/127.0.0.1:7448 --connect quic/127.0.0.1:7447 &
     python3 examples/python/zenoh_client.py --secure creds \
-        --connect tls/127.0.0.1:7447 --connect tls/127.0.0.1:7448
+        --connect quic/127.0.0.1:7447 --connect quic/127.0.0.1:7448
 
 It stands in for the `console` node (with that node's credential; it
 declares the node's liveliness token, so the others stop waiting),

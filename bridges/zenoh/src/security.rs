@@ -1,9 +1,9 @@
 //! Secure by default: a workspace CA and one credential per node
 //! (`trocar secure init`), mutual TLS with them, and Zenoh access control
 //! generated from the checked graph (`trocar secure acl`): each node may
-//! put only on the keys of the instances placed on it, receive only what
-//! they read, declare only its own liveliness tokens; every member may
-//! e-stop; only operators may engage, reset and release a hold.
+//! put only on the keys of the instances placed on it and receive only
+//! what they read; every member may e-stop; only operators may engage,
+//! reset and release a hold.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -170,11 +170,14 @@ pub fn acl(checked: &Checked) -> Result<Value, Error> {
                          "declare_liveliness_subscriber", "liveliness_query"],
             "key_exprs": [all],
         }),
-        // This node's own tokens go out; each node's come in by its rule.
+        // Liveliness tokens, in and out: Zenoh peers relay each other's
+        // declarations, so a node's tokens may arrive from another member.
+        // (A member could thus keep a lost node's token alive; the stale
+        // watchdog still holds the robot: docs/distributed.md, threat model.)
         json!({
-            "id": "members-tokens-out",
+            "id": "members-tokens",
             "permission": "allow",
-            "flows": ["egress"],
+            "flows": ["ingress", "egress"],
             "messages": ["liveliness_token"],
             "key_exprs": [all],
         }),
@@ -215,7 +218,7 @@ pub fn acl(checked: &Checked) -> Result<Value, Error> {
             "members-watch".to_string(),
             "members-estop".into(),
             "members-hear-acks".into(),
-            "members-tokens-out".into(),
+            "members-tokens".into(),
         ];
         if ws.security.is_operator(name) {
             mine.push("operators-order".into());
@@ -226,17 +229,6 @@ pub fn acl(checked: &Checked) -> Result<Value, Error> {
                 .map_err(|e| Error::Security(e.to_string()))?;
             let sends: BTreeSet<&String> = p.publish.iter().collect();
             let reads: BTreeSet<&String> = p.subscribe.iter().map(|(k, _)| k).collect();
-            let tokens: Vec<String> = std::iter::once(crate::node_token(&ws.name, name))
-                .chain(p.alive.iter().map(|i| crate::instance_token(&ws.name, i)))
-                .collect();
-            rules.push(json!({
-                "id": format!("{name}-tokens"),
-                "permission": "allow",
-                "flows": ["ingress"],
-                "messages": ["liveliness_token"],
-                "key_exprs": tokens,
-            }));
-            mine.push(format!("{name}-tokens"));
             if !sends.is_empty() {
                 rules.push(json!({
                     "id": format!("{name}-sends"),
@@ -282,7 +274,8 @@ pub struct Tls {
 /// Makes `c` use `tls`: TLS with mutual authentication (the workspace CA
 /// only), with `acl` as its access control when given (a node's; a
 /// one-shot client such as `trocar safety` needs none). Every endpoint
-/// must be `tls/…`.
+/// must be `quic/…` (TLS 1.3 inside QUIC; see the error for why not
+/// `tls/…`).
 ///
 /// # Errors
 /// [`Error::Security`] for a missing credential or a non-TLS endpoint.
@@ -305,9 +298,14 @@ pub fn apply(
             )));
         }
     }
-    if let Some(e) = endpoints.iter().find(|e| !e.starts_with("tls/")) {
+    if let Some(e) = endpoints.iter().find(|e| !e.starts_with("quic/")) {
         return Err(Error::Security(format!(
-            "endpoint `{e}`: a secure run uses TLS endpoints only (tls/HOST:PORT); --insecure for a loopback try-out"
+            "endpoint `{e}`: a secure run uses QUIC endpoints (quic/HOST:PORT: TLS 1.3 with both sides' certificates){}; --insecure for a loopback try-out",
+            if e.starts_with("tls/") {
+                ", not tls/: Zenoh 1.10's TLS-over-TCP link reads and writes one TLS stream from two threads and can corrupt memory under load (eclipse-zenoh/zenoh#2557)"
+            } else {
+                ""
+            }
         )));
     }
     let s = |p: &Path| Value::String(p.display().to_string());

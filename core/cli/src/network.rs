@@ -12,7 +12,7 @@ use crate::error::{CliError, CliResult};
 /// How to reach the other Zenoh nodes, and as whom.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ZenohArgs {
-    /// Zenoh: listen on this endpoint (repeatable), e.g. tls/0.0.0.0:7447.
+    /// Zenoh: listen on this endpoint (repeatable), e.g. quic/0.0.0.0:7447.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Vec<String>,
     /// Zenoh: connect to this endpoint (repeatable).
