@@ -77,10 +77,10 @@ fn timestamp() -> String {
 
 pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     if let Some(d) = a.duration
-        && !(d.is_finite() && d > 0.0)
+        && !(d.is_finite() && d > 0.0 && d <= 1e7)
     {
         return Err(CliError(format!(
-            "--duration {d}: must be a positive number of seconds"
+            "--duration {d}: write a positive number of seconds, at most 1e7"
         )));
     }
     let mut checked = load_checked(&a.file)?;

@@ -113,6 +113,23 @@ pub enum Error {
         /// Which links are candidates and the flag that picks one.
         message: String,
     },
+    /// A model file that is not a regular file, or too large to be one.
+    #[error("{}: {message}", path.display())]
+    ModelFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        message: String,
+    },
+    /// A URDF joint names a link that does not exist, or a URDF still has
+    /// xacro expressions in it.
+    #[error("{}: {message}", path.display())]
+    UrdfInvalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        message: String,
+    },
     /// A joint on the path is of a type a serial chain cannot have.
     #[error("{}: joint `{joint}` has type `{kind}`; only revolute, continuous, prismatic and fixed joints can be on the path", path.display())]
     UrdfJointType {

@@ -6,6 +6,7 @@ pub mod distance;
 mod error;
 mod jacobian;
 mod manipulability;
+mod model_file;
 mod robot_file;
 mod urdf;
 
@@ -18,6 +19,7 @@ pub use jacobian::{
     rotation_jacobian, translation_jacobian, translation_jacobian_into,
 };
 pub use manipulability::Manipulability;
+pub use model_file::{MAX_MODEL_BYTES, read_model};
 pub use robot_file::{frame_from_table, load_robot_file, parse_robot_file};
 pub use urdf::{load_urdf, parse_urdf};
 

@@ -407,10 +407,7 @@ pub fn parse_robot_file(path: &Path, src: &str) -> Result<SerialChain> {
 /// [`Error::Io`] when the file cannot be read; otherwise as
 /// [`parse_robot_file`].
 pub fn load_robot_file(path: &Path) -> Result<SerialChain> {
-    let src = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let src = crate::read_model(path)?;
     parse_robot_file(path, &src)
 }
 

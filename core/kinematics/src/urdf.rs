@@ -36,11 +36,30 @@ fn list(names: &[&str]) -> String {
 /// [`Error::UrdfNoPath`], [`Error::UrdfAmbiguous`], [`Error::UrdfJointType`],
 /// and [`Error::InvalidJoint`] for a zero axis or upside-down limits.
 pub fn load_urdf(path: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialChain> {
-    let src = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let src = crate::read_model(path)?;
     parse_urdf(path, &src, base, tip)
+}
+
+/// `src` with every XML comment blanked (same length, same lines): xacro
+/// left in a comment is harmless.
+fn without_comments(src: &str) -> String {
+    let mut out = String::with_capacity(src.len());
+    let mut rest = src;
+    while let Some(open) = rest.find("<!--") {
+        out.push_str(&rest[..open]);
+        let body = &rest[open..];
+        let close = body.find("-->").map_or(body.len(), |c| c + 3);
+        // One blank per byte, so that offsets into `out` are offsets into
+        // `src`.
+        out.extend(
+            body[..close].chars().flat_map(|c| {
+                std::iter::repeat_n(if c == '\n' { '\n' } else { ' ' }, c.len_utf8())
+            }),
+        );
+        rest = &body[close..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// [`load_urdf`] from the URDF's text; `path` names it in errors.
@@ -53,11 +72,42 @@ pub fn parse_urdf(
     base: Option<&str>,
     tip: Option<&str>,
 ) -> Result<SerialChain> {
+    let code = without_comments(src);
+    if let Some(at) = code.find("${").or_else(|| code.find("$(")) {
+        let line = code[..at].matches('\n').count() + 1;
+        let end = code[at..]
+            .find('}')
+            .map_or(at + 2, |e| at + e + 1)
+            .min(at + 60);
+        return Err(Error::UrdfInvalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "line {line}: `{}` is a xacro expression: expand the file first (`xacro robot.urdf.xacro > robot.urdf`, or `ros2 run xacro xacro …`)",
+                code.get(at..end).unwrap_or("${")
+            ),
+        });
+    }
     let robot = urdf_rs::read_from_string(src).map_err(|e| Error::UrdfParse {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
     let links: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    // Every joint joins two links of the file: one that names a missing
+    // link would cut the chain there without a word.
+    for j in &robot.joints {
+        for (end, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains(&l.as_str()) {
+                return Err(Error::UrdfInvalid {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "joint `{}`: its {end} link `{l}` is not in the file (links: {}); fix the name or add the link",
+                        j.name,
+                        list(&links)
+                    ),
+                });
+            }
+        }
+    }
     let by_child: HashMap<&str, &urdf_rs::Joint> = robot
         .joints
         .iter()
@@ -215,4 +265,54 @@ pub fn parse_urdf(
         other => other,
     })?;
     Ok(chain.with_effector(pending))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO: &str = r#"<robot name="r">
+  <link name="base"/><link name="l1"/><link name="l2"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="PARENT"/><child link="l2"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>"#;
+
+    #[test]
+    fn a_joint_whose_parent_is_missing_is_an_error() {
+        let p = Path::new("r.urdf");
+        assert_eq!(
+            parse_urdf(p, &TWO.replace("PARENT", "l1"), None, None)
+                .unwrap()
+                .dof(),
+            2
+        );
+        let e = parse_urdf(p, &TWO.replace("PARENT", "l_typo"), None, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("joint `j2`: its parent link `l_typo` is not in the file"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unexpanded_xacro_is_an_error_with_a_hint() {
+        // In a comment it is harmless.
+        let commented = TWO.replace("PARENT", "l1").replace(
+            "<link name=\"base\"/>",
+            "<!-- <link name=\"${prefix}é\"/> --><link name=\"base\"/>",
+        );
+        assert!(parse_urdf(Path::new("r.urdf"), &commented, None, None).is_ok());
+        let src = TWO
+            .replace("PARENT", "l1")
+            .replace("\"l2\"", "\"${prefix}l2\"");
+        let e = parse_urdf(Path::new("r.urdf"), &src, None, None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`${prefix}` is a xacro expression"), "{e}");
+        assert!(e.contains("xacro robot.urdf.xacro > robot.urdf"), "{e}");
+        assert!(e.contains("line 2"), "{e}");
+    }
 }

@@ -132,6 +132,7 @@ pub(crate) enum Source {
 /// [`Error::Workspace`]: every problem found, each with file and line.
 pub fn check(ws: Workspace) -> Result<Checked, Error> {
     let mut problems = Vec::new();
+    crate::paths::check_write_paths(&ws, &mut problems);
     let (robots, chains, safety) = load_robots(&ws, &mut problems);
     let libraries = load_plugins(&ws, &mut problems);
     let (mut inputs, bound) = resolve_bindings(&ws, &libraries, &mut problems);
@@ -146,16 +147,12 @@ pub fn check(ws: Workspace) -> Result<Checked, Error> {
     let (graph, rewired) =
         crate::supervision::build_graph(&ws, &libraries, &bound, &guards, &safety)
             .map_err(Error::Workspace)?;
-    let feedback = (0..ws.instances.len())
-        .map(|i| {
-            graph
-                .edges
-                .iter()
-                .filter(|e| e.feedback && graph.nodes[e.to.0].instance == Some(i))
-                .map(|e| e.to.1.clone())
-                .collect()
-        })
-        .collect();
+    let mut feedback: Vec<BTreeSet<String>> = vec![BTreeSet::new(); ws.instances.len()];
+    for e in graph.edges.iter().filter(|e| e.feedback) {
+        if let Some(i) = graph.nodes[e.to.0].instance {
+            feedback[i].insert(e.to.1.clone());
+        }
+    }
     Ok(Checked {
         libraries,
         workspace: ws,
@@ -332,7 +329,13 @@ fn resolve_bindings(
     libraries: &[Option<Arc<PluginLibrary>>],
     problems: &mut Vec<Problem>,
 ) -> Resolved {
-    let index = |name: &str| ws.instances.iter().position(|i| i.name == name);
+    let by_name: std::collections::HashMap<&str, usize> = ws
+        .instances
+        .iter()
+        .enumerate()
+        .map(|(k, i)| (i.name.as_str(), k))
+        .collect();
+    let index = |name: &str| by_name.get(name).copied();
     let mut inputs: Vec<BTreeMap<String, String>> = vec![BTreeMap::new(); ws.instances.len()];
     let mut bound = Vec::new();
     for b in &ws.bindings {

@@ -12,6 +12,7 @@ pub mod error;
 mod ffi;
 pub mod graph;
 pub mod net;
+pub mod paths;
 mod prepare;
 pub mod report;
 mod run;

@@ -239,11 +239,34 @@ pub struct Workspace {
     pub security: crate::security::Security,
 }
 
-pub(crate) fn line_col(src: &str, offset: usize) -> Location {
-    let upto = &src[..offset.min(src.len())];
-    let line = upto.matches('\n').count() + 1;
-    let column = upto.rfind('\n').map_or(upto.len(), |p| upto.len() - p - 1) + 1;
-    Location { line, column }
+/// Line and column of byte offsets in one text: the line starts are found
+/// once, so each lookup is a binary search (a workspace with thousands of
+/// bindings asks for tens of thousands of locations).
+pub(crate) struct Lines<'a> {
+    src: &'a str,
+    starts: Vec<usize>,
+}
+
+impl<'a> Lines<'a> {
+    pub(crate) fn new(src: &'a str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(src.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Self { src, starts }
+    }
+
+    /// The 1-based line and column (in characters) of byte `offset`.
+    pub(crate) fn at(&self, offset: usize) -> Location {
+        let offset = offset.min(self.src.len());
+        let line = self.starts.partition_point(|s| *s <= offset);
+        let start = self.starts[line - 1];
+        let column = self
+            .src
+            .get(start..offset)
+            .map_or(offset - start, |t| t.chars().count())
+            + 1;
+        Location { line, column }
+    }
 }
 
 fn valid_name(s: &str) -> bool {
@@ -281,7 +304,8 @@ impl Workspace {
     /// [`Problems`], each with file, line and column.
     pub fn parse(path: &Path, src: &str) -> Result<Self, Problems> {
         let file = path.to_path_buf();
-        let at = |span: Range<usize>| line_col(src, span.start);
+        let lines = Lines::new(src);
+        let at = |span: Range<usize>| lines.at(span.start);
         let problem = |span: Range<usize>, message: String| Problem {
             file: file.clone(),
             at: Some(at(span)),
@@ -302,19 +326,21 @@ impl Workspace {
         }
         let clock = spec.clock.get_ref();
         let rate = *clock.rate_hz.get_ref();
-        if !(rate.is_finite() && rate > 0.0 && rate <= 100_000.0) {
+        if !(rate.is_finite() && (0.01..=100_000.0).contains(&rate)) {
             problems.push(problem(
                 clock.rate_hz.span(),
-                format!("rate_hz = {rate}: must be in (0, 100000]"),
+                format!("rate_hz = {rate}: write a rate from 0.01 to 100000 Hz"),
             ));
         }
         let duration = clock.duration_s.as_ref().map(|d| (*d.get_ref(), d.span()));
         if let Some((d, span)) = &duration
-            && !(d.is_finite() && *d > 0.0)
+            && !(d.is_finite() && *d > 0.0 && *d <= 1e7)
         {
             problems.push(problem(
                 span.clone(),
-                format!("duration_s = {d}: must be a positive number of seconds"),
+                format!(
+                    "duration_s = {d}: write a positive number of seconds, at most 1e7 (116 days)"
+                ),
             ));
         }
 
@@ -356,6 +382,7 @@ impl Workspace {
         }
 
         let mut instances: Vec<Instance> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         for i in &spec.instances {
             let is = i.get_ref();
             let iname = is.name.get_ref().clone();
@@ -370,7 +397,7 @@ impl Workspace {
                     format!("instance name `{iname}`: letters, digits, `_`, `-` only (it becomes part of its keys)"),
                 ));
             }
-            if instances.iter().any(|o| o.name == iname) {
+            if !seen.insert(iname.clone()) {
                 problems.push(problem(
                     is.name.span(),
                     format!("a second instance named `{iname}`"),
@@ -426,6 +453,8 @@ impl Workspace {
         }
 
         let mut bindings = Vec::new();
+        let names: std::collections::HashSet<&str> =
+            instances.iter().map(|i| i.name.as_str()).collect();
         for b in &spec.bindings {
             let bs = b.get_ref();
             let ends = [(&bs.from, "from", "an output"), (&bs.to, "to", "an input")];
@@ -433,7 +462,7 @@ impl Workspace {
             for (end, field, what) in ends {
                 match split_endpoint(end.get_ref()) {
                     Some(e) => {
-                        if e.0 != SUPERVISOR && !instances.iter().any(|i| i.name == e.0) {
+                        if e.0 != SUPERVISOR && !names.contains(e.0.as_str()) {
                             problems.push(problem(
                                 end.span(),
                                 format!(

@@ -33,6 +33,9 @@ struct Config {
     gripper_speed: Option<f64>,
 }
 
+/// The longest simulated command latency, cycles.
+pub const MAX_LATENCY_CYCLES: usize = 10_000;
+
 /// The simulated driver.
 #[derive(Debug)]
 pub struct SimDriver {
@@ -58,6 +61,14 @@ impl Plugin for SimDriver {
             .map_err(|e| format!("initial_joints: {e}"))?;
         if !(c.quantization.is_finite() && c.quantization >= 0.0) {
             return Err(format!("quantization = {}: must be ≥ 0", c.quantization));
+        }
+        // A delay line is allocated up front: bound it (10 000 cycles is
+        // 100 s at 100 Hz, far beyond any link worth simulating).
+        if c.latency_cycles > MAX_LATENCY_CYCLES {
+            return Err(format!(
+                "latency_cycles = {}: at most {MAX_LATENCY_CYCLES} cycles",
+                c.latency_cycles
+            ));
         }
         let gripper_speed = c.gripper_speed.unwrap_or(2.0);
         if !(gripper_speed.is_finite() && gripper_speed > 0.0) {

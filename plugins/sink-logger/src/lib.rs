@@ -286,6 +286,25 @@ fn csv(
 impl Plugin for Logger {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
+        if let Some(d) = &c.dir {
+            let p = std::path::Path::new(d);
+            if p.is_absolute()
+                || p.components()
+                    .any(|c| matches!(c, std::path::Component::ParentDir))
+            {
+                return Err(format!(
+                    "dir = \"{d}\" leaves the run directory: write a relative path without `..`"
+                ));
+            }
+        }
+        if let Some(q) = c.queue
+            && !(1..=1 << 24).contains(&q)
+        {
+            return Err(format!(
+                "queue = {q}: the MCAP queue holds 1 to {} messages (default 65536)",
+                1 << 24
+            ));
+        }
         let dir = c
             .dir
             .map_or_else(|| c.run.dir.clone(), |d| c.run.dir.join(d));
