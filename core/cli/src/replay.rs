@@ -29,6 +29,46 @@ pub(crate) struct ReplayArgs {
     /// Exit non-zero when any output differs from the log.
     #[arg(long)]
     strict: bool,
+    /// Trust the log's attached workspace like one of your own: load
+    /// plugins from its plugin_dirs and the FMUs it names (a log from
+    /// elsewhere could carry any shared library in them).
+    #[arg(long)]
+    trust_log: bool,
+}
+
+/// The plugins whose configuration names a shared library to load (an
+/// FMU's binary).
+const LOADS_CODE: [&str; 2] = ["driver-fmu", "fmu"];
+
+/// Makes a logged workspace harmless unless the log is trusted: plugins
+/// only from the installed directories, no FMU (its binary is code). What
+/// it writes is kept inside the run directory by `check` in any case.
+fn distrust(ws: &mut Workspace, file: &Path) -> CliResult {
+    if !ws.plugin_dirs.is_empty() {
+        eprintln!(
+            "note: {}: the log's workspace names plugin_dirs ({}); plugins load only from the installed directories (--trust-log to use them)",
+            file.display(),
+            ws.plugin_dirs
+                .iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        ws.plugin_dirs.clear();
+    }
+    if let Some(i) = ws
+        .instances
+        .iter()
+        .find(|i| LOADS_CODE.contains(&i.plugin.as_str()))
+    {
+        return Err(fail(format!(
+            "{}: instance `{}` ({}) loads the FMU its log names, a shared library: replay it with --trust-log only if you trust where the log comes from",
+            file.display(),
+            i.name,
+            i.plugin
+        )));
+    }
+    Ok(())
 }
 
 /// The outcome of a replay.
@@ -99,6 +139,9 @@ pub(crate) fn replay(a: &ReplayArgs) -> CliResult<Comparison> {
     });
     std::fs::create_dir_all(&dir).map_err(|e| fail(format!("{}: {e}", dir.display())))?;
     let mut ws = restore_workspace(&log, &a.file, &dir)?;
+    if !a.trust_log {
+        distrust(&mut ws, &a.file)?;
+    }
     for s in &a.set {
         let (lhs, value) = s
             .split_once('=')

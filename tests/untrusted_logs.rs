@@ -1,0 +1,147 @@
+//! A forged log given to `trocar replay` is harmless: a shared library in
+//! its workspace's `plugin_dirs` (one that acts the moment it is loaded,
+//! before any ABI check) is not loaded unless `--trust-log`, and a logger
+//! `dir` that leaves the run directory is refused before anything runs.
+//! The logs are forged from a real run with the PyPI `mcap` package. Each
+//! test prints its figures on one line.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use trocar_integration_tests::nodes::trocar;
+use trocar_integration_tests::plugins::{build_c_plugin, temp_dir};
+use trocar_integration_tests::{python, repo_root};
+
+/// A real run of the main job; its `run.mcap`.
+fn real_log(dir: &Path) -> PathBuf {
+    let o = Command::new(trocar())
+        .arg("run")
+        .arg(repo_root().join("workspaces/lwa3-camera.toml"))
+        .args(["-q", "--duration", "1", "--runs-dir"])
+        .arg(dir.join("runs"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    run.join("run.mcap")
+}
+
+fn forge(src: &Path, dst: &Path, args: &[&str]) {
+    let st = Command::new(python())
+        .arg(repo_root().join("tests/python/mcap_forge.py"))
+        .arg(src)
+        .arg(dst)
+        .args(args)
+        .status()
+        .unwrap();
+    assert!(st.success(), "mcap_forge.py (pip install mcap)");
+}
+
+fn replay(log: &Path, out: &Path, marker: &Path, extra: &[&str]) -> Output {
+    Command::new(trocar())
+        .arg("replay")
+        .arg(log)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("TROCAR_TEST_LOAD_MARKER", marker)
+        .output()
+        .unwrap()
+}
+
+/// Every file under `dir`.
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_forged_logs_plugin_is_not_loaded_and_nothing_is_written_outside() {
+    let dir = temp_dir("forged-log");
+    let log = real_log(&dir);
+    // The forged log's "plugin": the file name of a plugin the workspace
+    // uses, which acts as soon as it is loaded.
+    let evil = dir.join("evil");
+    std::fs::create_dir_all(&evil).unwrap();
+    build_c_plugin(
+        &repo_root().join("tests/plugins/c/load_marker.c"),
+        "input-script",
+        &evil,
+    );
+    let forged = dir.join("forged.mcap");
+    forge(&log, &forged, &["--plugin-dir", evil.to_str().unwrap()]);
+    let marker = dir.join("loaded.marker");
+
+    let out = dir.join("replay");
+    let o = replay(&forged, &out, &marker, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let loaded = u32::from(marker.exists());
+    assert!(
+        o.status.success(),
+        "the replay runs with the installed plugins:\n{err}"
+    );
+    assert!(
+        err.contains("plugins load only from the installed directories"),
+        "{err}"
+    );
+
+    // With --trust-log the same log's library is loaded: the test can tell.
+    let trusted = replay(&forged, &dir.join("trusted"), &marker, &["--trust-log"]);
+    let loaded_trusted = u32::from(marker.exists());
+
+    // A logger dir that leaves the run directory (over another run's log).
+    let victim = dir.join("victim-run");
+    std::fs::create_dir_all(&victim).unwrap();
+    std::fs::write(victim.join("run.mcap"), b"another run's log").unwrap();
+    let escaping = dir.join("escaping.mcap");
+    forge(&log, &escaping, &["--logger-dir", "../../../victim-run"]);
+    let before: Vec<PathBuf> = files(&dir);
+    let out2 = dir.join("replay2");
+    let o2 = replay(&escaping, &out2, &marker, &[]);
+    let err2 = String::from_utf8_lossy(&o2.stderr);
+    let outside: Vec<PathBuf> = files(&dir)
+        .into_iter()
+        .filter(|f| !before.contains(f) && !f.starts_with(&out2))
+        .collect();
+    println!(
+        "untrusted_logs forged_plugin_loaded={loaded} (with --trust-log: {loaded_trusted}) escaping_logger_dir_refused={} files_written_outside_the_run_directory={} victim_intact={}",
+        !o2.status.success(),
+        outside.len(),
+        std::fs::read(victim.join("run.mcap")).unwrap() == b"another run's log"
+    );
+    assert_eq!(loaded, 0, "the forged log's library was loaded");
+    assert_eq!(
+        loaded_trusted,
+        1,
+        "with --trust-log the log's plugin_dirs are used:\n{}",
+        String::from_utf8_lossy(&trusted.stderr)
+    );
+    assert!(!o2.status.success());
+    assert!(err2.contains("leaves the run directory"), "{err2}");
+    assert!(outside.is_empty(), "{outside:?}");
+    assert_eq!(
+        std::fs::read(victim.join("run.mcap")).unwrap(),
+        b"another run's log"
+    );
+}
