@@ -145,3 +145,66 @@ fn a_forged_logs_plugin_is_not_loaded_and_nothing_is_written_outside() {
         b"another run's log"
     );
 }
+
+/// Runs the main job with its logger marked `safety = true` (and
+/// `required = true` when asked) under a 100 KiB file-size limit (as a full
+/// disk would: writes past it fail); returns the exit status and output.
+fn run_with_full_disk(dir: &Path, required: bool) -> (bool, String) {
+    let robots = repo_root().join("workspaces/robots");
+    let text = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml"))
+        .unwrap()
+        .replace("\"robots/", &format!("\"{}/", robots.display()))
+        .replace(
+            "plugin = \"sink-logger\"",
+            "plugin = \"sink-logger\"\nsafety = true",
+        )
+        .replace(
+            "frames_from = \"in0\"",
+            // queue = 1: on the simulated clock the loop then waits for each
+            // write, so the failure shows in the step after it, every run.
+            &format!("frames_from = \"in0\"\nrequired = {required}\nqueue = 1"),
+        );
+    let ws = dir.join(format!("ws-{required}.toml"));
+    std::fs::write(&ws, text).unwrap();
+    // SIGXFSZ ignored: a write past the limit fails with EFBIG, as on a
+    // full disk, instead of killing the process.
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(r#"trap '' XFSZ; ulimit -f 100; exec "$0" run "$1" -q --runs-dir "$2""#)
+        .arg(trocar())
+        .arg(&ws)
+        .arg(dir.join(format!("runs-{required}")))
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.success(), text)
+}
+
+/// A logger that cannot write (a full disk, here a file-size limit): with
+/// `required = true` (and `safety = true`) it faults and its robot goes to
+/// HOLD; without, the MCAP ends with a warning and the run goes on.
+#[test]
+fn a_required_logger_that_cannot_write_holds_its_robot() {
+    let dir = temp_dir("full-disk");
+    let (ok, out) = run_with_full_disk(&dir, true);
+    let held = out.contains("ENGAGED → HOLD: safety instance logger faulted (cannot write");
+    let (ok_optional, out_optional) = run_with_full_disk(&dir, false);
+    println!(
+        "full_disk required: run_failed={} robot_held={held} ; not required: run_ok={ok_optional} warned={}",
+        !ok,
+        out_optional.contains("the MCAP log ends here, the run goes on")
+    );
+    assert!(!ok, "{out}");
+    assert!(held, "{out}");
+    assert!(out.contains("HOLD at the end"), "{out}");
+    assert!(ok_optional, "{out_optional}");
+    assert!(
+        out_optional.contains("the MCAP log ends here, the run goes on"),
+        "{out_optional}"
+    );
+    assert!(!out_optional.contains("→ HOLD"), "{out_optional}");
+}

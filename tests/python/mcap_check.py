@@ -2,13 +2,11 @@
 what it holds as JSON.
 
 usage: mcap_check.py FILE valid    -> the summary: channels, schemas, attachments, metadata
-       mcap_check.py FILE recover  -> messages readable in order up to the first damage
 """
 import json
 import sys
 
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 
 
 def valid(path):
@@ -33,20 +31,5 @@ def valid(path):
     print(json.dumps(out))
 
 
-def recover(path):
-    n = 0
-    with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-                if type(record).__name__ == "Message":
-                    json.loads(record.data)
-                    n += 1
-        except Exception as e:  # the damaged tail of a killed run
-            err = type(e).__name__
-        else:
-            err = None
-    print(json.dumps({"recovered": n, "stopped_at": err}))
-
-
 if __name__ == "__main__":
-    {"valid": valid, "recover": recover}[sys.argv[2]](sys.argv[1])
+    {"valid": valid}[sys.argv[2]](sys.argv[1])

@@ -648,8 +648,29 @@ fn sigterm_closes_the_log_properly_and_sigkill_leaves_it_recoverable() {
             assert!((50..3000).contains(&n), "about 1.5 s at 100 Hz: {n}");
         } else {
             assert!(!out.status.success());
-            let v = mcap_check(&file, "recover");
-            assert!(v["recovered"].as_u64().unwrap() > 100, "{v}");
+            // The docs' reader recipe reads the killed run's messages, and
+            // its CSV files hold as much (flushed every 25 cycles).
+            let topic = "trocar/lwa3-camera-live/camera_arm_driver/joint_state";
+            let r = Command::new(python())
+                .arg(repo().join("examples/python/read_log.py"))
+                .arg(&file)
+                .arg(topic)
+                .output()
+                .unwrap();
+            assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+            let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+            let in_mcap = v["topics"][topic].as_u64().unwrap_or(0);
+            let csv = std::fs::read_to_string(
+                only_run_dir(&runs).join("camera_arm_driver.joint_state.csv"),
+            )
+            .unwrap_or_default();
+            let in_csv = csv.lines().count().saturating_sub(1) as u64;
+            println!(
+                "sigkill: read_log.py read {} messages ({in_mcap} joint states); the CSV has {in_csv} rows",
+                v["messages"]
+            );
+            assert!(v["messages"].as_u64().unwrap() > 100, "{v}");
+            assert!(in_csv + 25 >= in_mcap, "CSV {in_csv} rows, MCAP {in_mcap}");
         }
         let _ = std::fs::remove_dir_all(&runs);
     }

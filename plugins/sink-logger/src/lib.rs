@@ -33,6 +33,11 @@ struct Config {
     csv: Option<bool>,
     /// Messages the MCAP queue holds before it drops (default 65536).
     queue: Option<usize>,
+    /// A write failure faults the logger (with the instance's `safety =
+    /// true`, its robot goes to HOLD) instead of ending that file with a
+    /// warning (default false).
+    #[serde(default)]
+    required: bool,
     /// Draw the robot in Foxglove: the input (e.g. "in0") that carries its
     /// JointState; the robot comes from `[robot]`.
     frames_from: Option<String>,
@@ -70,7 +75,16 @@ pub struct Logger {
     mcap: Option<McapSink>,
     /// Port → its topic's index in `keys` order.
     topics: BTreeMap<u32, u32>,
+    /// Steps since the CSV files were last flushed.
+    unflushed: u32,
+    /// Whether a write failure faults the logger.
+    required: bool,
 }
+
+/// The CSV files are flushed every this many steps: a killed run loses no
+/// more of them than of its MCAP (whose 64 KiB chunks hold some 30 cycles
+/// of the camera workspace).
+const CSV_FLUSH_STEPS: u32 = 25;
 
 fn secs(ns: u64) -> f64 {
     #[allow(clippy::cast_precision_loss)]
@@ -283,6 +297,21 @@ fn csv(
     Ok(())
 }
 
+impl Logger {
+    /// A CSV file could not be written: with `required`, the logger
+    /// faults; else the CSV files end here, with a warning.
+    fn csv_failed(&mut self, why: &str) -> Result<(), String> {
+        if self.required {
+            return Err(format!("cannot write a CSV file: {why} (required = true)"));
+        }
+        eprintln!(
+            "sink-logger: cannot write a CSV file: {why}; the CSV files end here, the run goes on"
+        );
+        self.csv = false;
+        Ok(())
+    }
+}
+
 impl Plugin for Logger {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
@@ -380,10 +409,13 @@ impl Plugin for Logger {
             csv: c.csv.unwrap_or(true),
             mcap,
             topics,
+            unflushed: 0,
+            required: c.required,
         })
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        let mut failed = None;
         for (port, key) in &self.keys {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
                 continue;
@@ -420,36 +452,69 @@ impl Plugin for Logger {
                     })
                 }
             };
+            let mut wrote = Ok(());
             if !p.header {
-                p.file
-                    .write_all(self.header.buf.as_bytes())
-                    .map_err(|e| e.to_string())?;
+                wrote = p.file.write_all(self.header.buf.as_bytes());
                 p.header = true;
             }
-            p.file
-                .write_all(self.row.buf.as_bytes())
-                .map_err(|e| e.to_string())?;
+            let wrote = wrote.and_then(|()| p.file.write_all(self.row.buf.as_bytes()));
+            if let Err(e) = wrote {
+                failed = Some(format!("{key}: {e}"));
+                break;
+            }
         }
-        if let Some(m) = &mut self.mcap {
-            m.flush();
-            #[allow(clippy::cast_precision_loss)]
-            let values = vec![
-                ("mcap_queued".to_string(), m.sent as f64),
+        if let Some(why) = failed {
+            self.csv_failed(&why)?;
+        }
+        self.unflushed += 1;
+        if self.unflushed >= CSV_FLUSH_STEPS {
+            self.unflushed = 0;
+            let flushed: std::io::Result<()> =
+                self.files.values_mut().try_for_each(|p| p.file.flush());
+            if let Err(e) = flushed {
+                self.csv_failed(&e.to_string())?;
+            }
+        }
+        if self.mcap.as_ref().is_some_and(McapSink::stopped)
+            && let Some(mut m) = self.mcap.take()
+        {
+            let why = m
+                .close()
+                .err()
+                .unwrap_or_else(|| "the writer stopped".into());
+            let what = format!("cannot write {}: {why}", m.path.display());
+            if self.required {
+                return Err(format!("{what} (required = true)"));
+            }
+            eprintln!("sink-logger: {what}; the MCAP log ends here, the run goes on");
+        }
+        // Published every step, the MCAP written or not (a `safety = true`
+        // logger whose MCAP ended must not look stale).
+        let (queued, written, dropped) = match &mut self.mcap {
+            Some(m) => {
+                m.flush();
                 (
-                    "mcap_written".to_string(),
-                    m.written.load(std::sync::atomic::Ordering::Relaxed) as f64,
-                ),
-                ("mcap_dropped".to_string(), m.dropped as f64),
-                ("csv_values_left_out".to_string(), self.csv_extra as f64),
-            ];
-            ctx.write(
-                INPUTS,
-                &Metrics {
-                    time_ns: ctx.now_ns(),
-                    values,
-                },
-            )?;
-        }
+                    m.sent,
+                    m.written.load(std::sync::atomic::Ordering::Relaxed),
+                    m.dropped,
+                )
+            }
+            None => (0, 0, 0),
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let values = vec![
+            ("mcap_queued".to_string(), queued as f64),
+            ("mcap_written".to_string(), written as f64),
+            ("mcap_dropped".to_string(), dropped as f64),
+            ("csv_values_left_out".to_string(), self.csv_extra as f64),
+        ];
+        ctx.write(
+            INPUTS,
+            &Metrics {
+                time_ns: ctx.now_ns(),
+                values,
+            },
+        )?;
         Ok(())
     }
 }

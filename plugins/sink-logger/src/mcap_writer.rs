@@ -323,11 +323,20 @@ impl McapSink {
             // Simulated time: nothing real waits, so the loop waits for the
             // writer and the log stays complete.
             self.flush();
-            while behind(self) >= self.capacity {
+            while behind(self) >= self.capacity && !self.stopped() {
                 std::thread::sleep(POLL);
             }
         }
         self.batch.push(r);
+    }
+
+    /// Whether the writer thread has stopped before being closed (it could
+    /// not write: disk full, file too large…); [`McapSink::close`] says why.
+    #[must_use]
+    pub fn stopped(&self) -> bool {
+        self.thread
+            .as_ref()
+            .is_some_and(std::thread::JoinHandle::is_finished)
     }
 
     /// Hands the step's batch to the writer thread: one wake-up per step.
