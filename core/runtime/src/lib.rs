@@ -11,6 +11,7 @@ pub mod error;
 )]
 mod ffi;
 pub mod graph;
+mod instance_config;
 pub mod net;
 pub mod paths;
 mod prepare;
