@@ -242,15 +242,20 @@ fn without_the_bound_credential_nothing_moves_the_arm() {
     );
 }
 
-fn init(dir: &Path) -> std::path::PathBuf {
-    let creds = dir.join("creds");
-    let o = Command::new(trocar())
+/// `trocar secure init WS --out creds`.
+fn secure_init(creds: &Path) -> Output {
+    Command::new(trocar())
         .args(["secure", "init"])
         .arg(repo_root().join(WS))
         .arg("--out")
-        .arg(&creds)
+        .arg(creds)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn init(dir: &Path) -> std::path::PathBuf {
+    let creds = dir.join("creds");
+    let o = secure_init(&creds);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     creds
 }
@@ -414,13 +419,7 @@ fn credentials_and_the_access_control_follow_the_workspace() {
         }
     }
     let before = std::fs::read(creds.join("robot.key")).unwrap();
-    let again = Command::new(trocar())
-        .args(["secure", "init"])
-        .arg(repo_root().join(WS))
-        .arg("--out")
-        .arg(&creds)
-        .output()
-        .unwrap();
+    let again = secure_init(&creds);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("never overwritten"));
     assert_eq!(std::fs::read(creds.join("robot.key")).unwrap(), before);

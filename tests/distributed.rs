@@ -123,6 +123,7 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
         .args([
             "safety",
             "engage",
+            "--insecure",
             "--workspace",
             NAME,
             "--connect",
@@ -137,7 +138,15 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
     );
     std::thread::sleep(Duration::from_millis(1000));
     let estop = Command::new(trocar())
-        .args(["safety", "estop", "--workspace", NAME, "--connect", &ep(pr)])
+        .args([
+            "safety",
+            "estop",
+            "--insecure",
+            "--workspace",
+            NAME,
+            "--connect",
+            &ep(pr),
+        ])
         .output()
         .unwrap();
     assert!(
