@@ -232,12 +232,16 @@ fn without_the_bound_credential_nothing_moves_the_arm() {
         &reference,
         &tracker_last(&run_dir(&open, "robot"), &TRACKED[1..]),
     );
+    // Accepted forgeries (a newer epoch than the controller's, sequence
+    // numbers from 10^9) push the controller's own commands out as from an
+    // earlier run: the forger had the arm.
+    let displaced = dropped_on(&out, &key);
     println!(
-        "authority control (insecure): forged sent={} tip_vs_undisturbed_max_diff_m={moved:.3e}",
+        "authority control (insecure): forged sent={} controller_commands_displaced={displaced} tip_vs_undisturbed_at_end_m={moved:.3e}",
         forged["sent"]
     );
     assert!(
-        moved > 1e-4,
+        displaced > 50,
         "without authentication the forgery must reach the supervisor:\n{out}"
     );
 }
@@ -298,10 +302,8 @@ fn only_operators_engage_and_reset() {
     let out = finish(robot, &dir, "robot");
     finish(ctrl, &dir, "controller");
     finish(console, &dir, "console");
-    let t: Vec<String> = transitions(&run_dir(&dir, "robot"))
-        .into_iter()
-        .map(|(_, s)| s)
-        .collect();
+    let timed = transitions(&run_dir(&dir, "robot"));
+    let t: Vec<String> = timed.iter().map(|(_, s)| s.clone()).collect();
     let unauthorised = t
         .iter()
         .filter(|s| s.contains("(controller)") && (s.contains("reset") || s.contains("engage")))
@@ -328,7 +330,19 @@ fn only_operators_engage_and_reset() {
             .any(|s| s.contains("engaged by trocar safety (console)")),
         "{t:#?}"
     );
-    assert!(out.contains("ENGAGED at the end"), "{out}\n{states:?}");
+    // Engaged from then on (the other nodes end with the run: the robot
+    // may see them go in its last cycles).
+    let engaged_at = timed
+        .iter()
+        .find(|(_, s)| s.contains("engaged by trocar safety (console)"))
+        .map(|(t, _)| *t)
+        .unwrap();
+    assert!(
+        timed
+            .iter()
+            .all(|(t, s)| *t <= engaged_at || *t > 8.5 || !s.contains('→')),
+        "{out}\n{states:?}"
+    );
 }
 
 /// On plain TCP (no authentication: `--insecure`), a peer that hears the
