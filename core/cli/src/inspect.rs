@@ -38,6 +38,10 @@ pub(crate) struct PluginsArgs {
     /// Also search this directory.
     #[arg(long, value_name = "DIR")]
     dir: Vec<PathBuf>,
+    /// Print the configuration keys plugin NAME declares (name, type,
+    /// default, unit, description) instead of the list.
+    #[arg(long, value_name = "NAME")]
+    config: Option<String>,
 }
 
 pub(crate) fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
@@ -192,6 +196,9 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
             .collect::<Vec<_>>()
             .join(":")
     );
+    if let Some(name) = &a.config {
+        return print_config(name, &dirs);
+    }
     let found = discover(&dirs);
     if found.is_empty() {
         println!("no plugins found; build them with: cargo build --release --workspace");
@@ -209,6 +216,14 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
                     info.abi.1,
                     info.path.display()
                 );
+                match &info.config {
+                    Some(keys) => println!(
+                        "    config: {} key(s) declared (trocar plugins --config {})",
+                        keys.len(),
+                        info.name
+                    ),
+                    None => println!("    config: not declared (the plugin checks it)"),
+                }
                 for p in &info.ports {
                     let t = if p.msg_type == trocar_plugin_api::raw::MSG_ANY {
                         "any"
@@ -224,6 +239,24 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
             }
             Err(e) => println!("refused: {e}"),
         }
+    }
+    Ok(())
+}
+
+/// `trocar plugins --config NAME`: the declared keys of one plugin.
+fn print_config(name: &str, dirs: &[PathBuf]) -> CliResult {
+    let path = trocar_runtime::find_plugin(name, dirs)
+        .ok_or_else(|| CliError(trocar_runtime::not_found_message(name, dirs)))?;
+    let lib = trocar_runtime::PluginLibrary::load(&path).map_err(|e| CliError(e.to_string()))?;
+    let info = lib.info();
+    println!("{} {} — {}", info.name, info.version, info.path.display());
+    match &info.config {
+        None => println!(
+            "declares no configuration keys (ABI {}.{}): it checks its configuration itself",
+            info.abi.0, info.abi.1
+        ),
+        Some(keys) if keys.is_empty() => println!("takes no configuration keys"),
+        Some(keys) => print!("{}", trocar_plugin_api::declared::table(keys)),
     }
     Ok(())
 }

@@ -20,11 +20,23 @@ use clap::{Parser, Subcommand};
 
 /// trocar: robot-aided laparoscopy with a software remote center of motion.
 #[derive(Debug, Parser)]
-#[command(name = "trocar", version, about, long_about = None)]
+#[command(name = "trocar", version, about, long_about = None, after_help = LOG_HELP)]
 struct Cli {
+    /// What the terminal shows: error, warn (the default), info, debug or
+    /// trace, for trocar and its plugins (plugin log lines have the target
+    /// `plugin`). Overrides TROCAR_LOG.
+    #[arg(long, global = true, value_name = "LEVEL", value_parser = ["error", "warn", "info", "debug", "trace"])]
+    log_level: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
+
+/// The log section of `trocar --help`.
+const LOG_HELP: &str = "Logging: warnings and errors by default. `--log-level info` (or \
+TROCAR_LOG=info) also shows plugins' info lines (`host->log` at TROCAR_LOG_INFO, \
+`ctx.info` in Rust); TROCAR_LOG takes a tracing filter, e.g. TROCAR_LOG=warn,plugin=debug \
+for every plugin line and nothing more of trocar's. Plugin lines are also kept in the \
+run's events when they give a fault's reason.";
 
 #[derive(Debug, Subcommand)]
 enum Command {
@@ -71,8 +83,28 @@ const QUIET: &str = "warn,zenoh_link_tls=error,zenoh::net::runtime::orchestrator
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_from_env("TROCAR_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(QUIET));
+    let filter = match &cli.log_level {
+        Some(l) => tracing_subscriber::EnvFilter::new(format!(
+            "{QUIET},plugin={l},trocar={l},trocar_runtime={l},trocar_zenoh={l},trocar_fmi={l}"
+        )),
+        None => tracing_subscriber::EnvFilter::try_from_env("TROCAR_LOG")
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(QUIET)),
+    };
+    // `trocar plugins | head`: a closed stdout ends the program quietly, as
+    // it does for other Unix tools, instead of a panic message.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.contains("failed printing to stdout") && text.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default_hook(info);
+    }));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

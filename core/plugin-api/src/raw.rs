@@ -16,7 +16,12 @@ pub const ABI_MAJOR: u16 = 1;
 ///   zero) and the fault reason ([`LOG_FAULT`], a log level older hosts
 ///   file under debug). A 1.0 plugin loads unchanged; a 1.1 plugin on a 1.0
 ///   host loses only the two additions.
-pub const ABI_MINOR: u16 = 1;
+/// - 1.2: declared configuration ([`ConfigKeyDesc`]), three fields appended
+///   to the descriptor after `destroy`. A host reads them only from a
+///   plugin whose minor is ≥ 2 and whose `descriptor_size` covers them, so
+///   1.0 and 1.1 plugins load unchanged; a 1.1 host reads the descriptor's
+///   first [`DESCRIPTOR_SIZE_1_1`] bytes and never sees the table.
+pub const ABI_MINOR: u16 = 2;
 
 /// The name of the exported descriptor symbol (NUL-terminated).
 pub const DESCRIPTOR_SYMBOL: &[u8] = b"trocar_plugin_descriptor\0";
@@ -67,6 +72,33 @@ pub const STEP_PANIC: i32 = -2;
 /// return: the host reports it as the instance's fault, in words. A 1.0
 /// host files it under debug.
 pub const LOG_FAULT: u8 = 0;
+/// Config value type (ABI 1.2): a number (TOML float or integer).
+pub const CONFIG_FLOAT: u8 = 1;
+/// An integer.
+pub const CONFIG_INT: u8 = 2;
+/// `true` or `false`.
+pub const CONFIG_BOOL: u8 = 3;
+/// A string.
+pub const CONFIG_STRING: u8 = 4;
+/// A file path (a string; relative paths are relative to the workspace file).
+pub const CONFIG_PATH: u8 = 5;
+/// An array of numbers.
+pub const CONFIG_FLOATS: u8 = 6;
+/// An array of strings.
+pub const CONFIG_STRINGS: u8 = 7;
+/// A table (its keys are the plugin's to check).
+pub const CONFIG_TABLE: u8 = 8;
+/// Any TOML value (an array of tables, a value of several shapes).
+pub const CONFIG_ANY: u8 = 9;
+
+/// Config key flag (ABI 1.2): the key must be given (it has no default).
+pub const CONFIG_REQUIRED: u8 = 1;
+
+/// `PluginDescriptor::config_flags` bit (ABI 1.2): the plugin declares its
+/// configuration, every key of it; the host refuses any other key. Without
+/// it the table is not read and every key is passed through unchecked.
+pub const CONFIG_DECLARED: u32 = 1;
+
 /// Log levels.
 pub const LOG_ERROR: u8 = 1;
 /// Warnings.
@@ -90,6 +122,29 @@ pub struct PortDesc {
     /// the rest zero. (A byte of the reserved space, so that C sources
     /// written against 1.0 compile unchanged.)
     pub reserved: [u8; 6],
+}
+
+/// One configuration key a plugin declares (ABI 1.2): a top-level key of
+/// its instance's `config` table.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct ConfigKeyDesc {
+    /// NUL-terminated key name.
+    pub name: *const c_char,
+    /// One of the `CONFIG_*` value types.
+    pub value_type: u8,
+    /// [`CONFIG_REQUIRED`] or zero.
+    pub flags: u8,
+    /// Zero.
+    pub reserved: [u8; 6],
+    /// NUL-terminated TOML text of the default value (`"0.5"`, `"\"a.txt\""`,
+    /// `"[0.0, 1.0]"`), or null for none. The host gives the default to a
+    /// plugin whose instance leaves the key out.
+    pub default_value: *const c_char,
+    /// NUL-terminated unit (`"rad/s"`), or null or empty for none.
+    pub unit: *const c_char,
+    /// NUL-terminated one-line description.
+    pub doc: *const c_char,
 }
 
 /// Callbacks the host gives a plugin instance. Valid for the duration of
@@ -155,7 +210,20 @@ pub struct PluginDescriptor {
     pub step: unsafe extern "C" fn(instance: *mut c_void, host: *const HostApi) -> i32,
     /// Destroys an instance. Called exactly once per created instance.
     pub destroy: unsafe extern "C" fn(instance: *mut c_void),
+    /// (ABI 1.2) The declared configuration keys, `config_count` of them
+    /// (null when there are none).
+    pub config: *const ConfigKeyDesc,
+    /// (ABI 1.2) Number of declared keys.
+    pub config_count: u32,
+    /// (ABI 1.2) [`CONFIG_DECLARED`] when the table is the whole
+    /// configuration; zero when the plugin declares nothing.
+    pub config_flags: u32,
 }
+
+/// The size of a 1.0/1.1 descriptor: everything up to `destroy`. A host
+/// accepts any descriptor at least this large and reads the 1.2 fields
+/// only when `descriptor_size` covers them.
+pub const DESCRIPTOR_SIZE_1_1: usize = core::mem::offset_of!(PluginDescriptor, config);
 
 /// The exported static: a descriptor whose pointers all point to `'static`
 /// data of the plugin's own image.

@@ -40,7 +40,13 @@ int main(void) {
   P(offsetof(TrocarPluginDescriptor, version)); P(offsetof(TrocarPluginDescriptor, kind));
   P(offsetof(TrocarPluginDescriptor, ports)); P(offsetof(TrocarPluginDescriptor, port_count));
   P(offsetof(TrocarPluginDescriptor, create)); P(offsetof(TrocarPluginDescriptor, step));
-  P(offsetof(TrocarPluginDescriptor, destroy));
+  P(offsetof(TrocarPluginDescriptor, destroy)); P(offsetof(TrocarPluginDescriptor, config));
+  P(offsetof(TrocarPluginDescriptor, config_count)); P(offsetof(TrocarPluginDescriptor, config_flags));
+  P(sizeof(TrocarConfigKey)); P(offsetof(TrocarConfigKey, value_type)); P(offsetof(TrocarConfigKey, flags));
+  P(offsetof(TrocarConfigKey, default_value)); P(offsetof(TrocarConfigKey, unit)); P(offsetof(TrocarConfigKey, doc));
+  P(TROCAR_CONFIG_FLOAT); P(TROCAR_CONFIG_INT); P(TROCAR_CONFIG_BOOL); P(TROCAR_CONFIG_STRING); P(TROCAR_CONFIG_PATH);
+  P(TROCAR_CONFIG_FLOATS); P(TROCAR_CONFIG_STRINGS); P(TROCAR_CONFIG_TABLE); P(TROCAR_CONFIG_ANY);
+  P(TROCAR_CONFIG_REQUIRED); P(TROCAR_CONFIG_DECLARED);
   return 0;
 }
 "#,
@@ -170,6 +176,50 @@ int main(void) {
             "offsetof(TrocarPluginDescriptor, destroy)",
             offset_of!(PluginDescriptor, destroy) as i64,
         ),
+        (
+            "offsetof(TrocarPluginDescriptor, config)",
+            offset_of!(PluginDescriptor, config) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, config_count)",
+            offset_of!(PluginDescriptor, config_count) as i64,
+        ),
+        (
+            "offsetof(TrocarPluginDescriptor, config_flags)",
+            offset_of!(PluginDescriptor, config_flags) as i64,
+        ),
+        ("sizeof(TrocarConfigKey)", size_of::<ConfigKeyDesc>() as i64),
+        (
+            "offsetof(TrocarConfigKey, value_type)",
+            offset_of!(ConfigKeyDesc, value_type) as i64,
+        ),
+        (
+            "offsetof(TrocarConfigKey, flags)",
+            offset_of!(ConfigKeyDesc, flags) as i64,
+        ),
+        (
+            "offsetof(TrocarConfigKey, default_value)",
+            offset_of!(ConfigKeyDesc, default_value) as i64,
+        ),
+        (
+            "offsetof(TrocarConfigKey, unit)",
+            offset_of!(ConfigKeyDesc, unit) as i64,
+        ),
+        (
+            "offsetof(TrocarConfigKey, doc)",
+            offset_of!(ConfigKeyDesc, doc) as i64,
+        ),
+        ("TROCAR_CONFIG_FLOAT", i64::from(CONFIG_FLOAT)),
+        ("TROCAR_CONFIG_INT", i64::from(CONFIG_INT)),
+        ("TROCAR_CONFIG_BOOL", i64::from(CONFIG_BOOL)),
+        ("TROCAR_CONFIG_STRING", i64::from(CONFIG_STRING)),
+        ("TROCAR_CONFIG_PATH", i64::from(CONFIG_PATH)),
+        ("TROCAR_CONFIG_FLOATS", i64::from(CONFIG_FLOATS)),
+        ("TROCAR_CONFIG_STRINGS", i64::from(CONFIG_STRINGS)),
+        ("TROCAR_CONFIG_TABLE", i64::from(CONFIG_TABLE)),
+        ("TROCAR_CONFIG_ANY", i64::from(CONFIG_ANY)),
+        ("TROCAR_CONFIG_REQUIRED", i64::from(CONFIG_REQUIRED)),
+        ("TROCAR_CONFIG_DECLARED", i64::from(CONFIG_DECLARED)),
     ];
     for (k, v) in expect {
         assert_eq!(get(k), *v, "{k}: C and Rust disagree");
@@ -196,4 +246,88 @@ int main(void) {
     );
     let _ = std::fs::remove_file(&src);
     let _ = std::fs::remove_file(&out);
+}
+
+/// The header's config readers on the text the host writes (`toml` crate,
+/// as `instance_config` does): numbers, integers, booleans, strings with
+/// quotes, arrays, a key that is a prefix of another, keys after tables.
+#[test]
+fn c_config_helpers_read_what_the_host_writes() {
+    let mut t = toml::Table::new();
+    t.insert("gain".into(), toml::Value::Float(-1.25e-3));
+    t.insert("gain_max".into(), toml::Value::Float(7.0));
+    t.insert("n".into(), toml::Value::Integer(42));
+    t.insert("on".into(), toml::Value::Boolean(true));
+    t.insert("name".into(), toml::Value::String("say \"hi\"\\ok".into()));
+    t.insert("plain".into(), toml::Value::String("a/b.txt".into()));
+    t.insert(
+        "q".into(),
+        toml::Value::Array(vec![1.5.into(), (-2).into(), 3e10.into()]),
+    );
+    let mut sub = toml::Table::new();
+    sub.insert("hidden".into(), toml::Value::Float(9.0));
+    t.insert("run".into(), toml::Value::Table(sub));
+    let text = toml::to_string(&t).unwrap();
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("trocar-cfg-{}", std::process::id()));
+    let src = out.with_extension("c");
+    let lit: String = text.bytes().map(|b| format!("\\x{b:02x}")).collect();
+    std::fs::write(
+        &src,
+        format!(
+            r#"#include <stdio.h>
+#include "trocar_plugin.h"
+static const char T[] = "{lit}";
+int main(void) {{
+  const uint8_t *c = (const uint8_t *)T; size_t n = sizeof T - 1;
+  double d = 0, q[4]; int64_t i = 0; int b = 0; char s[64]; size_t k = 0;
+  int r;
+  r = trocar_config_double(c, n, "gain", &d); printf("gain %d %.17g\n", r, d);
+  r = trocar_config_double(c, n, "gain_max", &d); printf("gain_max %d %.17g\n", r, d);
+  r = trocar_config_int(c, n, "n", &i); printf("n %d %lld\n", r, (long long)i);
+  r = trocar_config_bool(c, n, "on", &b); printf("on %d %d\n", r, b);
+  r = trocar_config_string(c, n, "name", s, sizeof s); printf("name %d [%s]\n", r, s);
+  r = trocar_config_string(c, n, "plain", s, sizeof s); printf("plain %d [%s]\n", r, s);
+  r = trocar_config_doubles(c, n, "q", q, 4, &k);
+  printf("q %d %zu %.17g %.17g %.17g\n", r, k, q[0], q[1], q[2]);
+  printf("hidden %d\n", trocar_config_double(c, n, "hidden", &d));
+  printf("missing %d\n", trocar_config_double(c, n, "missing", &d));
+  printf("wrong %d\n", trocar_config_double(c, n, "name", &d));
+  printf("short %d\n", trocar_config_doubles(c, n, "q", q, 2, &k));
+  return 0;
+}}
+"#
+        ),
+    )
+    .unwrap();
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let status = Command::new(&cc)
+        .args(["-std=c99", "-Wall", "-Werror", "-I"])
+        .arg(dir.join("include"))
+        .arg(&src)
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .expect("a C compiler (cc) is installed");
+    assert!(status.success(), "the helpers compile");
+    let printed = String::from_utf8(Command::new(&out).output().unwrap().stdout).unwrap();
+    let want = [
+        "gain 1 -0.00125",
+        "gain_max 1 7",
+        "n 1 42",
+        "on 1 1",
+        "name 1 [say \"hi\"\\ok]",
+        "plain 1 [a/b.txt]",
+        "q 1 3 1.5 -2 30000000000",
+        "hidden 0",
+        "missing 0",
+        "wrong -1",
+        "short -1",
+    ];
+    for w in want {
+        assert!(
+            printed.lines().any(|l| l == w),
+            "expected `{w}` in:\n{printed}\nfrom the text:\n{text}"
+        );
+    }
 }

@@ -10,7 +10,7 @@ use trocar_kinematics::SerialChain;
 use trocar_msg::{GripperCommand, JointCommand, Message};
 use trocar_plugin_api::raw;
 
-use crate::discovery::{find_plugin, plugin_file_name, plugin_search_path};
+use crate::discovery::{find_plugin, plugin_search_path};
 use crate::error::{Error, Problem, Problems};
 use crate::ffi::{PluginLibrary, PortInfo};
 use crate::graph::Graph;
@@ -135,6 +135,7 @@ pub fn check(ws: Workspace) -> Result<Checked, Error> {
     crate::paths::check_write_paths(&ws, &mut problems);
     let (robots, chains, safety) = load_robots(&ws, &mut problems);
     let libraries = load_plugins(&ws, &mut problems);
+    check_declared_config(&ws, &libraries, &mut problems);
     let (mut inputs, bound) = resolve_bindings(&ws, &libraries, &mut problems);
     require_typed_inputs(&ws, &libraries, &inputs, &mut problems);
     let guards =
@@ -224,11 +225,9 @@ fn load_plugins(ws: &Workspace, problems: &mut Vec<Problem>) -> Vec<Option<Arc<P
                     ws,
                     inst.plugin_at,
                     format!(
-                        "instance `{}`: plugin `{}` not found (looked for {} in {}); build it (cargo build --release --workspace) or add its directory to plugin_dirs or TROCAR_PLUGIN_PATH",
+                        "instance `{}`: {}",
                         inst.name,
-                        inst.plugin,
-                        plugin_file_name(&inst.plugin),
-                        dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+                        crate::discovery::not_found_message(&inst.plugin, &dirs)
                     ),
                 ));
                 None
@@ -262,6 +261,34 @@ fn load_plugins(ws: &Workspace, problems: &mut Vec<Problem>) -> Vec<Option<Arc<P
         libraries.push(lib);
     }
     libraries
+}
+
+/// Every instance's `config` against its plugin's declared keys (ABI 1.2):
+/// an unknown key or a value of the wrong type at that key's line (with the
+/// nearest declared name), a required key left out at the instance's.
+fn check_declared_config(
+    ws: &Workspace,
+    libraries: &[Option<Arc<PluginLibrary>>],
+    problems: &mut Vec<Problem>,
+) {
+    for (inst, lib) in ws.instances.iter().zip(libraries) {
+        let Some(keys) = lib.as_ref().and_then(|l| l.info().config.as_deref()) else {
+            continue;
+        };
+        for p in trocar_plugin_api::declared::validate(&inst.plugin, keys, &inst.config) {
+            let at = p
+                .key
+                .as_ref()
+                .and_then(|k| inst.config_at.get(k))
+                .copied()
+                .unwrap_or(inst.at);
+            problems.push(problem(
+                ws,
+                at,
+                format!("instance `{}`: {}", inst.name, p.message),
+            ));
+        }
+    }
 }
 
 /// The port `name` of instance `i`'s plugin.

@@ -52,6 +52,63 @@ pub fn find_plugin(name: &str, dirs: &[PathBuf]) -> Option<PathBuf> {
     dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file())
 }
 
+/// Files in `dirs` that look like a misnamed library of plugin `name`
+/// (`libsink_tip_speed.so` beside the expected
+/// `libtrocar_plugin_sink_tip_speed.so`): shared libraries whose name
+/// contains the plugin's name with `-` or `_`.
+#[must_use]
+pub fn near_misses(name: &str, dirs: &[PathBuf]) -> Vec<PathBuf> {
+    let expected = plugin_file_name(name);
+    let a = name.replace('-', "_");
+    let b = name.replace('_', "-");
+    let mut out = Vec::new();
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(d) else {
+            continue;
+        };
+        let mut files: Vec<PathBuf> = rd
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                    n != expected
+                        && (n.contains(&a) || n.contains(&b))
+                        && (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
+                })
+            })
+            .collect();
+        files.sort();
+        out.extend(files);
+    }
+    out
+}
+
+/// The error text of a plugin that is not found: the file looked for, the
+/// directories, what to do, and any near-miss file seen.
+#[must_use]
+pub fn not_found_message(name: &str, dirs: &[PathBuf]) -> String {
+    let mut m = format!(
+        "plugin `{name}` not found (looked for {} in {}); build it (cargo build --release --workspace) or add its directory to plugin_dirs or TROCAR_PLUGIN_PATH",
+        plugin_file_name(name),
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let near = near_misses(name, dirs);
+    if !near.is_empty() {
+        m.push_str(&format!(
+            "; seen instead: {} (a plugin library must be named {}: for a Rust crate, name the package trocar-plugin-{name})",
+            near.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            plugin_file_name(name),
+        ));
+    }
+    m
+}
+
 /// Every plugin library found in `dirs` (by the naming convention), loaded
 /// to read its descriptor, with the error of any that fails.
 #[must_use]

@@ -3,7 +3,7 @@
 //! lifetimes (`destroy` exactly once, the library kept loaded while any
 //! instance of it lives).
 
-use std::ffi::{CStr, c_void};
+use std::ffi::c_void;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -13,19 +13,7 @@ use trocar_plugin_api::raw::{self, HostApi, PluginDescriptor};
 use crate::bus::Ports;
 use crate::error::Error as LoadError;
 
-/// A port as a plugin declares it.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct PortInfo {
-    /// Its name.
-    pub name: String,
-    /// True for an input.
-    pub input: bool,
-    /// Message type id, or `raw::MSG_ANY`.
-    pub msg_type: u8,
-    /// An input declared [`raw::PORT_FEEDBACK`]: it reads the previous
-    /// cycle's message (ABI 1.1).
-    pub feedback: bool,
-}
+pub use trocar_plugin_api::describe::PortInfo;
 
 /// What a plugin library says about itself.
 #[derive(Debug, Clone)]
@@ -40,6 +28,9 @@ pub struct PluginInfo {
     pub abi: (u16, u16),
     /// Its ports, in order.
     pub ports: Vec<PortInfo>,
+    /// Its declared configuration keys (ABI 1.2), `None` when it declares
+    /// none (and checks its configuration itself).
+    pub config: Option<Vec<trocar_plugin_api::declared::ConfigKey>>,
     /// The library file.
     pub path: PathBuf,
 }
@@ -59,27 +50,6 @@ pub struct PluginLibrary {
 unsafe impl Send for PluginLibrary {}
 // SAFETY: as above; nothing in the descriptor is mutated after load.
 unsafe impl Sync for PluginLibrary {}
-
-/// Reads a C string the plugin owns.
-///
-/// # Safety
-/// `p` must be null or point to a NUL-terminated string in the loaded library.
-unsafe fn c_str(p: *const std::ffi::c_char, what: &str, path: &Path) -> Result<String, LoadError> {
-    if p.is_null() {
-        return Err(LoadError::Malformed {
-            path: path.to_path_buf(),
-            reason: format!("{what} is null"),
-        });
-    }
-    // SAFETY: non-null and, per the ABI, NUL-terminated static data of the library.
-    let s = unsafe { CStr::from_ptr(p) };
-    s.to_str()
-        .map(str::to_string)
-        .map_err(|_| LoadError::Malformed {
-            path: path.to_path_buf(),
-            reason: format!("{what} is not UTF-8"),
-        })
-}
 
 impl PluginLibrary {
     /// Loads `path` and reads its descriptor, checking the ABI major first.
@@ -107,76 +77,34 @@ impl PluginLibrary {
                 path: path.to_path_buf(),
             });
         }
-        // Read the two version fields alone first: a descriptor of another
-        // major version may have any layout after them.
-        // SAFETY: every version of the ABI starts with two u16s; `ptr` points
-        // to the exported static, which is at least that large.
-        let (major, minor) = unsafe {
-            let p = ptr.cast::<u16>();
-            (p.read_unaligned(), p.add(1).read_unaligned())
-        };
-        if major != raw::ABI_MAJOR {
-            return Err(LoadError::AbiMismatch {
-                path: path.to_path_buf(),
-                plugin_major: major,
-                plugin_minor: minor,
-                host_major: raw::ABI_MAJOR,
-                host_minor: raw::ABI_MINOR,
-            });
-        }
-        // SAFETY: same major version: the plugin's static has this layout.
-        let size = unsafe { (*ptr).descriptor_size } as usize;
-        if size < std::mem::size_of::<PluginDescriptor>() {
-            return Err(LoadError::Malformed {
-                path: path.to_path_buf(),
-                reason: format!(
-                    "descriptor_size {size} is smaller than {} bytes",
-                    std::mem::size_of::<PluginDescriptor>()
-                ),
-            });
-        }
-        // SAFETY: checked major and size; the static lives as long as `lib`.
-        let descriptor = unsafe { *ptr };
-        // SAFETY: strings of the descriptor are NUL-terminated statics.
-        let name = unsafe { c_str(descriptor.name, "name", path)? };
-        // SAFETY: as above.
-        let version = unsafe { c_str(descriptor.version, "version", path)? };
-        let mut ports = Vec::new();
-        if descriptor.port_count > 0 && descriptor.ports.is_null() {
-            return Err(LoadError::Malformed {
-                path: path.to_path_buf(),
-                reason: "ports is null".into(),
-            });
-        }
-        for i in 0..descriptor.port_count as usize {
-            // SAFETY: the ABI promises `port_count` PortDesc at `ports`.
-            let p = unsafe { *descriptor.ports.add(i) };
-            // SAFETY: port names are NUL-terminated statics.
-            let pname = unsafe { c_str(p.name, "port name", path)? };
-            if p.direction > raw::PORT_OUTPUT {
-                return Err(LoadError::Malformed {
+        // SAFETY: the exported static of a library that stays loaded as long
+        // as the descriptor copy (both live in the returned value).
+        let (d, descriptor) =
+            unsafe { trocar_plugin_api::describe::describe(ptr) }.map_err(|e| match e {
+                trocar_plugin_api::Error::AbiMismatch { major, minor } => LoadError::AbiMismatch {
                     path: path.to_path_buf(),
-                    reason: format!("port {pname} has direction {}", p.direction),
-                });
-            }
-            ports.push(PortInfo {
-                name: pname,
-                input: p.direction == raw::PORT_INPUT,
-                msg_type: p.msg_type,
-                // Flags are read from plugins of ABI 1.1 on; the byte was
-                // reserved (zero) before.
-                feedback: minor >= 1
-                    && p.direction == raw::PORT_INPUT
-                    && p.reserved[0] & raw::PORT_FEEDBACK != 0,
-            });
-        }
+                    plugin_major: major,
+                    plugin_minor: minor,
+                    host_major: raw::ABI_MAJOR,
+                    host_minor: raw::ABI_MINOR,
+                },
+                trocar_plugin_api::Error::Malformed(reason) => LoadError::Malformed {
+                    path: path.to_path_buf(),
+                    reason,
+                },
+                other => LoadError::Malformed {
+                    path: path.to_path_buf(),
+                    reason: other.to_string(),
+                },
+            })?;
         Ok(Arc::new(Self {
             info: PluginInfo {
-                name,
-                version,
-                kind: descriptor.kind,
-                abi: (major, minor),
-                ports,
+                name: d.name,
+                version: d.version,
+                kind: d.kind,
+                abi: d.abi,
+                ports: d.ports,
+                config: d.config,
                 path: path.to_path_buf(),
             },
             descriptor,
@@ -254,11 +182,11 @@ unsafe extern "C" fn cb_log(ctx: *mut c_void, level: u8, msg: *const u8, len: us
             String::from_utf8_lossy(unsafe { std::slice::from_raw_parts(msg, len) }).into_owned();
         match level {
             raw::LOG_ERROR | raw::LOG_FAULT => {
-                tracing::error!(instance = %ctx.instance, "{text}");
+                tracing::error!(target: "plugin", instance = %ctx.instance, "{text}");
             }
-            raw::LOG_WARN => tracing::warn!(instance = %ctx.instance, "{text}"),
-            raw::LOG_INFO => tracing::info!(instance = %ctx.instance, "{text}"),
-            _ => tracing::debug!(instance = %ctx.instance, "{text}"),
+            raw::LOG_WARN => tracing::warn!(target: "plugin", instance = %ctx.instance, "{text}"),
+            raw::LOG_INFO => tracing::info!(target: "plugin", instance = %ctx.instance, "{text}"),
+            _ => tracing::debug!(target: "plugin", instance = %ctx.instance, "{text}"),
         }
         ctx.log.push((level, text));
     }));

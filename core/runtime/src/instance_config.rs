@@ -4,20 +4,29 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use trocar_plugin_api::declared::ConfigKey;
+
 use crate::workspace::{ClockMode, Instance, Robot, Workspace};
 
 /// The configuration text an instance's `create` receives: its own table,
 /// plus `[robot]` (name, model, links, initial joints, base, trocar) when it
 /// has a robot, and `[run]` (workspace, instance, rate, directory, and the
-/// key each input is bound to).
+/// key each input is bound to). A plugin that declares its configuration
+/// (ABI 1.2) gets the declared default of every key the instance leaves
+/// out. Keys come first, one per line (`key = value`), then the tables:
+/// the order the C helpers of `trocar_plugin.h` read.
 #[must_use]
 pub fn instance_config(
     ws: &Workspace,
     inst: &Instance,
     run_dir: &Path,
     inputs: &BTreeMap<String, String>,
+    declared: Option<&[ConfigKey]>,
 ) -> String {
     let mut t = inst.config.clone();
+    if let Some(keys) = declared {
+        trocar_plugin_api::declared::fill_defaults(keys, &mut t);
+    }
     if let Some(r) = inst.robot.as_deref().and_then(|n| ws.robot(n)) {
         t.insert("robot".into(), toml::Value::Table(robot_table(r)));
     }

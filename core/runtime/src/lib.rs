@@ -24,7 +24,9 @@ mod supervisor_node;
 pub mod workspace;
 
 pub use check::{Checked, GripperGuard, Guard, check, supervisor_key};
-pub use discovery::{discover, find_plugin, plugin_file_name, plugin_search_path};
+pub use discovery::{
+    discover, find_plugin, near_misses, not_found_message, plugin_file_name, plugin_search_path,
+};
 pub use error::{Error, LoadError, Problem, Problems, Result};
 pub use ffi::{PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use graph::Graph;

@@ -154,7 +154,7 @@ fn prepare_inner(
                 ports.add_output(&p.name, slot, p.msg_type);
             }
         }
-        let config = instance_config(&ws, inst, run_dir, &inputs[k]);
+        let config = instance_config(&ws, inst, run_dir, &inputs[k], lib.info().config.as_deref());
         match PluginInstance::create(lib, ports, &inst.name, &config) {
             Ok(plugin) => {
                 created[k] = Some(Local {

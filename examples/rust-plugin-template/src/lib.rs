@@ -33,10 +33,6 @@ pub struct Template {
     step: f64,
 }
 
-// Port numbers, in the order of `ports:` below.
-const JOINT_STATE: u32 = 0;
-const JOINT_COMMAND: u32 = 1;
-
 impl Plugin for Template {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
@@ -56,7 +52,7 @@ impl Plugin for Template {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        let Some(state) = ctx.read::<JointState>(JOINT_STATE)?.latest() else {
+        let Some(state) = ctx.read(ports::joint_state)?.latest() else {
             return Ok(()); // no robot yet
         };
         if state.position.len() != self.target.len() {
@@ -73,7 +69,7 @@ impl Plugin for Template {
             .map(|(q, t)| q + (t - q).clamp(-self.step, self.step))
             .collect();
         ctx.write(
-            JOINT_COMMAND,
+            ports::joint_command,
             &JointCommand {
                 time_ns: ctx.now_ns(),
                 mode: CommandMode::Position,
@@ -87,5 +83,9 @@ export_plugin! {
     plugin: Template,
     name: "template",
     kind: Controller,
-    ports: [input(feedback) "joint_state": JointState, output "joint_command": JointCommand],
+    ports: [input(feedback) joint_state: JointState, output joint_command: JointCommand],
+    config: [
+        target: required floats, "the joint values to move to", unit "rad";
+        speed: required float, "the largest joint speed", unit "rad/s";
+    ],
 }

@@ -68,7 +68,7 @@ impl Plugin for CameraQp {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        let Some(state) = ctx.read::<JointState>(1)?.latest() else {
+        let Some(state) = ctx.read(ports::joint_state)?.latest() else {
             return Ok(());
         };
         trocar_plugin_support::check_joint_count(&state, self.chain.dof())?;
@@ -81,7 +81,7 @@ impl Plugin for CameraQp {
                 self.ctrl.insert((c, x_rcm))
             }
         };
-        let Some(cmd) = ctx.read::<CameraCommandMsg>(0)?.latest() else {
+        let Some(cmd) = ctx.read(ports::camera_command)?.latest() else {
             return Ok(());
         };
         let u = CameraCommand {
@@ -106,13 +106,13 @@ impl Plugin for CameraQp {
             }
         };
         let now = ctx.now_ns();
-        trocar_plugin_support::send_positions(ctx, 2, now, &self.next)?;
+        trocar_plugin_support::send_positions(ctx, ports::joint_command, now, &self.next)?;
         let mut values = vec![("halted".to_string(), halted)];
         if error.is_finite() {
             values.push(("error".into(), error));
         }
         ctx.write(
-            3,
+            ports::metrics,
             &Metrics {
                 time_ns: now,
                 values,
@@ -126,9 +126,15 @@ export_plugin! {
     name: "controller-camera-qp",
     kind: Controller,
     ports: [
-        input "camera_command": CameraCommandMsg,
-        input(feedback) "joint_state": JointState,
-        output "joint_command": JointCommand,
-        output "metrics": Metrics,
+        input camera_command: CameraCommandMsg,
+        input(feedback) joint_state: JointState,
+        output joint_command: JointCommand,
+        output metrics: Metrics,
+    ],
+    config: [
+        gain: float, "η, gain of the pose error (default 30)", unit "1/s";
+        damping: float, "damping of the joint velocities in the QP (default 1e-4)";
+        rcm_radius: float, "radius of the RCM's vector-field inequality (default 5e-4)", unit "m";
+        vfi_gain: float, "η_d, gain of the vector-field inequality (default 10)", unit "1/s";
     ],
 }

@@ -80,7 +80,7 @@ impl Plugin for CameraRcm {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        let Some(state) = ctx.read::<JointState>(1)?.latest() else {
+        let Some(state) = ctx.read(ports::joint_state)?.latest() else {
             return Ok(()); // No robot yet: nothing to command.
         };
         trocar_plugin_support::check_joint_count(&state, self.chain.dof())?;
@@ -91,7 +91,7 @@ impl Plugin for CameraRcm {
                     .map_err(|e| e.to_string())?,
             ),
         };
-        let Some(cmd) = ctx.read::<CameraCommandMsg>(0)?.latest() else {
+        let Some(cmd) = ctx.read(ports::camera_command)?.latest() else {
             return Ok(()); // No surgeon input yet: hold.
         };
         let u = CameraCommand {
@@ -112,11 +112,11 @@ impl Plugin for CameraRcm {
         } else {
             self.reported_fault = false;
         }
-        trocar_plugin_support::send_positions(ctx, 2, now, &self.next)?;
+        trocar_plugin_support::send_positions(ctx, ports::joint_command, now, &self.next)?;
         let (m, of) = step.path_position.unwrap_or((0, 0));
         #[allow(clippy::cast_precision_loss)]
         ctx.write(
-            3,
+            ports::metrics,
             &Metrics {
                 time_ns: now,
                 values: vec![
@@ -140,9 +140,17 @@ export_plugin! {
     name: "controller-camera-rcm",
     kind: Controller,
     ports: [
-        input "camera_command": CameraCommandMsg,
-        input(feedback) "joint_state": JointState,
-        output "joint_command": JointCommand,
-        output "metrics": Metrics,
+        input camera_command: CameraCommandMsg,
+        input(feedback) joint_state: JointState,
+        output joint_command: JointCommand,
+        output metrics: Metrics,
+    ],
+    config: [
+        gain: float, "gain K of the pose error (default 0.3 × rate_hz)", unit "1/s";
+        interpolation_points: int, "interpolation points N between the current and the new pose (default 5)";
+        interpolation_threshold: float, "error e_a below which the next interpolated reference is taken (default 0.01)";
+        step_tolerance: float, "error below which a step is done (default 0.001)";
+        singularity_threshold: float, "σ_min of N below which the controller holds (default 0.001)";
+        evasion_gain: float = 0.0, "singularity evasion in the nullspace, gain of ∇(1/κ) (0 = off)";
     ],
 }

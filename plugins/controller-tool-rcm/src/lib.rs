@@ -121,10 +121,10 @@ impl Plugin for ToolRcm {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        let Some(state) = ctx.read::<JointState>(1)?.latest() else {
+        let Some(state) = ctx.read(ports::joint_state)?.latest() else {
             return Ok(()); // No arm yet.
         };
-        let Some(cam) = ctx.read::<JointState>(2)?.latest() else {
+        let Some(cam) = ctx.read(ports::camera_state)?.latest() else {
             return Ok(()); // No camera yet: no image frame to move in.
         };
         if state.position.len() != self.chain.dof() || cam.position.len() != self.camera.dof() {
@@ -138,7 +138,7 @@ impl Plugin for ToolRcm {
         }
         let x_cam = self.camera.fkm(&cam.position).map_err(|e| e.to_string())?;
         let hand = ctx
-            .read::<ToolCommand>(0)?
+            .read(ports::tool_command)?
             .latest()
             .map(|t| Hand {
                 position: t.position,
@@ -153,7 +153,7 @@ impl Plugin for ToolRcm {
             .step(&state.position, &u, &mut self.next)
             .map_err(|e| e.to_string())?;
         let now = ctx.now_ns();
-        trocar_plugin_support::send_positions(ctx, 3, now, &self.next)?;
+        trocar_plugin_support::send_positions(ctx, ports::joint_command, now, &self.next)?;
         let x = self.chain.fkm(&state.position).map_err(|e| e.to_string())?;
         let tip = x.translation();
         let want = self.teleop.tip_target();
@@ -164,7 +164,7 @@ impl Plugin for ToolRcm {
         self.rcm_max = self.rcm_max.max(rcm);
         self.tip_max = self.tip_max.max(tip_error);
         ctx.write(
-            4,
+            ports::metrics,
             &Metrics {
                 time_ns: now,
                 values: vec![
@@ -188,7 +188,7 @@ impl Plugin for ToolRcm {
             },
         )?;
         ctx.write(
-            5,
+            ports::gripper,
             &GripperCommand {
                 time_ns: now,
                 opening: self.teleop.grip(),
@@ -203,11 +203,26 @@ export_plugin! {
     name: "controller-tool-rcm",
     kind: Controller,
     ports: [
-        input "tool_command": ToolCommand,
-        input(feedback) "joint_state": JointState,
-        input "camera_state": JointState,
-        output "joint_command": JointCommand,
-        output "metrics": Metrics,
-        output "gripper": GripperCommand,
+        input tool_command: ToolCommand,
+        input(feedback) joint_state: JointState,
+        input camera_state: JointState,
+        output joint_command: JointCommand,
+        output metrics: Metrics,
+        output gripper: GripperCommand,
+    ],
+    config: [
+        camera: required string, "the camera robot whose image frame the hand moves in";
+        scale: float, "hand motion to tip motion (default 0.3)";
+        insertion: float = 0.05, "depth the tip is inserted to first", unit "m";
+        min_depth: float, "shallowest tip depth past the trocar (default 0.01)", unit "m";
+        max_depth: float, "deepest tip depth past the trocar (default 0.25)", unit "m";
+        max_tilt: float, "largest angle of the shaft from the trocar frame's axis (default 1.0)", unit "rad";
+        device_to_image: any, "3×3 rotation from the hand device's axes to the image's";
+        gain: float, "gain K of the pose error (default 0.3 × rate_hz)", unit "1/s";
+        interpolation_points: int, "interpolation points N (default 5)";
+        interpolation_threshold: float, "error e_a below which the next reference is taken (default 0.01)";
+        step_tolerance: float, "error below which a step is done (default 0.001)";
+        singularity_threshold: float, "σ_min of N below which the controller holds (default 0.001)";
+        gripper_speed: float = 2.0, "jaw opening speed", unit "1/s";
     ],
 }

@@ -63,7 +63,7 @@ impl Plugin for FmuDriver {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        if let Some(cmd) = ctx.read::<JointCommand>(0)?.fresh() {
+        if let Some(cmd) = ctx.read(ports::joint_command)?.fresh() {
             if cmd.values.len() != self.target.len() {
                 return Err(format!(
                     "joint command with {} values for a {}-joint robot",
@@ -100,7 +100,7 @@ impl Plugin for FmuDriver {
         }
         self.last.clone_from(&q);
         ctx.write(
-            1,
+            ports::joint_state,
             &JointState {
                 time_ns: ctx.now_ns(),
                 position: q,
@@ -115,7 +115,16 @@ export_plugin! {
     name: "driver-fmu",
     kind: Driver,
     ports: [
-        input "joint_command": JointCommand,
-        output "joint_state": JointState,
+        input joint_command: JointCommand,
+        output joint_state: JointState,
+    ],
+    config: [
+        fmu: required path, "the .fmu file";
+        step: float, "communication step (default: one per cycle)", unit "s";
+        commands: required strings, "one FMU input per joint, set from the joint command";
+        positions: required strings, "one FMU output per joint, read into the joint state";
+        velocities: strings, "one FMU output per joint for the velocities";
+        initial: strings, "one parameter per joint set to the robot's initial_joints";
+        parameters: table, "start values by variable name";
     ],
 }

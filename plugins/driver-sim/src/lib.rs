@@ -89,7 +89,7 @@ impl Plugin for SimDriver {
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
-        let incoming = ctx.read::<JointCommand>(0)?.fresh();
+        let incoming = ctx.read(ports::joint_command)?.fresh();
         if let Some(cmd) = &incoming
             && cmd.values.len() != self.q.len()
         {
@@ -132,7 +132,7 @@ impl Plugin for SimDriver {
         } else {
             self.q.clone()
         };
-        if let Some(g) = ctx.read::<GripperCommand>(2)?.fresh() {
+        if let Some(g) = ctx.read(ports::gripper)?.fresh() {
             let actual = self.grip.map_or(0.0, |(_, _, a)| a);
             let speed = g.speed.clamp(0.0, self.gripper_speed);
             self.grip = Some((g.opening.clamp(0.0, 1.0), speed, actual));
@@ -142,7 +142,7 @@ impl Plugin for SimDriver {
             let moved = (*want - *actual).clamp(-step, step);
             *actual += moved;
             ctx.write(
-                3,
+                ports::gripper_state,
                 &GripperState {
                     time_ns: ctx.now_ns(),
                     opening: *actual,
@@ -151,7 +151,7 @@ impl Plugin for SimDriver {
             )?;
         }
         ctx.write(
-            1,
+            ports::joint_state,
             &JointState {
                 time_ns: ctx.now_ns(),
                 position: measured,
@@ -166,9 +166,14 @@ export_plugin! {
     name: "driver-sim",
     kind: Driver,
     ports: [
-        input "joint_command": JointCommand,
-        output "joint_state": JointState,
-        input "gripper": GripperCommand,
-        output "gripper_state": GripperState,
+        input joint_command: JointCommand,
+        output joint_state: JointState,
+        input gripper: GripperCommand,
+        output gripper_state: GripperState,
+    ],
+    config: [
+        latency_cycles: int = 0, "cycles between a command and the motion (at most 10000)";
+        quantization: float = 0.0, "joint encoder resolution (0 = off)", unit "rad";
+        gripper_speed: float = 2.0, "jaw opening speed", unit "1/s";
     ],
 }

@@ -100,7 +100,7 @@ impl Plugin for FmuModel {
         self.model.cycle()?;
         let values = self.model.outputs()?;
         ctx.write(
-            4,
+            ports::metrics,
             &Metrics {
                 time_ns: ctx.now_ns(),
                 values,
@@ -118,6 +118,13 @@ export_plugin! {
         input "in1": Any,
         input "in2": Any,
         input "in3": Any,
-        output "metrics": Metrics,
+        output metrics: Metrics,
+    ],
+    config: [
+        fmu: required path, "the .fmu file";
+        step: float, "communication step (default: the run period)", unit "s";
+        inputs: any, "the FMU inputs, each from a message field [{ port, field, variable }, …]";
+        outputs: strings, "the outputs to publish (default: every numeric output)";
+        parameters: table, "start values by variable name";
     ],
 }

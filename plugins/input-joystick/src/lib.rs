@@ -461,7 +461,7 @@ impl Plugin for JoystickPlugin {
                     ctx.warn(&text);
                 }
                 ctx.write(
-                    1,
+                    ports::events,
                     &Event {
                         time_ns: now,
                         kind,
@@ -473,7 +473,7 @@ impl Plugin for JoystickPlugin {
         }
         let u = self.stick.tick(self.period);
         ctx.write(
-            0,
+            ports::camera_command,
             &CameraCommandMsg::from_u(now, u, u32::from(self.stick.engaged())),
         )
     }
@@ -491,7 +491,26 @@ export_plugin! {
     plugin: JoystickPlugin,
     name: "input-joystick",
     kind: Input,
-    ports: [output "camera_command": CameraCommandMsg, output "events": Event],
+    ports: [output camera_command: CameraCommandMsg, output events: Event],
+    config: [
+        device: string, "joystick device (e.g. /dev/input/js0)";
+        recording: path, "a file of raw js_event bytes to play instead of a device";
+        axis_alpha: int, "axis of u_α (default 1)";
+        axis_beta: int, "axis of u_β (default 0)";
+        axis_gamma: int, "axis of u_γ (default 3)";
+        axis_z: int, "axis of u_z (default 4)";
+        engage_button: int, "button that engages while held (default 0; -1 = always)";
+        angular_rate: float, "angular rate at full deflection", unit "rad/s";
+        linear_rate: float, "insertion rate at full deflection", unit "m/s";
+        invert_alpha: bool = false, "invert the u_α axis";
+        invert_beta: bool = false, "invert the u_β axis";
+        invert_gamma: bool = false, "invert the u_γ axis";
+        invert_z: bool = false, "invert the u_z axis";
+        deadband: float, "deflection below which an axis reads zero (default 0.1)";
+        tau: float, "time constant of the axis filter (default 0.05)", unit "s";
+        max_angle: float, "largest commanded angle", unit "rad";
+        max_depth: float, "largest commanded depth", unit "m";
+    ],
 }
 
 #[cfg(test)]

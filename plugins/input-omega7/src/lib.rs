@@ -317,7 +317,7 @@ impl Omega7Plugin {
         if let Some(text) = self.hand.fault(why) {
             ctx.warn(&text);
             ctx.write(
-                1,
+                ports::events,
                 &Event {
                     time_ns: ctx.now_ns(),
                     kind: EventKind::Fault,
@@ -401,7 +401,7 @@ impl Plugin for Omega7Plugin {
         let u = self.hand.u();
         let engaged = u32::from(self.hand.engaged());
         ctx.write(
-            2,
+            ports::tool_command,
             &ToolCommand {
                 time_ns: now,
                 position: self.last.0,
@@ -410,7 +410,10 @@ impl Plugin for Omega7Plugin {
                 buttons: engaged,
             },
         )?;
-        ctx.write(0, &CameraCommandMsg::from_u(now, u, engaged))
+        ctx.write(
+            ports::camera_command,
+            &CameraCommandMsg::from_u(now, u, engaged),
+        )
     }
 }
 
@@ -428,9 +431,27 @@ export_plugin! {
     name: "input-omega7",
     kind: Input,
     ports: [
-        output "camera_command": CameraCommandMsg,
-        output "events": Event,
-        output "tool_command": ToolCommand,
+        output camera_command: CameraCommandMsg,
+        output events: Event,
+        output tool_command: ToolCommand,
+    ],
+    config: [
+        sdk_path: path, "the Force Dimension SDK library (libdhd)";
+        sdk_fallback: path, "the library tried last";
+        device_id: int, "the device's id (default: the first)";
+        clutch_button: int, "button that engages while held (default 0)";
+        k_alpha: float, "hand motion to u_α (default 10)", unit "rad/m";
+        k_beta: float, "hand motion to u_β (default 10)", unit "rad/m";
+        k_gamma: float, "wrist roll to u_γ (default 1)";
+        k_z: float, "hand motion to u_z (default 1)", unit "m/m";
+        deadband: float, "hand motion below which nothing moves (default 0.002)", unit "m";
+        deadband_gripper: float, "gripper motion below which nothing moves (default 0.02)", unit "rad";
+        tau: float, "time constant of the filter (default 0.01)", unit "s";
+        viscosity: float, "damping force of the handle (default 5)", unit "N·s/m";
+        max_force: float, "largest force on the handle (default 3)", unit "N";
+        max_angle: float, "largest commanded angle", unit "rad";
+        max_depth: float, "largest commanded depth", unit "m";
+        grip_range: float = 0.5, "gripper angle of a fully open jaw", unit "rad";
     ],
 }
 

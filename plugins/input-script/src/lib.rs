@@ -287,7 +287,7 @@ impl Plugin for Script {
         {
             self.next_order += 1;
             ctx.write(
-                1,
+                ports::safety_command,
                 &SafetyCommand {
                     time_ns: now,
                     action,
@@ -301,10 +301,10 @@ impl Plugin for Script {
         }
         if let Some(mut h) = self.tool_at(t) {
             h.time_ns = now;
-            ctx.write(2, &h)?;
+            ctx.write(ports::tool_command, &h)?;
         }
         let u = self.at(t);
-        ctx.write(0, &CameraCommandMsg::from_u(now, u, 0))
+        ctx.write(ports::camera_command, &CameraCommandMsg::from_u(now, u, 0))
     }
 }
 
@@ -313,9 +313,16 @@ export_plugin! {
     name: "input-script",
     kind: Input,
     ports: [
-        output "camera_command": CameraCommandMsg,
-        output "safety_command": SafetyCommand,
-        output "tool_command": ToolCommand,
+        output camera_command: CameraCommandMsg,
+        output safety_command: SafetyCommand,
+        output tool_command: ToolCommand,
+    ],
+    config: [
+        keys: any, "key frames [{ t, u = [u_α, u_β, u_γ, u_z], ramp = false }, …]";
+        script: path, "a TOML file of key frames (instead of keys)";
+        silent: any, "windows [{ from, to }, …] in which nothing is published";
+        orders: any, "safety orders [{ t, action, robot }, …]";
+        tool_keys: any, "hand key frames for an instrument [{ t, hand, roll, grip, clutch, ramp }, …]";
     ],
 }
 

@@ -307,7 +307,7 @@ impl Plugin for VoicePlugin {
                 heard.push(l);
             }
         }
-        if let Some((bytes, true)) = ctx.read_bytes(0)?
+        if let Some((bytes, true)) = ctx.read_bytes(ports::text)?
             && let Ok(e) = Event::decode(bytes)
         {
             heard.push(e.text);
@@ -321,7 +321,7 @@ impl Plugin for VoicePlugin {
                 }
             };
             ctx.write(
-                2,
+                ports::events,
                 &Event {
                     time_ns: now,
                     kind,
@@ -331,7 +331,7 @@ impl Plugin for VoicePlugin {
             )?;
         }
         let u = self.voice.tick(self.period);
-        ctx.write(1, &CameraCommandMsg::from_u(now, u, 0))
+        ctx.write(ports::camera_command, &CameraCommandMsg::from_u(now, u, 0))
     }
 }
 
@@ -339,7 +339,18 @@ export_plugin! {
     plugin: VoicePlugin,
     name: "input-voice",
     kind: Input,
-    ports: [input "text": Any, output "camera_command": CameraCommandMsg, output "events": Event],
+    ports: [input text: Any, output camera_command: CameraCommandMsg, output events: Event],
+    config: [
+        file: path, "a file of `@<s> <sentence>` lines";
+        stdin: bool = false, "read sentences from standard input";
+        angular_speed: float, "speed of a rotation", unit "rad/s";
+        linear_speed: float, "speed of an insertion", unit "m/s";
+        default_angle: float, "angle of a rotation that names none", unit "rad";
+        default_length: float, "length of an insertion that names none", unit "m";
+        max_angle: float, "largest commanded angle", unit "rad";
+        max_depth: float, "largest commanded depth", unit "m";
+        confirm: bool = false, "ask before each motion";
+    ],
 }
 
 #[cfg(test)]

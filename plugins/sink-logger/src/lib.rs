@@ -509,7 +509,7 @@ impl Plugin for Logger {
             ("csv_values_left_out".to_string(), self.csv_extra as f64),
         ];
         ctx.write(
-            INPUTS,
+            ports::metrics,
             &Metrics {
                 time_ns: ctx.now_ns(),
                 values,
@@ -559,6 +559,14 @@ export_plugin! {
         input "in4": Any, input "in5": Any, input "in6": Any, input "in7": Any,
         input "in8": Any, input "in9": Any, input "in10": Any, input "in11": Any,
         input "in12": Any, input "in13": Any, input "in14": Any, input "in15": Any,
-        output "metrics": Metrics,
+        output metrics: Metrics,
+    ],
+    config: [
+        dir: string, "a sub-directory of the run's directory to write in";
+        mcap: bool, "write run.mcap (default true)";
+        csv: bool, "write CSV files (default true)";
+        queue: int, "messages the MCAP queue holds before it drops (default 65536)";
+        required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
+        frames_from: string, "the input (e.g. \"in0\") with the robot's JointState, for Foxglove frames";
     ],
 }

@@ -136,7 +136,7 @@ impl Plugin for Tracker {
             }
             t.last = Some(now);
         }
-        let Some(state) = ctx.read::<JointState>(0)?.fresh() else {
+        let Some(state) = ctx.read(ports::joint_state)?.fresh() else {
             return Ok(());
         };
         let q = &state.position;
@@ -168,7 +168,7 @@ impl Plugin for Tracker {
         // The same names in every message (a CSV's columns are fixed by the
         // first one): 0 until there is a camera command to compare with.
         let (mut te_now, mut kappa, mut sigma) = (0.0, 0.0, 0.0);
-        if let Some(cmd) = ctx.read::<CameraCommandMsg>(1)?.latest() {
+        if let Some(cmd) = ctx.read(ports::camera_command)?.latest() {
             let u = CameraCommand {
                 u_alpha: cmd.u_alpha,
                 u_beta: cmd.u_beta,
@@ -230,7 +230,7 @@ impl Plugin for Tracker {
             return Ok(());
         }
         ctx.write(
-            2,
+            ports::metrics,
             &Metrics {
                 time_ns: state.time_ns,
                 values,
@@ -243,5 +243,8 @@ export_plugin! {
     plugin: Tracker,
     name: "sink-tracker",
     kind: Sink,
-    ports: [input "joint_state": JointState, input "camera_command": CameraCommandMsg, output "metrics": Metrics],
+    ports: [input joint_state: JointState, input camera_command: CameraCommandMsg, output metrics: Metrics],
+    config: [
+        rate_hz: float, "how often to publish (default: every cycle; statistics take every cycle)", unit "Hz";
+    ],
 }

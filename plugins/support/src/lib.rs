@@ -28,7 +28,7 @@ pub fn load_chain(robot: &RobotConfig) -> Result<SerialChain, String> {
 /// The host's refusal, as text for the instance's fault.
 pub fn send_positions(
     ctx: &trocar_plugin_api::Context<'_>,
-    port: u32,
+    port: trocar_plugin_api::Output<trocar_plugin_api::msg::JointCommand>,
     time_ns: u64,
     values: &[f64],
 ) -> Result<(), String> {

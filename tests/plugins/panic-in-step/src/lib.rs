@@ -37,13 +37,13 @@ impl Plugin for PanicInStep {
             "deliberate panic at cycle {}",
             self.cycle
         );
-        let _ = ctx.read::<CameraCommandMsg>(0)?;
-        if let Some(s) = ctx.read::<JointState>(1)?.latest() {
+        let _ = ctx.read(ports::camera_command)?;
+        if let Some(s) = ctx.read(ports::joint_state)?.latest() {
             // Creep the first joint so that "holds after the fault" is visible.
             let mut values = s.position;
             values[0] += 0.001;
             ctx.write(
-                2,
+                ports::joint_command,
                 &JointCommand {
                     time_ns: ctx.now_ns(),
                     mode: CommandMode::Position,
@@ -59,5 +59,5 @@ export_plugin! {
     plugin: PanicInStep,
     name: "test-panic-in-step",
     kind: Controller,
-    ports: [input "camera_command": CameraCommandMsg, input(feedback) "joint_state": JointState, output "joint_command": JointCommand],
+    ports: [input camera_command: CameraCommandMsg, input(feedback) joint_state: JointState, output joint_command: JointCommand],
 }
