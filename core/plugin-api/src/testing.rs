@@ -76,6 +76,8 @@ pub struct Setup {
     rate_hz: f64,
     robot: Option<toml::Table>,
     dir: Option<PathBuf>,
+    raw: Option<Vec<u8>>,
+    unchecked: bool,
     #[cfg(feature = "dylib")]
     library: Option<libloading::Library>,
 }
@@ -107,6 +109,8 @@ impl Setup {
             rate_hz: 100.0,
             robot: None,
             dir: None,
+            raw: None,
+            unchecked: false,
             #[cfg(feature = "dylib")]
             library: None,
         })
@@ -142,6 +146,23 @@ impl Setup {
     #[must_use]
     pub fn config(mut self, toml_text: &str) -> Self {
         self.config = toml_text.to_string();
+        self
+    }
+
+    /// Bytes passed to `create` exactly as given, not even checked as TOML
+    /// and without `[run]` (what a validator feeds a plugin to see that it
+    /// refuses garbage instead of crashing).
+    #[must_use]
+    pub fn raw_config(mut self, bytes: &[u8]) -> Self {
+        self.raw = Some(bytes.to_vec());
+        self
+    }
+
+    /// Passes keys the plugin does not declare on to its `create` (to test
+    /// the plugin's own checks; the host never does this).
+    #[must_use]
+    pub fn unchecked(mut self) -> Self {
+        self.unchecked = true;
         self
     }
 
@@ -188,32 +209,10 @@ impl Setup {
                 self.rate_hz
             )));
         }
-        let mut table: toml::Table = toml::from_str(&self.config).map_err(|e| {
-            Error::Config(format!("the configuration is not TOML: {}", e.message()))
-        })?;
-        if let Some(keys) = &self.description.config {
-            check_declared(&self.description.name, keys, &table)?;
-            declared::fill_defaults(keys, &mut table);
-        }
-        let dir = self.dir.clone().unwrap_or_else(std::env::temp_dir);
-        let mut run = toml::Table::new();
-        run.insert("workspace".into(), "harness".into());
-        run.insert("instance".into(), self.description.name.clone().into());
-        run.insert("rate_hz".into(), self.rate_hz.into());
-        run.insert("clock".into(), "simulated".into());
-        run.insert("dir".into(), dir.display().to_string().into());
-        run.insert("workspace_dir".into(), dir.display().to_string().into());
-        run.insert("inputs".into(), toml::Value::Table(toml::Table::new()));
-        if let Some(r) = &self.robot {
-            table.insert("robot".into(), toml::Value::Table(r.clone()));
-            let mut robots = toml::Table::new();
-            if let Some(name) = r.get("name").and_then(toml::Value::as_str) {
-                robots.insert(name.to_string(), toml::Value::Table(r.clone()));
-            }
-            run.insert("robots".into(), toml::Value::Table(robots));
-        }
-        table.insert("run".into(), toml::Value::Table(run));
-        let text = toml::to_string(&table).map_err(|e| Error::Config(e.to_string()))?;
+        let text = match &self.raw {
+            Some(bytes) => bytes.clone(),
+            None => self.config_text()?.into_bytes(),
+        };
         let ports = self.description.ports.clone();
         let mut host = Box::new(Host {
             inputs: vec![None; ports.len()],
@@ -254,6 +253,40 @@ impl Setup {
             #[cfg(feature = "dylib")]
             _library: self.library,
         })
+    }
+}
+
+impl Setup {
+    /// The text `create` gets: the configuration checked against the
+    /// declared keys, their defaults, `[robot]` and `[run]`.
+    fn config_text(&self) -> Result<String, Error> {
+        let mut table: toml::Table = toml::from_str(&self.config)
+            .map_err(|e| Error::Config(format!("the configuration is not TOML: {}", e.message())))?;
+        if let Some(keys) = &self.description.config {
+            if !self.unchecked {
+                check_declared(&self.description.name, keys, &table)?;
+            }
+            declared::fill_defaults(keys, &mut table);
+        }
+        let dir = self.dir.clone().unwrap_or_else(std::env::temp_dir);
+        let mut run = toml::Table::new();
+        run.insert("workspace".into(), "harness".into());
+        run.insert("instance".into(), self.description.name.clone().into());
+        run.insert("rate_hz".into(), self.rate_hz.into());
+        run.insert("clock".into(), "simulated".into());
+        run.insert("dir".into(), dir.display().to_string().into());
+        run.insert("workspace_dir".into(), dir.display().to_string().into());
+        run.insert("inputs".into(), toml::Value::Table(toml::Table::new()));
+        if let Some(r) = &self.robot {
+            table.insert("robot".into(), toml::Value::Table(r.clone()));
+            let mut robots = toml::Table::new();
+            if let Some(name) = r.get("name").and_then(toml::Value::as_str) {
+                robots.insert(name.to_string(), toml::Value::Table(r.clone()));
+            }
+            run.insert("robots".into(), toml::Value::Table(robots));
+        }
+        table.insert("run".into(), toml::Value::Table(run));
+        toml::to_string(&table).map_err(|e| Error::Config(e.to_string()))
     }
 }
 
