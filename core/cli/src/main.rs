@@ -13,6 +13,9 @@ mod kinematics;
 mod network;
 mod replay;
 mod runtime;
+mod scaffold;
+mod validate;
+mod validate_checks;
 
 use std::process::ExitCode;
 
@@ -57,8 +60,18 @@ enum Command {
     /// Show a workspace's runtime graph: nodes (supervisors included),
     /// typed edges, the schedule; as text, JSON or Graphviz DOT.
     Graph(inspect::GraphArgs),
-    /// List the plugins found, with versions and ports.
+    /// List the plugins found, with versions, ports and declared
+    /// configuration.
     Plugins(inspect::PluginsArgs),
+    /// Start a project: `trocar new plugin NAME --kind K --lang rust|c`.
+    #[command(subcommand)]
+    New(scaffold::NewCommand),
+    /// Check one plugin library: `trocar plugin validate LIB`.
+    #[command(subcommand)]
+    Plugin(validate::PluginCommand),
+    /// Where the plugin SDK is (`trocar sdk path [--c]`).
+    #[command(subcommand)]
+    Sdk(scaffold::SdkCommand),
     /// Re-run a logged run with its logged inputs; compare the outputs.
     Replay(replay::ReplayArgs),
     /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
@@ -122,6 +135,9 @@ fn main() -> ExitCode {
         Command::Safety(a) => network::run_safety(&a),
         Command::Secure(c) => network::run_secure(&c),
         Command::Plugins(a) => inspect::run_plugins(&a),
+        Command::New(c) => scaffold::run_new(&c),
+        Command::Plugin(c) => validate::run(&c),
+        Command::Sdk(c) => scaffold::run_sdk(&c),
         Command::Report(a) => runtime::run_report(&a),
         Command::Replay(a) => replay::run_replay(&a),
         Command::Bench(a) => bench::run_bench(&a),

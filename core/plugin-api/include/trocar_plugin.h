@@ -279,6 +279,35 @@ static inline int trocar_config_doubles(const uint8_t *config, size_t len, const
     return 1;
 }
 
+/* The keys of a table the host adds, "run" or "robot": sets *section and
+ * *section_len to the lines after its "[name]" header, which the readers
+ * above take as a configuration of their own:
+ *
+ *     const uint8_t *run; size_t run_len; double rate_hz = 0;
+ *     if (trocar_config_section(config, len, "run", &run, &run_len) == 1)
+ *         trocar_config_double(run, run_len, "rate_hz", &rate_hz);
+ */
+static inline int trocar_config_section(const uint8_t *config, size_t len, const char *name,
+                                        const uint8_t **section, size_t *section_len) {
+    size_t n = 0, i = 0;
+    while (name[n]) n++;
+    while (i < len) {
+        size_t e = i;
+        while (e < len && config[e] != '\n') e++;
+        if (e - i == n + 2 && config[i] == '[' && config[e - 1] == ']') {
+            size_t k = 0;
+            while (k < n && config[i + 1 + k] == (uint8_t)name[k]) k++;
+            if (k == n) {
+                *section = config + (e < len ? e + 1 : e);
+                *section_len = len - (size_t)(*section - config);
+                return 1;
+            }
+        }
+        i = e + 1;
+    }
+    return 0;
+}
+
 #ifdef __cplusplus
 }
 #endif

@@ -75,6 +75,7 @@ pub struct Setup {
     config: String,
     rate_hz: f64,
     robot: Option<toml::Table>,
+    others: Vec<toml::Table>,
     dir: Option<PathBuf>,
     raw: Option<Vec<u8>>,
     unchecked: bool,
@@ -108,6 +109,7 @@ impl Setup {
             config: String::new(),
             rate_hz: 100.0,
             robot: None,
+            others: Vec::new(),
             dir: None,
             raw: None,
             unchecked: false,
@@ -174,11 +176,25 @@ impl Setup {
         self
     }
 
-    /// The `[robot]` table the instance gets (`name`, `model`,
-    /// `initial_joints`, …; see `config::RobotConfig`).
+    /// The `[robot]` table the instance gets: its name, model file and
+    /// joint values at start (see `config::RobotConfig`).
     #[must_use]
-    pub fn robot(mut self, robot: toml::Table) -> Self {
-        self.robot = Some(robot);
+    pub fn robot(mut self, name: &str, model: impl Into<PathBuf>, initial_joints: &[f64]) -> Self {
+        self.robot = Some(robot_table(name, model.into(), initial_joints));
+        self
+    }
+
+    /// Another robot of the room, in `[run.robots]` only (for a plugin
+    /// that follows another arm, e.g. a tool controller and its camera).
+    #[must_use]
+    pub fn other_robot(
+        mut self,
+        name: &str,
+        model: impl Into<PathBuf>,
+        initial_joints: &[f64],
+    ) -> Self {
+        self.others
+            .push(robot_table(name, model.into(), initial_joints));
         self
     }
 
@@ -260,8 +276,9 @@ impl Setup {
     /// The text `create` gets: the configuration checked against the
     /// declared keys, their defaults, `[robot]` and `[run]`.
     fn config_text(&self) -> Result<String, Error> {
-        let mut table: toml::Table = toml::from_str(&self.config)
-            .map_err(|e| Error::Config(format!("the configuration is not TOML: {}", e.message())))?;
+        let mut table: toml::Table = toml::from_str(&self.config).map_err(|e| {
+            Error::Config(format!("the configuration is not TOML: {}", e.message()))
+        })?;
         if let Some(keys) = &self.description.config {
             if !self.unchecked {
                 check_declared(&self.description.name, keys, &table)?;
@@ -279,15 +296,33 @@ impl Setup {
         run.insert("inputs".into(), toml::Value::Table(toml::Table::new()));
         if let Some(r) = &self.robot {
             table.insert("robot".into(), toml::Value::Table(r.clone()));
-            let mut robots = toml::Table::new();
+        }
+        let mut robots = toml::Table::new();
+        for r in self.robot.iter().chain(&self.others) {
             if let Some(name) = r.get("name").and_then(toml::Value::as_str) {
                 robots.insert(name.to_string(), toml::Value::Table(r.clone()));
             }
-            run.insert("robots".into(), toml::Value::Table(robots));
         }
+        run.insert("robots".into(), toml::Value::Table(robots));
         table.insert("run".into(), toml::Value::Table(run));
         toml::to_string(&table).map_err(|e| Error::Config(e.to_string()))
     }
+}
+
+fn robot_table(name: &str, model: PathBuf, initial_joints: &[f64]) -> toml::Table {
+    let mut r = toml::Table::new();
+    r.insert("name".into(), name.into());
+    r.insert("model".into(), model.display().to_string().into());
+    r.insert(
+        "initial_joints".into(),
+        toml::Value::Array(
+            initial_joints
+                .iter()
+                .map(|v| toml::Value::Float(*v))
+                .collect(),
+        ),
+    );
+    r
 }
 
 fn check_declared(plugin: &str, keys: &[ConfigKey], table: &toml::Table) -> Result<(), Error> {

@@ -199,7 +199,10 @@ fn every_message_type_round_trips_through_c() {
     for (name, bytes) in &samples {
         assert_eq!(line(name), hex(bytes), "{name}: C re-encodes other bytes");
     }
-    assert_eq!(line("joint_state.f"), "123456789012 3 0.5 -1.25 3 0.1 0.2 -0.3");
+    assert_eq!(
+        line("joint_state.f"),
+        "123456789012 3 0.5 -1.25 3 0.1 0.2 -0.3"
+    );
     assert_eq!(line("joint_state.cap"), "-5");
     assert_eq!(line("joint_state.short"), "-1");
     assert_eq!(line("joint_state.type"), "-3");
