@@ -118,7 +118,7 @@ model = "@ROBOTS@/kuka-lwr4.toml"
 initial_joints = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 [[instances]]
 name = "homing"
-plugin = "template"
+plugin = "test-homing"
 [instances.config]
 target = [0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 speed = 1.0

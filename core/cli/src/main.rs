@@ -10,6 +10,7 @@ mod experiment;
 mod fmu;
 mod inspect;
 mod kinematics;
+mod msgref;
 mod network;
 mod replay;
 mod runtime;

@@ -70,6 +70,8 @@ pub(crate) enum SdkCommand {
     /// Where the SDK is: the Rust crate (trocar-plugin-api) or, with --c,
     /// the directory of trocar_plugin.h and trocar_msg.h.
     Path(SdkPathArgs),
+    /// The message reference (every type, field and unit) as Markdown.
+    Messages,
 }
 
 /// Arguments of `trocar sdk path`.
@@ -94,7 +96,13 @@ fn sdk_dir() -> Option<PathBuf> {
 }
 
 pub(crate) fn run_sdk(cmd: &SdkCommand) -> CliResult {
-    let SdkCommand::Path(a) = cmd;
+    let a = match cmd {
+        SdkCommand::Path(a) => a,
+        SdkCommand::Messages => {
+            print!("{}", crate::msgref::reference());
+            return Ok(());
+        }
+    };
     let dir = sdk_dir().ok_or_else(|| {
         CliError(
             "the trocar checkout this binary was built from is gone: depend on trocar-plugin-api by version, and take the C headers from a project `trocar new plugin --lang c` creates (it copies them)".into(),

@@ -1,12 +1,12 @@
-//! A template plugin: a controller that moves a robot's joints toward a
-//! configured target at a limited speed. Replace the logic, keep the shape.
+//! A test plugin: a controller that moves a robot's joints toward a
+//! configured target at a limited speed (the commander of the driver tests).
 //!
 //! Workspace use:
 //!
 //! ```toml
 //! [[instances]]
 //! name = "homing"
-//! plugin = "template"
+//! plugin = "test-homing"
 //! [instances.config]
 //! target = [0.0, 0.5, 0.0, 1.0, 0.0, 1.0, 0.0]
 //! speed = 0.2        # rad/s
@@ -28,12 +28,12 @@ struct Config {
 
 /// The plugin's state, created once per instance.
 #[derive(Debug)]
-pub struct Template {
+pub struct Homing {
     target: Vec<f64>,
     step: f64,
 }
 
-impl Plugin for Template {
+impl Plugin for Homing {
     fn create(_ctx: &mut Context<'_>, config: &str) -> Result<Self, String> {
         let c: Config = parse(config)?;
         if !(c.speed.is_finite() && c.speed > 0.0) {
@@ -80,8 +80,8 @@ impl Plugin for Template {
 }
 
 export_plugin! {
-    plugin: Template,
-    name: "template",
+    plugin: Homing,
+    name: "test-homing",
     kind: Controller,
     ports: [input(feedback) joint_state: JointState, output joint_command: JointCommand],
     config: [
