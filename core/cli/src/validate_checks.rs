@@ -219,7 +219,7 @@ impl<'a> Ctx<'a> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         if have == want {
-            ok(format!("{have}"))
+            ok(have)
         } else {
             Err(format!(
                 "the file is {have}, but the host looks for plugin `{}` as {want}: rename it (a Rust package is named trocar-plugin-{})",
