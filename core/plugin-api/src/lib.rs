@@ -300,7 +300,8 @@ pub trait Plugin: Sized + Send + 'static {
 /// `floats`, `strings`, `table`, `any`. With a `config` list, the host
 /// refuses every other key (`trocar check` names it, at its line, with the
 /// nearest declared name) and passes the defaults of keys left out;
-/// without one, the plugin checks its configuration itself.
+/// without one, the plugin checks its configuration itself. `config: []`
+/// declares that it takes no keys at all.
 ///
 /// The version is the crate's (`CARGO_PKG_VERSION`). The descriptor is
 /// the public static `trocar_plugin_descriptor`, which
@@ -328,7 +329,7 @@ macro_rules! export_plugin {
         pub static trocar_plugin_descriptor: $crate::raw::ExportedDescriptor = {
             const PORTS: &[$crate::raw::PortDesc] = $crate::__port_descs!([] $($ports)*);
             const CONFIG: (&[$crate::raw::ConfigKeyDesc], u32) =
-                $crate::__config!($( $($cfg)* )?);
+                $crate::__config!($( @declared $($cfg)* )?);
             $crate::raw::ExportedDescriptor($crate::raw::PluginDescriptor {
                 abi_major: $crate::raw::ABI_MAJOR,
                 abi_minor: $crate::raw::ABI_MINOR,
@@ -442,7 +443,10 @@ macro_rules! __config {
     () => {
         (&[], 0)
     };
-    ($($cfg:tt)+) => {
+    (@declared) => {
+        (&[], $crate::raw::CONFIG_DECLARED)
+    };
+    (@declared $($cfg:tt)+) => {
         ($crate::__config_keys!([] $($cfg)+), $crate::raw::CONFIG_DECLARED)
     };
 }
