@@ -112,7 +112,10 @@ fn a_restarted_controller_resumes_without_a_jump_after_engage() {
     let console = node(&dir, "console", &["console"], None, &[pr, pc, pc2], 9.0);
     let mut ctrl = node(&dir, "controller", &["controller"], Some(pc), &[pr], 9.0);
     wait_for_line(&dir, "robot", "every node is up");
-    std::thread::sleep(Duration::from_millis(2000));
+    // Kill the controller once the step is done (about 2 s; across the
+    // network each command acts one cycle later than in one process).
+    let waited = wait_until_still(&dir, "robot", Duration::from_secs(6));
+    println!("controller_restart arm_still_after_s={waited:.2}");
     ctrl.kill().unwrap();
     let _ = ctrl.wait();
     std::thread::sleep(Duration::from_millis(1000));

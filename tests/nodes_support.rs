@@ -142,6 +142,54 @@ pub fn run_dir(dir: &Path, tag: &str) -> PathBuf {
     d.pop().unwrap()
 }
 
+/// Waits until node `tag`'s arm stands still: the last 25 joint states its
+/// logger has written (it flushes every 25 steps) move less than 1 µrad.
+/// Returns the seconds waited. A fixed sleep would race the arm's
+/// convergence on a loaded machine.
+pub fn wait_until_still(dir: &Path, tag: &str, timeout: Duration) -> f64 {
+    let start = std::time::Instant::now();
+    loop {
+        let run = std::fs::read_dir(dir.join(tag))
+            .ok()
+            .and_then(|mut d| d.next())
+            .and_then(Result::ok)
+            .map(|e| e.path());
+        let still = run.and_then(|r| {
+            let text = std::fs::read_to_string(r.join("camera_arm_driver.joint_state.csv")).ok()?;
+            let rows: Vec<Vec<f64>> = text
+                .lines()
+                .skip(1)
+                .filter_map(|l| {
+                    l.split(',')
+                        .map(|x| x.parse().ok())
+                        .collect::<Option<Vec<f64>>>()
+                })
+                .filter(|v| v.len() >= 8)
+                .collect();
+            (rows.len() > 30).then(|| {
+                rows[rows.len() - 25..]
+                    .windows(2)
+                    .flat_map(|w| {
+                        w[0][1..8]
+                            .iter()
+                            .zip(&w[1][1..8])
+                            .map(|(a, b)| (a - b).abs())
+                    })
+                    .fold(0.0, f64::max)
+                    < 1e-6
+            })
+        });
+        if still == Some(true) {
+            return start.elapsed().as_secs_f64();
+        }
+        assert!(
+            start.elapsed() < timeout,
+            "{tag}'s arm did not come to rest in {timeout:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 /// A logger CSV: header names and rows.
 pub fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -363,3 +363,34 @@ fn a_panicking_plugin_faults_alone_and_the_robot_holds() {
             .contains("ctrl,fault")
     );
 }
+
+#[test]
+fn a_plugin_built_for_abi_1_1_loads_unchanged_and_its_keys_pass_through() {
+    let dir = temp_dir("abi-1-1");
+    let src = repo_root().join("tests/plugins/c/abi_1_1.c");
+    for (sub, extra) in [
+        ("plain", vec![]),
+        ("lying", vec!["-DLYING_MINOR".to_string()]),
+    ] {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d).unwrap();
+        let lib =
+            trocar_integration_tests::plugins::build_c_plugin_with(&src, "abi-one-one", &d, &extra);
+        let loaded = PluginLibrary::load(&lib).unwrap_or_else(|e| panic!("{sub}: {e}"));
+        assert_eq!(loaded.info().abi, (1, 1), "{sub}");
+        assert!(
+            loaded.info().config.is_none(),
+            "{sub}: a 1.1 descriptor has no config table, whatever follows it"
+        );
+        // The harness (the host's side of the ABI) passes its undeclared key on.
+        let mut h = trocar_plugin_api::testing::Setup::load(&lib)
+            .unwrap()
+            .config("any_key_at_all = 0.05")
+            .create()
+            .unwrap_or_else(|e| panic!("{sub}: {e}"));
+        h.step().unwrap();
+        let bytes = h.output_bytes(0).expect("a camera command");
+        let m = <trocar_msg::CameraCommandMsg as trocar_msg::Message>::decode(bytes).unwrap();
+        assert!((m.u_beta - 0.05).abs() < 1e-12, "{sub}: {m:?}");
+    }
+}

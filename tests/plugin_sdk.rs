@@ -118,6 +118,9 @@ fn new_plugins_build_test_validate_and_run_outside_the_repository() {
                 let o = run(Command::new("make").arg("test").current_dir(&dir));
                 assert!(o.status.success(), "{name}: make test:\n{}", text(&o));
                 assert!(text(&o).contains("100 steps"), "{}", text(&o));
+                if kind == "controller" {
+                    cmake_build(&dir);
+                }
                 dir.join(&lib_name)
             };
             let (ok, report) = validate(&lib, &["--config", kind_config(kind)]);
@@ -141,6 +144,44 @@ fn new_plugins_build_test_validate_and_run_outside_the_repository() {
             );
         }
     }
+}
+
+/// The C project's CMakeLists.txt builds the library and runs the unit
+/// test with ctest, when CMake is installed (it is not among the test
+/// command's requirements: `make` is).
+fn cmake_build(dir: &Path) {
+    if !Command::new("cmake")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+    {
+        println!("cmake not installed: the CMakeLists.txt is not built here");
+        return;
+    }
+    let build = dir.join("build");
+    let o = run(Command::new("cmake")
+        .arg("-S")
+        .arg(dir)
+        .arg("-B")
+        .arg(&build));
+    assert!(o.status.success(), "cmake configure:\n{}", text(&o));
+    let o = run(Command::new("cmake").arg("--build").arg(&build));
+    assert!(o.status.success(), "cmake build:\n{}", text(&o));
+    let o = run(Command::new("ctest")
+        .arg("--output-on-failure")
+        .current_dir(&build));
+    assert!(o.status.success(), "ctest:\n{}", text(&o));
+    assert!(
+        std::fs::read_dir(&build)
+            .unwrap()
+            .filter_map(Result::ok)
+            .any(|e| e
+                .file_name()
+                .to_string_lossy()
+                .starts_with("libtrocar_plugin_")),
+        "cmake built the plugin library"
+    );
+    println!("cmake: built and ctest passed in {}", build.display());
 }
 
 #[test]

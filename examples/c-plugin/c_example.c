@@ -1,45 +1,25 @@
 /*
  * An input plugin in C: a camera command that sweeps u_beta (left-right)
- * as a slow sine, with the amplitude and period read from the instance's
- * configuration ("amplitude = 0.1", "period_s = 20.0"; defaults otherwise).
+ * as a slow sine, with the amplitude and period declared as configuration
+ * keys (ABI 1.2: the host checks them and fills in their defaults).
  *
  * Build:  cc -shared -fPIC -O2 -I core/plugin-api/include \
  *            examples/c-plugin/c_example.c -o libtrocar_plugin_c_example.so -lm
+ *
+ * `trocar new plugin NAME --kind input --lang c` starts a project like it,
+ * with a Makefile, a unit test and a workspace.
  */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
+#include "trocar_msg.h"
 #include "trocar_plugin.h"
 
 typedef struct {
     double amplitude;
     double period_s;
-    uint64_t steps;
 } Example;
-
-/* Reads "key = number" from the TOML text; a real plugin would use a TOML library. */
-static double config_number(const uint8_t *config, size_t len, const char *key, double fallback) {
-    char *text = malloc(len + 1);
-    if (!text) return fallback;
-    memcpy(text, config, len);
-    text[len] = 0;
-    double value = fallback;
-    size_t klen = strlen(key);
-    for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
-        if (strncmp(line, key, klen) == 0 && line[klen] == ' ') {
-            char *eq = strchr(line, '=');
-            if (eq) value = strtod(eq + 1, NULL);
-        }
-    }
-    free(text);
-    return value;
-}
-
-static void put_u32(uint8_t *p, uint32_t v) { memcpy(p, &v, 4); } /* little-endian hosts */
-static void put_u64(uint8_t *p, uint64_t v) { memcpy(p, &v, 8); }
-static void put_f64(uint8_t *p, double v) { memcpy(p, &v, 8); }
 
 static void *create(const TrocarHostApi *host, const uint8_t *config, size_t len, uint8_t *err, size_t cap) {
     (void)host;
@@ -48,8 +28,10 @@ static void *create(const TrocarHostApi *host, const uint8_t *config, size_t len
         snprintf((char *)err, cap, "out of memory");
         return NULL;
     }
-    e->amplitude = config_number(config, len, "amplitude", 0.1);
-    e->period_s = config_number(config, len, "period_s", 20.0);
+    e->amplitude = 0.1;
+    e->period_s = 20.0;
+    trocar_config_double(config, len, "amplitude", &e->amplitude);
+    trocar_config_double(config, len, "period_s", &e->period_s);
     if (!(e->period_s > 0.0) || !(fabs(e->amplitude) < 1.0)) {
         snprintf((char *)err, cap, "need period_s > 0 and |amplitude| < 1 rad (got %g, %g)", e->period_s, e->amplitude);
         free(e);
@@ -62,17 +44,10 @@ static int32_t step(void *instance, const TrocarHostApi *host) {
     Example *e = instance;
     uint64_t now = host->now_ns(host->ctx);
     double t = (double)now * 1e-9;
-    /* CameraCommand v1: header (8) + time u64 + 4 f64 + buttons u32 = 52 bytes. */
-    uint8_t msg[52] = {'T', 'R', TROCAR_MSG_CAMERA_COMMAND, 1};
-    put_u32(msg + 4, 44);
-    put_u64(msg + 8, now);
-    put_f64(msg + 16, 0.0);
-    put_f64(msg + 24, e->amplitude * sin(2.0 * 3.14159265358979323846 * t / e->period_s));
-    put_f64(msg + 32, 0.0);
-    put_f64(msg + 40, 0.02);
-    put_u32(msg + 48, 0);
-    e->steps++;
-    return host->write(host->ctx, 0, msg, sizeof msg) == 0 ? TROCAR_STEP_OK : TROCAR_STEP_FAULT;
+    double u[4] = {0.0, e->amplitude * sin(2.0 * 3.14159265358979323846 * t / e->period_s), 0.0, 0.02};
+    uint8_t msg[64];
+    size_t n = trocar_encode_camera_command(msg, sizeof msg, now, u, 0);
+    return host->write(host->ctx, 0, msg, n) == 0 ? TROCAR_STEP_OK : trocar_fail(host, "the camera command was refused");
 }
 
 static void destroy(void *instance) { free(instance); }
@@ -81,9 +56,15 @@ static const TrocarPortDesc ports[] = {
     {"camera_command", TROCAR_PORT_OUTPUT, TROCAR_MSG_CAMERA_COMMAND, {0}},
 };
 
+static const TrocarConfigKey config_keys[] = {
+    {"amplitude", TROCAR_CONFIG_FLOAT, 0, {0}, "0.1", "rad", "how far the view sweeps (u_beta)"},
+    {"period_s", TROCAR_CONFIG_FLOAT, 0, {0}, "20.0", "s", "the time of one sweep"},
+};
+
 const TrocarPluginDescriptor trocar_plugin_descriptor = {
-    TROCAR_ABI_MAJOR, TROCAR_ABI_MINOR, sizeof(TrocarPluginDescriptor),
-    "c-example", "0.1.0", TROCAR_KIND_INPUT, {0},
-    ports, 1, 0,
-    create, step, destroy,
+    .abi_major = TROCAR_ABI_MAJOR, .abi_minor = TROCAR_ABI_MINOR, .descriptor_size = sizeof(TrocarPluginDescriptor),
+    .name = "c-example", .version = "0.1.0", .kind = TROCAR_KIND_INPUT,
+    .ports = ports, .port_count = 1,
+    .create = create, .step = step, .destroy = destroy,
+    .config = config_keys, .config_count = 2, .config_flags = TROCAR_CONFIG_DECLARED,
 };

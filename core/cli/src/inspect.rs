@@ -200,25 +200,15 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
         return print_config(name, &dirs);
     }
     for d in &a.dir {
-        match std::fs::read_dir(d) {
-            Err(e) => println!("{}: cannot read it: {e}", d.display()),
-            Ok(rd) => {
-                let mut skipped: Vec<String> = rd
-                    .filter_map(Result::ok)
-                    .filter_map(|e| e.file_name().into_string().ok())
-                    .filter(|n| {
-                        (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
-                            && !n.starts_with("libtrocar_plugin_")
-                            && !n.starts_with("trocar_plugin_")
-                    })
-                    .collect();
-                skipped.sort();
-                for n in skipped {
-                    println!(
-                        "skipped {}: not named libtrocar_plugin_<name>.so, so no workspace can load it by name",
-                        d.join(n).display()
-                    );
-                }
+        if !d.is_dir() {
+            println!("{}: not a directory", d.display());
+        }
+        for (path, name) in trocar_runtime::shared_libraries(d) {
+            if !trocar_runtime::is_plugin_file_name(&name) {
+                println!(
+                    "skipped {}: not named libtrocar_plugin_<name>.so, so no workspace can load it by name",
+                    path.display()
+                );
             }
         }
     }

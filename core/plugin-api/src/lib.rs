@@ -57,6 +57,25 @@ pub enum Error {
     Create(String),
 }
 
+/// Why a step that returned `code` failed, in words, from the lines the
+/// plugin logged during it (level, text): the reason it gave at
+/// [`raw::LOG_FAULT`], else its last error line, else what the code means.
+/// What a host (and the test harness) reports as the instance's fault.
+pub fn fault_reason<'a>(
+    lines: impl DoubleEndedIterator<Item = (u8, &'a str)> + Clone,
+    code: i32,
+) -> String {
+    let last = |level: u8| lines.clone().rev().find(|(l, _)| *l == level);
+    if let Some((_, t)) = last(raw::LOG_FAULT).or_else(|| last(raw::LOG_ERROR)) {
+        return t.to_string();
+    }
+    match code {
+        raw::STEP_FAULT => "step failed without giving a reason (a C plugin gives one with trocar_fail(host, reason))".into(),
+        raw::STEP_PANIC => "step panicked".into(),
+        c => format!("step returned {c}, which is not a TROCAR_STEP_* code"),
+    }
+}
+
 /// What a plugin is for (the `kind` of its descriptor).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]

@@ -436,20 +436,12 @@ impl Harness {
         if code == raw::STEP_OK {
             return Ok(());
         }
-        let log = &self.host.log[first_log..];
-        let reason = log
-            .iter()
-            .rev()
-            .find(|l| l.level == raw::LOG_FAULT)
-            .or_else(|| log.iter().rev().find(|l| l.level == raw::LOG_ERROR))
-            .map_or_else(
-                || match code {
-                    raw::STEP_PANIC => "step panicked".to_string(),
-                    raw::STEP_FAULT => "step failed without giving a reason".to_string(),
-                    c => format!("step returned {c}, which is not a TROCAR_STEP_* code"),
-                },
-                |l| l.text.clone(),
-            );
+        let reason = crate::fault_reason(
+            self.host.log[first_log..]
+                .iter()
+                .map(|l| (l.level, l.text.as_str())),
+            code,
+        );
         self.fault = Some(reason.clone());
         Err(reason)
     }

@@ -52,6 +52,32 @@ pub fn find_plugin(name: &str, dirs: &[PathBuf]) -> Option<PathBuf> {
     dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file())
 }
 
+/// The shared libraries (`.so`, `.dylib`, `.dll`) in `dir`, sorted, with
+/// their file names; none when it cannot be read.
+#[must_use]
+pub fn shared_libraries(dir: &Path) -> Vec<(PathBuf, String)> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut files: Vec<(PathBuf, String)> = rd
+        .filter_map(Result::ok)
+        .filter_map(|e| {
+            let n = e.file_name().into_string().ok()?;
+            (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
+                .then(|| (e.path(), n))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// Whether a file name follows the plugin naming convention
+/// (`libtrocar_plugin_*` / `trocar_plugin_*`).
+#[must_use]
+pub fn is_plugin_file_name(name: &str) -> bool {
+    name.starts_with("libtrocar_plugin_") || name.starts_with("trocar_plugin_")
+}
+
 /// Files in `dirs` that look like a misnamed library of plugin `name`
 /// (`libsink_tip_speed.so` beside the expected
 /// `libtrocar_plugin_sink_tip_speed.so`): shared libraries whose name
@@ -61,26 +87,11 @@ pub fn near_misses(name: &str, dirs: &[PathBuf]) -> Vec<PathBuf> {
     let expected = plugin_file_name(name);
     let a = name.replace('-', "_");
     let b = name.replace('_', "-");
-    let mut out = Vec::new();
-    for d in dirs {
-        let Ok(rd) = std::fs::read_dir(d) else {
-            continue;
-        };
-        let mut files: Vec<PathBuf> = rd
-            .filter_map(Result::ok)
-            .map(|e| e.path())
-            .filter(|p| {
-                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
-                    n != expected
-                        && (n.contains(&a) || n.contains(&b))
-                        && (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
-                })
-            })
-            .collect();
-        files.sort();
-        out.extend(files);
-    }
-    out
+    dirs.iter()
+        .flat_map(|d| shared_libraries(d))
+        .filter(|(_, n)| n != &expected && (n.contains(&a) || n.contains(&b)))
+        .map(|(p, _)| p)
+        .collect()
 }
 
 /// The error text of a plugin that is not found: the file looked for, the
@@ -116,20 +127,10 @@ pub fn discover(dirs: &[PathBuf]) -> Vec<Result<PluginInfo, Error>> {
     let mut seen = std::collections::BTreeSet::new();
     let mut out = Vec::new();
     for d in dirs {
-        let Ok(rd) = std::fs::read_dir(d) else {
-            continue;
-        };
-        let mut files: Vec<PathBuf> = rd
-            .filter_map(Result::ok)
-            .map(|e| e.path())
-            .filter(|p| {
-                p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
-                    (n.starts_with("libtrocar_plugin_") || n.starts_with("trocar_plugin_"))
-                        && (n.ends_with(".so") || n.ends_with(".dylib") || n.ends_with(".dll"))
-                })
-            })
-            .collect();
-        files.sort();
+        let files = shared_libraries(d)
+            .into_iter()
+            .filter(|(_, n)| is_plugin_file_name(n))
+            .map(|(p, _)| p);
         for f in files {
             let Some(name) = f.file_name().map(|n| n.to_os_string()) else {
                 continue;

@@ -313,17 +313,7 @@ impl PluginInstance {
     /// plugin gave (`LOG_FAULT`, else its last error line), else what the
     /// code means.
     pub(crate) fn fault_reason(log: &[(u8, String)], code: i32) -> String {
-        if let Some((_, t)) = log.iter().rev().find(|(l, _)| *l == raw::LOG_FAULT) {
-            return t.clone();
-        }
-        if let Some((_, t)) = log.iter().rev().find(|(l, _)| *l == raw::LOG_ERROR) {
-            return t.clone();
-        }
-        match code {
-            raw::STEP_FAULT => "step failed without giving a reason (a C plugin gives one with trocar_fail(host, reason))".into(),
-            raw::STEP_PANIC => "step panicked".into(),
-            c => format!("step returned {c}, which is not a TROCAR_STEP_* code"),
-        }
+        trocar_plugin_api::fault_reason(log.iter().map(|(l, t)| (*l, t.as_str())), code)
     }
 }
 

@@ -25,7 +25,8 @@ pub mod workspace;
 
 pub use check::{Checked, GripperGuard, Guard, check, supervisor_key};
 pub use discovery::{
-    discover, find_plugin, near_misses, not_found_message, plugin_file_name, plugin_search_path,
+    discover, find_plugin, is_plugin_file_name, near_misses, not_found_message, plugin_file_name,
+    plugin_search_path, shared_libraries,
 };
 pub use error::{Error, LoadError, Problem, Problems, Result};
 pub use ffi::{PluginInfo, PluginInstance, PluginLibrary, PortInfo};
