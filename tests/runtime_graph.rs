@@ -580,10 +580,23 @@ fn check_create_finds_a_nan_gain_and_a_misspelt_key_at_their_lines() {
             plain.status.code(),
             out.status.code()
         );
-        assert!(
-            plain.status.success(),
-            "without --create the plugin is not asked"
-        );
+        if tag == "typo" {
+            // The plugin declares its keys (ABI 1.2): plain check catches
+            // the typo already, at its line, with the declared name.
+            let plain_err = String::from_utf8_lossy(&plain.stderr);
+            assert_eq!(plain.status.code(), Some(1), "{plain_err}");
+            assert!(
+                plain_err.contains(&format!("{tag}.toml:{line}:"))
+                    && plain_err.contains("did you mean `interpolation_points`?"),
+                "{plain_err}"
+            );
+        } else {
+            // A NaN is a float: only the plugin's create refuses it.
+            assert!(
+                plain.status.success(),
+                "without --create the plugin is not asked"
+            );
+        }
         assert_eq!(out.status.code(), Some(1));
         assert!(
             err.contains(&format!("{tag}.toml:{line}:")) && err.contains(what),
