@@ -394,3 +394,41 @@ fn a_plugin_built_for_abi_1_1_loads_unchanged_and_its_keys_pass_through() {
         assert!((m.u_beta - 0.05).abs() < 1e-12, "{sub}: {m:?}");
     }
 }
+
+#[test]
+fn a_malformed_config_declaration_is_refused_at_load_with_its_reason() {
+    let dir = temp_dir("bad-config");
+    let src = repo_root().join("tests/plugins/c/bad_config.c");
+    for (flag, reason) in [
+        ("NULL_TABLE", "config is null"),
+        ("BAD_TYPE", "value type 42"),
+        (
+            "BAD_DEFAULT",
+            "the default `\"fast\"` is a string, not a float",
+        ),
+        ("DUP_KEY", "declared twice"),
+        ("HOST_KEY", "one the host gives"),
+    ] {
+        let d = dir.join(flag);
+        std::fs::create_dir_all(&d).unwrap();
+        let lib = trocar_integration_tests::plugins::build_c_plugin_with(
+            &src,
+            "bad-config",
+            &d,
+            &[format!("-D{flag}")],
+        );
+        let err = PluginLibrary::load(&lib)
+            .err()
+            .unwrap_or_else(|| panic!("{flag}: loaded"));
+        assert!(
+            matches!(err, LoadError::Malformed { .. }) && err.to_string().contains(reason),
+            "{flag}: {err}"
+        );
+    }
+    // The same source with a well-formed table loads, and declares it.
+    let lib = trocar_integration_tests::plugins::build_c_plugin(&src, "bad-config", &dir);
+    let loaded = PluginLibrary::load(&lib).unwrap();
+    let keys = loaded.info().config.as_ref().expect("declared");
+    assert_eq!(keys.len(), 1);
+    assert_eq!(keys[0].default.as_deref(), Some("1.0"));
+}

@@ -383,8 +383,8 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
 
     // The plugin boundary and the bus.
     let dirs = plugin_search_path(&[]);
-    let lib = trocar_runtime::find_plugin("template", &dirs)
-        .ok_or_else(|| fail("the template plugin is not built".into()))
+    let lib = trocar_runtime::find_plugin("test-homing", &dirs)
+        .ok_or_else(|| fail("the test-homing plugin (tests/plugins/homing, a no-op step without input) is not built".into()))
         .and_then(|p| PluginLibrary::load(&p).map_err(|e| fail(e.to_string())))?;
     let run_cfg = "target = [0.0]\nspeed = 1.0\n[run]\nworkspace = \"b\"\ninstance = \"b\"\nrate_hz = 100.0\ndir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n";
     let mut noop =

@@ -34,11 +34,12 @@ fn lib(name: &str) -> std::sync::Arc<PluginLibrary> {
 const RUN: &str = "[run]\nworkspace = \"b\"\ninstance = \"b\"\nrate_hz = 100.0\ndir = \"/tmp\"\nworkspace_dir = \"/tmp\"\n";
 
 fn bench(c: &mut Criterion) {
-    // The template plugin returns at once without a joint state: its step
-    // is the ABI boundary itself (call, panic guard, one host read callback).
-    let template = lib("template");
+    // The test-homing plugin returns at once without a joint state: its
+    // step is the ABI boundary itself (call, panic guard, one host read
+    // callback).
+    let homing = lib("test-homing");
     let mut noop = PluginInstance::create_unbound(
-        &template,
+        &homing,
         "noop",
         &format!("target = [0.0]\nspeed = 1.0\n{RUN}"),
     )
