@@ -2,6 +2,8 @@
 what it holds as JSON.
 
 usage: mcap_check.py FILE valid    -> the summary: channels, schemas, attachments, metadata
+       mcap_check.py FILE log      -> every message on /log, each checked against
+                                      its channel's JSON Schema (PyPI jsonschema)
 """
 import json
 import sys
@@ -31,5 +33,24 @@ def valid(path):
     print(json.dumps(out))
 
 
+def log(path):
+    import jsonschema
+
+    out = []
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        for schema, channel, message in r.iter_messages(topics=["/log"]):
+            data = json.loads(message.data)
+            jsonschema.validate(data, json.loads(schema.data))
+            out.append({
+                "schema": schema.name,
+                "encoding": channel.message_encoding,
+                "log_time": message.log_time,
+                "publish_time": message.publish_time,
+                "data": data,
+            })
+    print(json.dumps(out))
+
+
 if __name__ == "__main__":
-    {"valid": valid}[sys.argv[2]](sys.argv[1])
+    {"valid": valid, "log": log}[sys.argv[2]](sys.argv[1])

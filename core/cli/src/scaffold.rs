@@ -216,7 +216,8 @@ pub(crate) fn run_new(cmd: &NewCommand) -> CliResult {
             KindArg::Controller => include_str!("../templates/workspace/controller.toml"),
             KindArg::Driver => include_str!("../templates/workspace/driver.toml"),
             KindArg::Sink => include_str!("../templates/workspace/sink.toml"),
-        };
+        }
+        + include_str!("../templates/workspace/tail.toml");
     let mut files: Vec<(PathBuf, String)> = vec![
         (PathBuf::from(format!("{}.toml", a.name)), fill(&ws, &vars)),
         (

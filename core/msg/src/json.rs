@@ -7,8 +7,8 @@ use serde_json::{Map, Value, json};
 
 use crate::{
     CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, GripperCommand, GripperState,
-    JointCommand, JointState, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, ToolCommand,
-    peek,
+    JointCommand, JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction,
+    SafetyCommand, ToolCommand, peek,
 };
 
 /// The schema name of a type id (`trocar.JointState`, …).
@@ -73,6 +73,16 @@ pub fn schema(type_id: u8) -> Value {
             json!({"time_ns": time, "opening": {"type": "number", "description": "measured jaw opening, 0 closed … 1 open"}, "velocity": {"type": "number", "description": "opening speed, fraction per second"}}),
             "measured jaw of an instrument",
         ),
+        Log::TYPE_ID => (
+            json!({"time_ns": time, "lines": {"type": "array", "items": {"type": "object", "properties": {
+                "seq": {"type": "integer", "description": "the line's number among its instance's lines"},
+                "time_ns": time,
+                "level": {"type": "string", "enum": ["fault", "error", "warn", "info", "debug"]},
+                "source": {"type": "string", "description": "the instance"},
+                "text": {"type": "string"}
+            }}}}),
+            "plugins' log lines of the current and the previous cycle",
+        ),
         _ => (json!({}), "unknown"),
     };
     json!({"title": schema_name(type_id), "description": desc, "type": "object", "properties": props})
@@ -131,6 +141,15 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
         GripperState::TYPE_ID => {
             let m = GripperState::decode(bytes)?;
             json!({"time_ns": m.time_ns, "opening": m.opening, "velocity": m.velocity})
+        }
+        Log::TYPE_ID => {
+            let m = Log::decode(bytes)?;
+            let lines: Vec<Value> = m
+                .lines
+                .iter()
+                .map(|l| json!({"seq": l.seq, "time_ns": l.time_ns, "level": l.level.name(), "source": l.source, "text": l.text}))
+                .collect();
+            json!({"time_ns": m.time_ns, "lines": lines})
         }
         other => {
             return Err(DecodeError::WrongType {
@@ -305,6 +324,39 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
             velocity: field_f64(v, "velocity")?,
         }
         .encode(),
+        Log::TYPE_ID => {
+            let lines = v["lines"]
+                .as_array()
+                .ok_or(DecodeError::InvalidValue {
+                    field: "lines",
+                    value: 0,
+                })?
+                .iter()
+                .map(|l| {
+                    let level = [
+                        LogLevel::Fault,
+                        LogLevel::Error,
+                        LogLevel::Warn,
+                        LogLevel::Info,
+                        LogLevel::Debug,
+                    ]
+                    .into_iter()
+                    .find(|x| Some(x.name()) == l["level"].as_str())
+                    .ok_or(DecodeError::InvalidValue {
+                        field: "level",
+                        value: 0,
+                    })?;
+                    Ok(LogLine {
+                        seq: field_u64(l, "seq")?,
+                        time_ns: field_u64(l, "time_ns")?,
+                        level,
+                        source: field_str(l, "source")?,
+                        text: field_str(l, "text")?,
+                    })
+                })
+                .collect::<Result<_, DecodeError>>()?;
+            Log { time_ns, lines }.encode()
+        }
         other => {
             return Err(DecodeError::WrongType {
                 expected: 0,

@@ -4,11 +4,13 @@
 use std::fmt;
 
 mod envelope;
+mod events;
 #[cfg(feature = "json")]
 pub mod json;
 mod orders;
 
 pub use envelope::{ENVELOPE_VERSION, Envelope};
+pub use events::{Event, EventKind, Log, LogLevel, LogLine, MAX_LOG_LINES};
 
 pub use orders::{
     ACTUATOR_TYPES, GripperCommand, GripperState, SafetyAction, SafetyCommand, ToolCommand,
@@ -95,6 +97,7 @@ pub fn type_name(id: u8) -> &'static str {
         ToolCommand::TYPE_ID => "ToolCommand",
         GripperCommand::TYPE_ID => "GripperCommand",
         GripperState::TYPE_ID => "GripperState",
+        Log::TYPE_ID => "Log",
         _ => "unknown",
     }
 }
@@ -148,6 +151,7 @@ pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
         ToolCommand::TYPE_ID => ToolCommand::decode(bytes).map(|_| t),
         GripperCommand::TYPE_ID => GripperCommand::decode(bytes).map(|_| t),
         GripperState::TYPE_ID => GripperState::decode(bytes).map(|_| t),
+        Log::TYPE_ID => Log::decode(bytes).map(|_| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -517,83 +521,6 @@ impl Message for CameraCommandMsg {
             u_gamma: r.f64("u_gamma")?,
             u_z: r.f64("u_z")?,
             buttons: r.u32()?,
-        })
-    }
-}
-
-/// The kind of an [`Event`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum EventKind {
-    /// Something worth a line in the log.
-    Info = 0,
-    /// A robot was put on hold.
-    Hold = 1,
-    /// A fault (latched).
-    Fault = 2,
-    /// A watchdog fired.
-    Watchdog = 3,
-    /// Emergency stop.
-    EStop = 4,
-}
-
-impl EventKind {
-    /// The kind's name as written in logs and JSON (`info`, `hold`,
-    /// `fault`, `watchdog`, `estop`).
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Info => "info",
-            Self::Hold => "hold",
-            Self::Fault => "fault",
-            Self::Watchdog => "watchdog",
-            Self::EStop => "estop",
-        }
-    }
-}
-
-/// A state change or fault, with its reason.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Event {
-    /// Time, ns.
-    pub time_ns: u64,
-    /// What happened.
-    pub kind: EventKind,
-    /// Who reports it (instance name).
-    pub source: String,
-    /// Why, for people.
-    pub text: String,
-}
-
-impl Message for Event {
-    const TYPE_ID: u8 = 5;
-    const VERSION: u8 = 1;
-    fn encode_payload(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.time_ns.to_le_bytes());
-        out.push(self.kind as u8);
-        put_str(out, &self.source);
-        put_str(out, &self.text);
-    }
-    fn decode_payload(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
-        let time_ns = r.u64()?;
-        let kind = match r.u8()? {
-            0 => EventKind::Info,
-            1 => EventKind::Hold,
-            2 => EventKind::Fault,
-            3 => EventKind::Watchdog,
-            4 => EventKind::EStop,
-            k => {
-                return Err(DecodeError::InvalidValue {
-                    field: "kind",
-                    value: u64::from(k),
-                });
-            }
-        };
-        Ok(Self {
-            time_ns,
-            kind,
-            source: r.str("source")?,
-            text: r.str("text")?,
         })
     }
 }

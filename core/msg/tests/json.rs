@@ -37,6 +37,10 @@ proptest! {
             ToolCommand { time_ns: t, position: [u[0], u[1], u[2]], roll: u[3], grip: 0.5, buttons: b }.encode(),
             GripperCommand { time_ns: t, opening: u[0], speed: u[1] }.encode(),
             GripperState { time_ns: t, opening: u[2], velocity: u[3] }.encode(),
+            Log { time_ns: t, lines: vec![
+                LogLine { seq: 1, time_ns: t, level: LogLevel::Warn, source: "cam\"era".into(), text: format!("gain {}", u[0]) },
+                LogLine { seq: u64::from(b), time_ns: 0, level: LogLevel::Fault, source: String::new(), text: "ü\n".into() },
+            ] }.encode(),
         ];
         for m in msgs {
             let v = to_json(&m).unwrap();

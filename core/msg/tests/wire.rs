@@ -36,6 +36,7 @@ proptest! {
         let _ = PoseMsg::decode(&bytes);
         let _ = SafetyCommand::decode(&bytes);
         let _ = ToolCommand::decode(&bytes);
+        let _ = Log::decode(&bytes);
         let _ = validate(&bytes);
     }
 
@@ -267,4 +268,79 @@ fn gripper_messages_round_trip_and_refuse_nan() {
             ..
         })
     ));
+}
+
+/// A plugin's log lines: round trip, a level outside 0..=4 and a count
+/// over the limit are refused, and the ABI's level numbers map one to one.
+#[test]
+fn log_lines_round_trip_and_bad_levels_are_refused() {
+    let m = Log {
+        time_ns: 7,
+        lines: vec![
+            LogLine {
+                seq: 1,
+                time_ns: 3,
+                level: LogLevel::Info,
+                source: "camera_controller".into(),
+                text: "gain 0.3".into(),
+            },
+            LogLine {
+                seq: 2,
+                time_ns: 7,
+                level: LogLevel::Fault,
+                source: "camera_controller".into(),
+                text: "NaN in J".into(),
+            },
+        ],
+    };
+    let b = m.encode();
+    assert_eq!(Log::decode(&b).unwrap(), m);
+    assert_eq!(validate(&b).unwrap(), 11);
+    assert_eq!(type_name(11), "Log");
+    // The level byte of the second line: header 8, time 8, count 4, then
+    // line 1 (seq 8, time 8, level 1, source 2 + 17, text 2 + 8), then
+    // line 2's seq and time.
+    let at = 8 + 8 + 4 + (8 + 8 + 1 + 2 + 17 + 2 + 8) + 16;
+    assert_eq!(b[at], 0, "fault is level 0");
+    let mut bad = b.clone();
+    bad[at] = 5;
+    assert!(matches!(
+        Log::decode(&bad),
+        Err(DecodeError::InvalidValue {
+            field: "level",
+            value: 5
+        })
+    ));
+    let mut many = b[..16].to_vec();
+    many.extend_from_slice(&u32::try_from(MAX_LOG_LINES + 1).unwrap().to_le_bytes());
+    let len = u32::try_from(many.len() - 8).unwrap();
+    many[4..8].copy_from_slice(&len.to_le_bytes());
+    assert!(matches!(
+        Log::decode(&many),
+        Err(DecodeError::InvalidValue {
+            field: "log line count",
+            ..
+        })
+    ));
+    for (abi, level) in [
+        (0, LogLevel::Fault),
+        (1, LogLevel::Error),
+        (2, LogLevel::Warn),
+        (3, LogLevel::Info),
+        (4, LogLevel::Debug),
+        (9, LogLevel::Debug),
+    ] {
+        assert_eq!(LogLevel::from_abi(abi), level);
+    }
+    assert_eq!(
+        [
+            LogLevel::Debug,
+            LogLevel::Info,
+            LogLevel::Warn,
+            LogLevel::Error,
+            LogLevel::Fault
+        ]
+        .map(LogLevel::foxglove),
+        [1, 2, 3, 4, 5]
+    );
 }

@@ -125,6 +125,21 @@ impl Bus {
         }
     }
 
+    /// Publishes `local` on slot `i` for this process's readers and sends
+    /// `remote`, if any, to the network instead (a key whose message this
+    /// process merges from several: see `plugin_log`).
+    pub fn publish_split(&mut self, i: usize, local: &[u8], remote: Option<&[u8]>) {
+        let net = self.net.take();
+        self.publish(i, local);
+        self.net = net;
+        if let Some(n) = &mut self.net
+            && let Some(key) = self.keys.get(i)
+            && let Some(remote) = remote
+        {
+            n.send(i, key, remote);
+        }
+    }
+
     /// Connects the network: publications on the link's keys are sent to
     /// it, each in its envelope, and its subscriptions are read from it.
     pub fn attach(&mut self, remote: Box<dyn Remote>, link: &Link) {
@@ -140,9 +155,13 @@ impl Bus {
             return Received::default();
         };
         let (out, accepted) = n.take();
+        // What arrived is never sent back out (a key this process both
+        // sends and reads, `supervisor/log`, would echo).
+        let net = self.net.take();
         for (slot, bytes) in accepted {
             self.publish(slot, &bytes);
         }
+        self.net = net;
         out
     }
 

@@ -93,11 +93,12 @@ pub(crate) fn problem(ws: &Workspace, at: Location, message: String) -> Problem 
 }
 
 /// The key of supervisor port `port` of `robot`: `supervisor/<robot>_<port>`
-/// (`supervisor/events` is one key for every robot).
+/// (`supervisor/events` and `supervisor/log` are one key for every robot).
 #[must_use]
 pub fn supervisor_key(ws: &Workspace, robot: &str, port: &str) -> String {
-    if port == crate::graph::supervisor_ports::EVENTS {
-        ws.key(SUPERVISOR, "events")
+    use crate::graph::supervisor_ports as sp;
+    if port == sp::EVENTS || port == sp::LOG {
+        ws.key(SUPERVISOR, port)
     } else {
         ws.key(SUPERVISOR, &format!("{robot}_{port}"))
     }
@@ -337,6 +338,9 @@ fn supervisor_output(ws: &Workspace, port: &str) -> Option<(Option<String>, &'st
     if port == "events" {
         return Some((None, sp::EVENTS, trocar_msg::Event::TYPE_ID));
     }
+    if port == "log" {
+        return Some((None, sp::LOG, trocar_msg::Log::TYPE_ID));
+    }
     ws.robots.iter().find_map(|r| {
         let rest = port.strip_prefix(r.name.as_str())?.strip_prefix('_')?;
         let (p, t) = match rest {
@@ -378,7 +382,7 @@ fn resolve_bindings(
         let to = port_of(libraries, ti, &b.to.1);
         let (source, from_type, from_port) = if b.from.0 == SUPERVISOR {
             let Some((robot, port, t)) = supervisor_output(ws, &b.from.1) else {
-                let mut outs = vec!["events".to_string()];
+                let mut outs = vec!["events".to_string(), "log".to_string()];
                 for r in &ws.robots {
                     for p in ["joint_command", "gripper_command", "state"] {
                         outs.push(format!("{}_{p}", r.name));

@@ -116,6 +116,7 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
         if inst == SUPERVISOR {
             return match port {
                 "events" => Event::TYPE_ID,
+                "log" => trocar_msg::Log::TYPE_ID,
                 "command" | "estop" => SafetyCommand::TYPE_ID,
                 p if p.ends_with("_joint_command") => trocar_msg::JointCommand::TYPE_ID,
                 p if p.ends_with("_gripper_command") => trocar_msg::GripperCommand::TYPE_ID,
@@ -136,6 +137,19 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
     let mut publish = BTreeSet::new();
     let mut subscribe = BTreeMap::new();
     let mut watch = BTreeSet::new();
+    // Plugins' log lines: every process with instances sends its own when
+    // anything reads them; a process that reads them hears the others
+    // (plugin_log.rs merges; it publishes and subscribes alike).
+    let log_key = ws.key(SUPERVISOR, "log");
+    let log_read = checked
+        .inputs
+        .iter()
+        .any(|m| m.values().any(|k| *k == log_key));
+    let log_here = (0..ws.instances.len())
+        .any(|k| local[k] && checked.inputs[k].values().any(|key| *key == log_key));
+    if log_read && local.iter().any(|l| *l) {
+        publish.insert(log_key.clone());
+    }
     for (k, inst) in ws.instances.iter().enumerate() {
         if !local[k] {
             continue;
@@ -205,6 +219,9 @@ pub fn plan(checked: &Checked, nodes: &[String]) -> Result<NodePlan, Error> {
     }
     for key in &publish {
         subscribe.remove(key);
+    }
+    if log_here && !nodes.is_empty() {
+        subscribe.insert(log_key, trocar_msg::Log::TYPE_ID);
     }
     // Who sends as whom: every key this process publishes, and the bound
     // source of every key it reads (none for keys with many senders).

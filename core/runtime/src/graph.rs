@@ -43,6 +43,9 @@ pub mod supervisor_ports {
     pub const STATE: &str = "state";
     /// Every transition (key `supervisor/events`, shared by all robots).
     pub const EVENTS: &str = "events";
+    /// Plugins' log lines (key `supervisor/log`, published by the runtime
+    /// of each process, not by a supervisor node: no edge in the graph).
+    pub const LOG: &str = "log";
 }
 
 /// What a node is.

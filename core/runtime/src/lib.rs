@@ -14,6 +14,7 @@ pub mod graph;
 mod instance_config;
 pub mod net;
 pub mod paths;
+mod plugin_log;
 mod prepare;
 pub mod report;
 mod run;

@@ -49,6 +49,8 @@ pub struct Prepared {
     pub(crate) metrics_keys: Vec<(String, usize)>,
     pub(crate) run_dir: PathBuf,
     pub(crate) events_slot: usize,
+    /// Plugins' log lines (`supervisor/log`).
+    pub(crate) plugin_log: crate::plugin_log::PluginLog,
     /// Keys this process publishes to and reads from the network.
     pub(crate) link: crate::net::Link,
 }
@@ -215,6 +217,15 @@ fn prepare_inner(
     }
     let ack = bus.slot(&ws.key(SUPERVISOR, "ack"));
     let events_slot = bus.slot(&supervisor_key(&ws, "", sp::EVENTS));
+    let remote = ws
+        .instances
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !local(*k))
+        .map(|(_, i)| i.name.clone())
+        .collect();
+    let plugin_log =
+        crate::plugin_log::PluginLog::new(bus.slot(&supervisor_key(&ws, "", sp::LOG)), remote);
     let period = 1.0 / ws.rate_hz;
     let mut supervisors = Vec::new();
     let mut sup_of_robot = BTreeMap::new();
@@ -328,6 +339,7 @@ fn prepare_inner(
         metrics_keys,
         run_dir: run_dir.to_path_buf(),
         events_slot,
+        plugin_log,
         link,
     })
 }

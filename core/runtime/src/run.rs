@@ -69,7 +69,21 @@ impl Prepared {
     /// Takes in what the network brought, and tells the supervisors about
     /// lost or returning instances.
     fn receive(&mut self, now: u64, report: &mut RunReport, events: &mut Events) {
+        let log_seq = self.bus.latest(self.plugin_log.slot()).1;
         let rx = self.bus.receive();
+        if self.bus.latest(self.plugin_log.slot()).1 != log_seq {
+            let (bytes, _) = self.bus.latest(self.plugin_log.slot());
+            let refused = self.plugin_log.merge(bytes);
+            if refused > 0 {
+                let key = self.bus.key(self.plugin_log.slot()).to_string();
+                for _ in 0..refused {
+                    report.note_drop(
+                        &key,
+                        "a log line for an instance of this process or of no instance".into(),
+                    );
+                }
+            }
+        }
         report.received += rx.accepted;
         report.superseded += rx.superseded;
         for (key, why) in rx.dropped {
@@ -168,7 +182,9 @@ impl Prepared {
             done = cycle + 1;
             let now = cycle * dt_ns;
             self.bus.set_time(now);
+            self.plugin_log.start_cycle(cycle);
             self.receive(now, &mut report, &mut events);
+            self.plugin_log.publish(&mut self.bus, now);
             self.bus.latch();
             for i in 0..self.steps.len() {
                 match self.steps[i] {
@@ -226,6 +242,10 @@ impl Prepared {
         l.plugin.ports_mut().pull(&self.bus);
         let code = l.plugin.step(now);
         let log = l.plugin.take_log();
+        if !log.is_empty() {
+            self.plugin_log.add(now, &l.name, &log);
+            self.plugin_log.publish(&mut self.bus, now);
+        }
         let ok = code == raw::STEP_OK;
         if ok {
             l.plugin.ports_mut().push(&mut self.bus);

@@ -362,6 +362,9 @@ pub(crate) fn build_graph(
                     Some(b.at),
                 ));
             }
+            // Plugins' log lines come from the runtime itself, a window that
+            // any place in the schedule reads whole (plugin_log.rs).
+            Source::Supervisor(None) if b.from_port == sp::LOG => {}
             Source::Supervisor(None) => {
                 for s in sup.values() {
                     let key = supervisor_key(ws, "", sp::EVENTS);

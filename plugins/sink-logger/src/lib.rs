@@ -17,8 +17,8 @@ use std::path::PathBuf;
 use serde::Deserialize;
 use trocar_plugin_api::config::{RunConfig, parse};
 use trocar_plugin_api::msg::{
-    self, CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Message,
-    Metrics, PoseMsg, SafetyCommand, ToolCommand,
+    self, CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Log,
+    Message, Metrics, PoseMsg, SafetyCommand, ToolCommand,
 };
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
@@ -44,6 +44,8 @@ struct Config {
     robot: Option<trocar_plugin_api::config::RobotConfig>,
 }
 
+#[doc(hidden)]
+pub mod foxglove_log;
 #[doc(hidden)]
 pub mod frames;
 #[doc(hidden)]
@@ -79,6 +81,8 @@ pub struct Logger {
     unflushed: u32,
     /// Whether a write failure faults the logger.
     required: bool,
+    /// Plugins' log lines written so far (`supervisor/log` repeats them).
+    log_lines: foxglove_log::LogLines,
 }
 
 /// The CSV files are flushed every this many steps: a killed run loses no
@@ -291,6 +295,30 @@ fn csv(
             row.text(&m.robot);
             row.text(&format!("\"{}\"", m.source.replace('"', "'")));
         }
+        Log::TYPE_ID => {
+            // One row per line (the caller passes only lines not written).
+            let m = Log::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["level", "source", "text"] {
+                    h.text(k);
+                }
+            });
+            for (i, l) in m.lines.iter().enumerate() {
+                if i > 0 {
+                    row.end();
+                    // A new line: the next field starts without a comma.
+                    row.buf.push_str(row.ryu.format_finite(secs(l.time_ns)));
+                } else {
+                    row.num(secs(l.time_ns));
+                }
+                row.text(l.level.name());
+                row.text(&l.source);
+                row.text(&format!(
+                    "\"{}\"",
+                    l.text.replace('"', "'").replace('\n', " ")
+                ));
+            }
+        }
         other => return Err(format!("unknown message type {other}")),
     }
     row.end();
@@ -411,6 +439,7 @@ impl Plugin for Logger {
             topics,
             unflushed: 0,
             required: c.required,
+            log_lines: foxglove_log::LogLines::default(),
         })
     }
 
@@ -420,16 +449,52 @@ impl Plugin for Logger {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
                 continue;
             };
-            if let Some(m) = &mut self.mcap {
-                let (_, time_ns) = msg_time(bytes);
-                let mut buf = m.buffer();
-                buf.extend_from_slice(bytes);
-                m.send(Record {
-                    topic: self.topics[port],
-                    time_ns,
-                    payload: Payload::Trocar(buf),
-                });
-            }
+            let (t, time_ns) = msg_time(bytes);
+            // Plugins' log lines: each new one as a foxglove.Log on /log
+            // (not the repeating window itself), and a row of the CSV.
+            let fresh;
+            let bytes = if t == Log::TYPE_ID {
+                let lines = self.log_lines.fresh(bytes);
+                if lines.is_empty() {
+                    continue;
+                }
+                if let Some(m) = &mut self.mcap {
+                    for l in &lines {
+                        m.send(Record {
+                            topic: mcap_writer::LOG_TOPIC,
+                            time_ns: l.time_ns,
+                            payload: log_payload(foxglove_log::json(
+                                l.time_ns,
+                                l.level.foxglove(),
+                                &l.source,
+                                &l.text,
+                            )),
+                        });
+                    }
+                }
+                fresh = Log { time_ns, lines }.encode();
+                &fresh[..]
+            } else {
+                if let Some(m) = &mut self.mcap {
+                    let mut buf = m.buffer();
+                    buf.extend_from_slice(bytes);
+                    m.send(Record {
+                        topic: self.topics[port],
+                        time_ns,
+                        payload: Payload::Trocar(buf),
+                    });
+                    if t == Event::TYPE_ID
+                        && let Some((time_ns, text)) = foxglove_log::event_json(bytes)
+                    {
+                        m.send(Record {
+                            topic: mcap_writer::LOG_TOPIC,
+                            time_ns,
+                            payload: log_payload(text),
+                        });
+                    }
+                }
+                bytes
+            };
             if !self.csv {
                 continue;
             }
@@ -516,6 +581,14 @@ impl Plugin for Logger {
             },
         )?;
         Ok(())
+    }
+}
+
+fn log_payload(text: String) -> Payload {
+    Payload::Json {
+        schema: foxglove_log::SCHEMA_NAME,
+        schema_json: foxglove_log::SCHEMA,
+        text,
     }
 }
 

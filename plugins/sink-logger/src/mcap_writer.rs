@@ -29,6 +29,9 @@ pub struct Record {
 /// The topic index of the derived Foxglove frames (`/tf`).
 pub const TF_TOPIC: u32 = u32::MAX;
 
+/// The topic index of the log lines (`/log`, `foxglove.Log`).
+pub const LOG_TOPIC: u32 = u32::MAX - 1;
+
 /// A record's contents.
 #[derive(Debug)]
 pub enum Payload {
@@ -178,6 +181,8 @@ fn write_loop(
             };
             let topic_name: &str = if r.topic == TF_TOPIC {
                 "/tf"
+            } else if r.topic == LOG_TOPIC {
+                crate::foxglove_log::TOPIC
             } else {
                 topics.get(r.topic as usize).map_or("unknown", |t| t)
             };

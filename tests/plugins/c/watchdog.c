@@ -1,6 +1,9 @@
 /* A watchdog sink: reads its robot's joint state, publishes a heartbeat
  * (Metrics, no values) every cycle, and at step FAULT_AT (a -D define)
- * faults with a reason given through trocar_fail. */
+ * faults with a reason given through trocar_fail. With -DCHATTY it logs
+ * "step K" (info) every step, a warning at step 5 and 40 more lines at
+ * step 7 (more than a step's share of the run's log). */
+#include <stdio.h>
 #include <string.h>
 #include "trocar_plugin.h"
 
@@ -23,6 +26,21 @@ static void put_u64(uint8_t *p, uint64_t v) { memcpy(p, &v, 8); }
 static int32_t step(void *instance, const TrocarHostApi *host) {
     Watchdog *w = instance;
     w->steps++;
+#ifdef CHATTY
+    char line[64];
+    int n = snprintf(line, sizeof line, "step %llu", (unsigned long long)w->steps);
+    host->log(host->ctx, TROCAR_LOG_INFO, (const uint8_t *)line, (size_t)n);
+    if (w->steps == 5) {
+        static const char warn[] = "joint 2 \"close\" to its limit";
+        host->log(host->ctx, TROCAR_LOG_WARN, (const uint8_t *)warn, sizeof warn - 1);
+    }
+    if (w->steps == 7) {
+        for (int i = 0; i < 40; i++) {
+            n = snprintf(line, sizeof line, "burst %d", i);
+            host->log(host->ctx, TROCAR_LOG_DEBUG, (const uint8_t *)line, (size_t)n);
+        }
+    }
+#endif
     if (w->steps >= FAULT_AT) {
         return trocar_fail(host, "watchdog: the joint state looks wrong (test fault)");
     }
