@@ -8,7 +8,8 @@ use std::time::Instant;
 use trocar_plugin_api::describe::Description;
 use trocar_plugin_api::msg::{
     CameraCommandMsg, CommandMode, Event, EventKind, GripperCommand, GripperState, JointCommand,
-    JointState, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand, ToolCommand,
+    JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand,
+    ToolCommand,
 };
 use trocar_plugin_api::raw;
 use trocar_plugin_api::testing::{Harness, Setup as HarnessSetup};
@@ -521,6 +522,17 @@ fn sample(t: u8, q: &[f64], time_ns: u64) -> Vec<u8> {
             time_ns,
             opening: 0.5,
             velocity: 0.0,
+        }
+        .encode(),
+        Log::TYPE_ID => Log {
+            time_ns,
+            lines: vec![LogLine {
+                seq: 1,
+                time_ns,
+                level: LogLevel::Info,
+                source: "validator".into(),
+                text: "a line".into(),
+            }],
         }
         .encode(),
         // JointState, and ports of any type.

@@ -87,14 +87,20 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
     assert_eq!(ch[key("camera_controller", "metrics")], 99);
     // The arm for Foxglove: one FrameTransforms per joint state.
     assert_eq!(ch["/tf"], 100);
-    assert_eq!(ch.as_object().unwrap().len(), 6);
+    // Both transitions (IDLE → READY → ENGAGED in one cycle), and each on
+    // /log for Foxglove's Log panel; no plugin logged a line.
+    assert_eq!(ch[key("supervisor", "events")], 2);
+    assert_eq!(ch["/log"], 2);
+    assert_eq!(ch.as_object().unwrap().len(), 8);
     assert_eq!(v["encodings"], serde_json::json!(["json"]));
     assert_eq!(v["schema_encodings"], serde_json::json!(["jsonschema"]));
     assert_eq!(
         v["schemas"],
         serde_json::json!([
             "foxglove.FrameTransforms",
+            "foxglove.Log",
             "trocar.CameraCommand",
+            "trocar.Event",
             "trocar.JointCommand",
             "trocar.JointState",
             "trocar.Metrics"
@@ -289,7 +295,9 @@ fn replay_reproduces_a_run_bit_for_bit_and_a_changed_controller_differs() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        stdout.contains("398 messages compared, mismatches = 0"),
+        // 398 + the supervisor's two transitions, each logged (they go out
+        // one a cycle, so that the logger sees both).
+        stdout.contains("400 messages compared, mismatches = 0"),
         "{stdout}"
     );
     let out = trocar(&[

@@ -387,6 +387,45 @@ static inline int trocar_decode_gripper_state(const uint8_t *b, size_t len, uint
     return trocar__close(&r);
 }
 
+/* Log (the runtime's supervisor/log): time, n lines of (seq, time, level
+ * TROCAR_LOG_*, source, text). A window repeats lines: keep those whose seq
+ * is over the last one seen from that source. */
+static inline size_t trocar_encode_log(uint8_t *buf, size_t cap, uint64_t time_ns, const uint64_t *seqs,
+                                       const uint64_t *times, const uint8_t *levels,
+                                       const char *const *sources, const char *const *texts, uint32_t n) {
+    TrocarWriter w = trocar__begin(buf, cap, TROCAR_MSG_LOG);
+    trocar__u64(&w, time_ns);
+    trocar__u32(&w, n);
+    for (uint32_t i = 0; i < n; i++) {
+        trocar__u64(&w, seqs[i]);
+        trocar__u64(&w, times[i]);
+        trocar__u8(&w, levels[i]);
+        trocar__str(&w, sources[i]);
+        trocar__str(&w, texts[i]);
+    }
+    return trocar__end(&w);
+}
+/* Sources go into sources[i][source_cap], texts into texts[i][text_cap]. */
+static inline int trocar_decode_log(const uint8_t *b, size_t len, uint64_t *time_ns, uint64_t *seqs,
+                                    uint64_t *times, uint8_t *levels, char *sources, size_t source_cap,
+                                    char *texts, size_t text_cap, uint32_t cap, uint32_t *n) {
+    TrocarReader r = trocar__open(b, len, TROCAR_MSG_LOG);
+    *time_ns = trocar__get_u64(&r);
+    *n = trocar__get_u32(&r);
+    if (r.err) return r.err;
+    if (*n > 4096) return TROCAR_MSG_EVALUE;
+    if (*n > cap) return TROCAR_MSG_ECAP;
+    for (uint32_t i = 0; i < *n; i++) {
+        seqs[i] = trocar__get_u64(&r);
+        times[i] = trocar__get_u64(&r);
+        levels[i] = trocar__get_u8(&r);
+        trocar__get_str(&r, sources ? sources + i * source_cap : NULL, source_cap);
+        trocar__get_str(&r, texts ? texts + i * text_cap : NULL, text_cap);
+        if (!r.err && levels[i] > TROCAR_LOG_DEBUG) return TROCAR_MSG_EVALUE;
+    }
+    return trocar__close(&r);
+}
+
 #ifdef __cplusplus
 }
 #endif

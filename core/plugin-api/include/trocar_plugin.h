@@ -69,6 +69,7 @@ extern "C" {
 #define TROCAR_MSG_TOOL_COMMAND 8
 #define TROCAR_MSG_GRIPPER_COMMAND 9
 #define TROCAR_MSG_GRIPPER_STATE 10
+#define TROCAR_MSG_LOG 11
 
 /* Declared configuration (ABI 1.2): value types, key flags, descriptor flag. */
 #define TROCAR_CONFIG_FLOAT 1

@@ -31,7 +31,7 @@ int main(void) {
   P(TROCAR_LOG_ERROR); P(TROCAR_LOG_DEBUG);
   P(TROCAR_MSG_ANY); P(TROCAR_MSG_JOINT_STATE); P(TROCAR_MSG_JOINT_COMMAND); P(TROCAR_MSG_POSE);
   P(TROCAR_MSG_CAMERA_COMMAND); P(TROCAR_MSG_EVENT); P(TROCAR_MSG_METRICS); P(TROCAR_MSG_SAFETY_COMMAND); P(TROCAR_MSG_TOOL_COMMAND);
-  P(TROCAR_MSG_GRIPPER_COMMAND); P(TROCAR_MSG_GRIPPER_STATE);
+  P(TROCAR_MSG_GRIPPER_COMMAND); P(TROCAR_MSG_GRIPPER_STATE); P(TROCAR_MSG_LOG);
   P(sizeof(TrocarPortDesc)); P(offsetof(TrocarPortDesc, direction)); P(offsetof(TrocarPortDesc, msg_type));
   P(sizeof(TrocarHostApi)); P(offsetof(TrocarHostApi, read)); P(offsetof(TrocarHostApi, write));
   P(offsetof(TrocarHostApi, log)); P(offsetof(TrocarHostApi, now_ns));
@@ -106,6 +106,7 @@ int main(void) {
         ("TROCAR_MSG_TOOL_COMMAND", 8),
         ("TROCAR_MSG_GRIPPER_COMMAND", 9),
         ("TROCAR_MSG_GRIPPER_STATE", 10),
+        ("TROCAR_MSG_LOG", 11),
         ("sizeof(TrocarPortDesc)", size_of::<PortDesc>() as i64),
         (
             "offsetof(TrocarPortDesc, direction)",
@@ -226,8 +227,8 @@ int main(void) {
     }
     // The message ids of the header are trocar-msg's.
     use trocar_plugin_api::msg::{
-        CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Message,
-        Metrics, PoseMsg, SafetyCommand, ToolCommand,
+        CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Log,
+        Message, Metrics, PoseMsg, SafetyCommand, ToolCommand,
     };
     assert_eq!(
         [
@@ -240,9 +241,10 @@ int main(void) {
             SafetyCommand::TYPE_ID,
             ToolCommand::TYPE_ID,
             GripperCommand::TYPE_ID,
-            GripperState::TYPE_ID
+            GripperState::TYPE_ID,
+            Log::TYPE_ID
         ],
-        [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
+        [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
     );
     let _ = std::fs::remove_file(&src);
     let _ = std::fs::remove_file(&out);

@@ -124,6 +124,29 @@ fn every_message_type_round_trips_through_c() {
             }
             .encode(),
         ),
+        (
+            "log",
+            Log {
+                time_ns: 25,
+                lines: vec![
+                    LogLine {
+                        seq: 4,
+                        time_ns: 24,
+                        level: LogLevel::Warn,
+                        source: "camera_controller".into(),
+                        text: "gain clipped".into(),
+                    },
+                    LogLine {
+                        seq: 1,
+                        time_ns: 25,
+                        level: LogLevel::Fault,
+                        source: "watchdog".into(),
+                        text: "stale".into(),
+                    },
+                ],
+            }
+            .encode(),
+        ),
     ];
     let mut src = String::from(
         "#include <stdio.h>\n#include \"trocar_msg.h\"\nstatic void hex(const char *k, const uint8_t *b, size_t n) { printf(\"%s \", k); for (size_t i = 0; i < n; i++) printf(\"%02x\", b[i]); printf(\"\\n\"); }\n",
@@ -167,6 +190,13 @@ fn every_message_type_round_trips_through_c() {
   if (trocar_decode_gripper_state(gripper_state, sizeof gripper_state, &t, &x, &y)) return 10;
   printf("gripper_state.f %llu %g %g\n", (unsigned long long)t, x, y);
   n = trocar_encode_gripper_state(o, sizeof o, t, x, y); hex("gripper_state", o, n);
+  { uint64_t sq[2], tm[2]; uint8_t lv[2]; char src[2][32], txt[2][32];
+    if (trocar_decode_log(log, sizeof log, &t, sq, tm, lv, &src[0][0], 32, &txt[0][0], 32, 2, &k)) return 11;
+    printf("log.f %llu %u %llu %llu %u [%s] [%s] %llu %u [%s] [%s]\n", (unsigned long long)t, k, (unsigned long long)sq[0],
+           (unsigned long long)tm[0], lv[0], src[0], txt[0], (unsigned long long)sq[1], lv[1], src[1], txt[1]);
+    const char *sp[2] = {src[0], src[1]}, *tp[2] = {txt[0], txt[1]};
+    n = trocar_encode_log(o, sizeof o, t, sq, tm, lv, sp, tp, k); hex("log", o, n);
+    printf("log.cap %d\n", trocar_decode_log(log, sizeof log, &t, sq, tm, lv, &src[0][0], 32, &txt[0][0], 32, 1, &k)); }
   printf("too_small %zu\n", trocar_encode_gripper_state(o, 20, 1, 0.5, 0.5));
   return 0;
 }
@@ -218,5 +248,10 @@ fn every_message_type_round_trips_through_c() {
     assert_eq!(line("tool_command.f"), "19 0.01 -0.02 0.03 0.4 0.75 1");
     assert_eq!(line("gripper_command.f"), "21 0.6 2");
     assert_eq!(line("gripper_state.f"), "23 0.3 -0.5");
+    assert_eq!(
+        line("log.f"),
+        "25 2 4 24 2 [camera_controller] [gain clipped] 1 0 [watchdog] [stale]"
+    );
+    assert_eq!(line("log.cap"), "-5");
     assert_eq!(line("too_small"), "0");
 }

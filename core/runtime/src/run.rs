@@ -23,10 +23,18 @@ fn secs(ns: u64) -> f64 {
 }
 
 /// `events.csv` and the events key: one place that writes both.
+///
+/// The key holds one message and a reader steps once a cycle, so two
+/// events published in one cycle would reach it as one: events wait in
+/// `pending` and go out one a cycle, at its start, each with its own time.
 struct Events {
     csv: String,
     slot: usize,
+    pending: std::collections::VecDeque<Vec<u8>>,
 }
+
+/// The most events waiting for the key (`events.csv` has them all).
+const EVENTS_PENDING: usize = 4096;
 
 impl Events {
     fn row(&mut self, now: u64, source: &str, kind: &str, text: &str) {
@@ -39,14 +47,7 @@ impl Events {
 
     /// A row and an [`Event`] on `supervisor/events` (into the MCAP of a
     /// logger bound to it).
-    fn publish(
-        &mut self,
-        bus: &mut crate::bus::Bus,
-        now: u64,
-        kind: EventKind,
-        source: String,
-        text: String,
-    ) {
+    fn publish(&mut self, now: u64, kind: EventKind, source: String, text: String) {
         self.row(now, &source, kind.name(), &text);
         let e = Event {
             time_ns: now,
@@ -54,13 +55,23 @@ impl Events {
             source,
             text,
         };
-        bus.publish(self.slot, &e.encode());
+        if self.pending.len() >= EVENTS_PENDING {
+            self.pending.pop_front();
+        }
+        self.pending.push_back(e.encode());
     }
 
-    fn transitions(&mut self, bus: &mut crate::bus::Bus, now: u64, list: Vec<Transition>) {
+    /// The start of a cycle: the oldest waiting event goes out.
+    fn next(&mut self, bus: &mut crate::bus::Bus) {
+        if let Some(b) = self.pending.pop_front() {
+            bus.publish(self.slot, &b);
+        }
+    }
+
+    fn transitions(&mut self, now: u64, list: Vec<Transition>) {
         for t in list {
             let text = format!("{} → {}: {}", t.from.name(), t.to.name(), t.reason);
-            self.publish(bus, now, t.kind, format!("{SUPERVISOR}/{}", t.robot), text);
+            self.publish(now, t.kind, format!("{SUPERVISOR}/{}", t.robot), text);
         }
     }
 }
@@ -138,6 +149,7 @@ impl Prepared {
         let mut events = Events {
             csv: String::from("time_s,instance,event,reason\n"),
             slot: self.events_slot,
+            pending: std::collections::VecDeque::new(),
         };
         let mut faulted = vec![false; self.instances.len()];
         let mut report = RunReport {
@@ -184,13 +196,14 @@ impl Prepared {
             self.bus.set_time(now);
             self.plugin_log.start_cycle(cycle);
             self.receive(now, &mut report, &mut events);
+            events.next(&mut self.bus);
             self.plugin_log.publish(&mut self.bus, now);
             self.bus.latch();
             for i in 0..self.steps.len() {
                 match self.steps[i] {
                     Step::Supervisor(s) => {
                         let t = self.supervisors[s].step(&mut self.bus, now);
-                        events.transitions(&mut self.bus, now, t);
+                        events.transitions(now, t);
                     }
                     Step::Instance(k) => {
                         if let Some(queue) = &mut replay[k] {
@@ -256,20 +269,14 @@ impl Prepared {
         for r in l.plugin.ports_mut().take_refusals() {
             let text = format!("write to port {} refused: {}", r.port, r.reason);
             tracing::error!(instance = %name, "{text}");
-            events.publish(&mut self.bus, now, EventKind::Fault, name.clone(), text);
+            events.publish(now, EventKind::Fault, name.clone(), text);
         }
         if ok {
             return false;
         }
         let reason = PluginInstance::fault_reason(&log, code);
         tracing::error!(instance = %name, "faulted: {reason}");
-        events.publish(
-            &mut self.bus,
-            now,
-            EventKind::Fault,
-            name.clone(),
-            reason.clone(),
-        );
+        events.publish(now, EventKind::Fault, name.clone(), reason.clone());
         if let Some(s) = self.instances[k].guards {
             let sup = &mut self.supervisors[s].sup;
             sup.block(
