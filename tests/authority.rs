@@ -461,14 +461,17 @@ fn credentials_and_the_access_control_follow_the_workspace() {
     let ctl = rule("controller-sends");
     let con = rule("console-sends");
     println!("authority acl: controller may put {ctl:?}; console may put {con:?}");
+    // Its own outputs, and its plugins' log lines (text for a logger,
+    // which no supervisor reads).
     let prefix = format!("trocar/{NAME}/camera_controller/");
+    let log = format!("trocar/{NAME}/supervisor/log");
     assert!(
-        !ctl.is_empty() && ctl.iter().all(|k| k.starts_with(&prefix)),
+        !ctl.is_empty() && ctl.iter().all(|k| k.starts_with(&prefix) || *k == log),
         "{ctl:?}"
     );
     assert!(
         con.iter()
-            .all(|k| k.starts_with(&format!("trocar/{NAME}/surgeon/"))),
+            .all(|k| k.starts_with(&format!("trocar/{NAME}/surgeon/")) || *k == log),
         "{con:?}"
     );
     assert_eq!(acl["default_permission"], "deny");

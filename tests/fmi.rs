@@ -727,7 +727,7 @@ to = "lag_model/in0"
 
 [[bindings]]
 from = "lag_model/metrics"
-to = "logger/in5"
+to = "logger/in7"
 "#,
         src.replace("\"robots/", &format!("\"{}/", robots.display())),
         fmu(2, "lag").display().to_string()
