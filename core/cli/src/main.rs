@@ -39,8 +39,9 @@ struct Cli {
 const LOG_HELP: &str = "Logging: warnings and errors by default. `--log-level info` (or \
 TROCAR_LOG=info) also shows plugins' info lines (`host->log` at TROCAR_LOG_INFO, \
 `ctx.info` in Rust); TROCAR_LOG takes a tracing filter, e.g. TROCAR_LOG=warn,plugin=debug \
-for every plugin line and nothing more of trocar's. Plugin lines are also kept in the \
-run's events when they give a fault's reason.";
+for every plugin line and nothing more of trocar's. Every plugin line, at every level, \
+also goes into the run's log when `supervisor/log` is bound to a logger: run.mcap's /log \
+(foxglove.Log, the run's clock) and supervisor.log.csv; a fault's reason also into events.csv.";
 
 #[derive(Debug, Subcommand)]
 enum Command {
