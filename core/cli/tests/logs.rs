@@ -122,6 +122,69 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
         (rcm["translation"]["x"].as_f64().unwrap() - 0.552_912).abs() < 1e-5,
         "{rcm}"
     );
+    // A frame tree, not a fan: world → base → link1 → … → link7 →
+    // effector, and the RCM in the room; composed along the tree, the
+    // effector is where the kinematics put it for the last joint state.
+    let parent = |c: &str| -> String {
+        let t = tf.iter().find(|t| t["child_frame_id"] == c).unwrap();
+        t["parent_frame_id"].as_str().unwrap().to_string()
+    };
+    assert_eq!(parent("camera_arm/base"), "world");
+    assert_eq!(parent("camera_arm/rcm"), "world");
+    assert_eq!(parent("camera_arm/link1"), "camera_arm/base");
+    for i in 2..=7 {
+        assert_eq!(
+            parent(&format!("camera_arm/link{i}")),
+            format!("camera_arm/link{}", i - 1)
+        );
+    }
+    assert_eq!(parent("camera_arm/effector"), "camera_arm/link7");
+    let pose = |t: &serde_json::Value| {
+        let f = |o: &str, k: &str| t[o][k].as_f64().unwrap();
+        trocar_dq::UnitDualQuaternion::from_rotation_translation(
+            trocar_dq::Quaternion::new(
+                f("rotation", "w"),
+                f("rotation", "x"),
+                f("rotation", "y"),
+                f("rotation", "z"),
+            ),
+            [
+                f("translation", "x"),
+                f("translation", "y"),
+                f("translation", "z"),
+            ],
+        )
+    };
+    let mut x = trocar_dq::UnitDualQuaternion::IDENTITY;
+    let mut frame = "camera_arm/effector".to_string();
+    while frame != "world" {
+        let t = tf
+            .iter()
+            .find(|t| t["child_frame_id"] == frame.as_str())
+            .unwrap();
+        x = pose(t) * x;
+        frame = parent(&frame);
+    }
+    let q: Vec<f64> = v["last"][key("camera_arm_driver", "joint_state")]["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_f64().unwrap())
+        .collect();
+    let chain = trocar_kinematics::load_robot(
+        &repo().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        None,
+        None,
+    )
+    .unwrap();
+    let want = chain.fkm(&q).unwrap();
+    let d: f64 = (0..3)
+        .map(|i| (x.translation()[i] - want.translation()[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    println!("tf tree: composed effector {d:e} m from the kinematics' at the last state");
+    assert!(d < 1e-9, "{d}");
+    assert!(x.approx_eq_pose(&want, 1e-9));
     let att: Vec<String> = v["attachments"]
         .as_array()
         .unwrap()

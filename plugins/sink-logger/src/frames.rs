@@ -1,7 +1,10 @@
 //! The robot as Foxglove draws it: for each joint state, a
-//! `foxglove.FrameTransforms` message with the base, every link frame, the
-//! effector (the endoscope's trocar mark) and the RCM pose (the effector pose
-//! at the first joint state), all children of `world`.
+//! `foxglove.FrameTransforms` message with the frame tree of the arm — the
+//! base placed in `world` by its base pose, each link frame a child of the
+//! one before (`base` → `link1` → … → `linkN` → `effector`, the endoscope's
+//! trocar mark), so that Foxglove's 3D panel draws the skeleton — and the
+//! RCM pose (the effector pose at the first joint state: the trocar point in
+//! the room), a child of `world`.
 
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
@@ -50,12 +53,12 @@ impl Frames {
         let rcm = *self.rcm.get_or_insert(effector);
         let (sec, nsec) = (s.time_ns / 1_000_000_000, s.time_ns % 1_000_000_000);
         let mut buf = ryu::Buffer::new();
-        let mut tf = |child: String, x: &UnitDualQuaternion| {
+        let mut tf = |parent: &str, child: &str, x: &UnitDualQuaternion| {
             let t = x.translation();
             let r = x.rotation();
             let mut f = |v: f64| buf.format_finite(v).to_string();
             format!(
-                r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"parent_frame_id":"world","child_frame_id":"{child}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
+                r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"parent_frame_id":"{parent}","child_frame_id":"{child}","translation":{{"x":{},"y":{},"z":{}}},"rotation":{{"x":{},"y":{},"z":{},"w":{}}}}}"#,
                 f(t[0]),
                 f(t[1]),
                 f(t[2]),
@@ -65,15 +68,22 @@ impl Frames {
                 f(r.w)
             )
         };
-        let mut items = vec![tf(format!("{}/base", self.name), &self.chain.base())];
-        items.extend(
-            links
-                .iter()
-                .enumerate()
-                .map(|(i, x)| tf(format!("{}/link{}", self.name, i + 1), x)),
-        );
-        items.push(tf(format!("{}/effector", self.name), &effector));
-        items.push(tf(format!("{}/rcm", self.name), &rcm));
+        // Each frame relative to its parent: parent⁻¹ · frame (world poses
+        // from the chain).
+        let base = self.chain.base();
+        let mut parent = (format!("{}/base", self.name), base);
+        let mut items = vec![tf("world", &parent.0, &base)];
+        for (i, x) in links.iter().enumerate() {
+            let name = format!("{}/link{}", self.name, i + 1);
+            items.push(tf(&parent.0, &name, &(parent.1.inverse() * *x)));
+            parent = (name, *x);
+        }
+        items.push(tf(
+            &parent.0,
+            &format!("{}/effector", self.name),
+            &(parent.1.inverse() * effector),
+        ));
+        items.push(tf("world", &format!("{}/rcm", self.name), &rcm));
         Some(format!(r#"{{"transforms":[{}]}}"#, items.join(",")))
     }
 }
