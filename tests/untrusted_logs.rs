@@ -161,8 +161,11 @@ fn run_with_full_disk(dir: &Path, required: bool) -> (bool, String) {
         .replace(
             "frames_from = \"in0\"",
             // queue = 1: on the simulated clock the loop then waits for each
-            // write, so the failure shows in the step after it, every run.
-            &format!("frames_from = \"in0\"\nrequired = {required}\nqueue = 1"),
+            // write, so the failure shows in the step after it, every run;
+            // uncompressed, so that the run's log passes the limit.
+            &format!(
+                "frames_from = \"in0\"\nrequired = {required}\nqueue = 1\ncompression = \"none\""
+            ),
         );
     let ws = dir.join(format!("ws-{required}.toml"));
     std::fs::write(&ws, text).unwrap();

@@ -448,3 +448,62 @@ fn the_logger_keeps_up_with_a_1khz_loop() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The MCAP's chunks are compressed (zstd): the main job's log, run long
+/// enough for chunks to dominate (3000 cycles), is over 4× smaller than
+/// with `compression = "none"`, and reads back with the same messages.
+#[test]
+fn the_compressed_log_is_4x_smaller_with_the_same_messages() {
+    let dir = std::env::temp_dir().join(format!("trocar-zstd-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let robots = repo().join("workspaces/robots");
+    let text = std::fs::read_to_string(repo().join("workspaces/lwa3-camera.toml"))
+        .unwrap()
+        .replace("\"robots/", &format!("\"{}/", robots.display()));
+    let plain = text.replace(
+        "frames_from = \"in0\"",
+        "frames_from = \"in0\"\ncompression = \"none\"",
+    );
+    assert_ne!(plain, text);
+    let mut size = Vec::new();
+    let mut read = Vec::new();
+    for (tag, t) in [("zstd", &text), ("none", &plain)] {
+        let ws = dir.join(format!("{tag}.toml"));
+        std::fs::write(&ws, t).unwrap();
+        let runs = dir.join(tag);
+        let out = trocar(&[
+            "run",
+            ws.to_str().unwrap(),
+            "-q",
+            "--duration",
+            "3000",
+            "--runs-dir",
+            runs.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mcap = only_run_dir(&runs).join("run.mcap");
+        size.push(std::fs::metadata(&mcap).unwrap().len());
+        read.push(mcap_check(&mcap, "valid"));
+    }
+    let ratio = size[1] as f64 / size[0] as f64;
+    println!(
+        "mcap size: zstd {} B, none {} B, ratio {ratio:.2}",
+        size[0], size[1]
+    );
+    assert_eq!(
+        read[0]["channels"], read[1]["channels"],
+        "the same messages"
+    );
+    assert_eq!(read[0]["last"], read[1]["last"]);
+    assert_eq!(
+        read[0]["channels"]["trocar/lwa3-camera/camera_arm_driver/joint_state"],
+        3000
+    );
+    assert!(ratio >= 4.0, "{ratio}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -37,6 +37,7 @@ fn bench(c: &mut Criterion) {
                     &[],
                     None,
                     vec!["trocar/b/arm/joint_state".into()],
+                    Some(mcap::Compression::Zstd),
                 )
                 .unwrap();
                 let start = Instant::now();

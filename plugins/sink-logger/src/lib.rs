@@ -33,6 +33,8 @@ struct Config {
     csv: Option<bool>,
     /// Messages the MCAP queue holds before it drops (default 65536).
     queue: Option<usize>,
+    /// MCAP chunk compression: "zstd" (default) or "none".
+    compression: Option<String>,
     /// A write failure faults the logger (with the instance's `safety =
     /// true`, its robot goes to HOLD) instead of ending that file with a
     /// warning (default false).
@@ -362,6 +364,15 @@ impl Plugin for Logger {
                 1 << 24
             ));
         }
+        let compression = match c.compression.as_deref() {
+            None | Some("zstd") => Some(mcap::Compression::Zstd),
+            Some("none") => None,
+            Some(other) => {
+                return Err(format!(
+                    "compression = \"{other}\": the MCAP's chunks are compressed with \"zstd\" (the default) or not at all (\"none\")"
+                ));
+            }
+        };
         let dir = c
             .dir
             .map_or_else(|| c.run.dir.clone(), |d| c.run.dir.join(d));
@@ -414,6 +425,7 @@ impl Plugin for Logger {
                 &attach,
                 frames,
                 keys.values().cloned().collect(),
+                compression,
             )?;
             sink.wait_when_full = c.run.simulated();
             Some(sink)
@@ -639,6 +651,7 @@ export_plugin! {
         mcap: bool, "write run.mcap (default true)";
         csv: bool, "write CSV files (default true)";
         queue: int, "messages the MCAP queue holds before it drops (default 65536)";
+        compression: string = "zstd", "MCAP chunk compression: \"zstd\" or \"none\"";
         required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
         frames_from: string, "the input (e.g. \"in0\") with the robot's JointState, for Foxglove frames";
     ],

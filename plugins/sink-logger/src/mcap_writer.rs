@@ -241,6 +241,7 @@ impl McapSink {
         attachments: &[PathBuf],
         frames: Option<crate::frames::Frames>,
         topics: Vec<String>,
+        compression: Option<mcap::Compression>,
     ) -> Result<Self, String> {
         let file =
             File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
@@ -250,7 +251,7 @@ impl McapSink {
                 "trocar-plugin-sink-logger ",
                 env!("CARGO_PKG_VERSION")
             ))
-            .compression(None)
+            .compression(compression)
             .chunk_size(Some(CHUNK))
             .create(std::io::BufWriter::with_capacity(256 * 1024, file))
             .map_err(|e| e.to_string())?;
