@@ -34,20 +34,22 @@ fn mcap_check(file: &std::path::Path, mode: &str) -> serde_json::Value {
 /// that directory and the run's MCAP.
 fn run_main_quietly(tag: &str) -> (PathBuf, PathBuf) {
     let runs = std::env::temp_dir().join(format!("trocar-{tag}-runs-{}", std::process::id()));
-    let out = trocar(&[
-        "run",
-        "workspaces/lwa3-camera.toml",
-        "-q",
-        "--runs-dir",
-        runs.to_str().unwrap(),
-    ]);
+    let mcap = run_quietly("workspaces/lwa3-camera.toml", &runs, &[]);
+    (runs, mcap)
+}
+
+/// Runs workspace `ws` (with `extra` arguments) into `runs`, which must
+/// end up holding one run; its MCAP.
+fn run_quietly(ws: &str, runs: &std::path::Path, extra: &[&str]) -> PathBuf {
+    let mut args = vec!["run", ws, "-q", "--runs-dir", runs.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let out = trocar(&args);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let mcap = only_run_dir(&runs).join("run.mcap");
-    (runs, mcap)
+    only_run_dir(runs).join("run.mcap")
 }
 
 fn only_run_dir(runs: &std::path::Path) -> PathBuf {
@@ -471,22 +473,11 @@ fn the_compressed_log_is_4x_smaller_with_the_same_messages() {
     for (tag, t) in [("zstd", &text), ("none", &plain)] {
         let ws = dir.join(format!("{tag}.toml"));
         std::fs::write(&ws, t).unwrap();
-        let runs = dir.join(tag);
-        let out = trocar(&[
-            "run",
+        let mcap = run_quietly(
             ws.to_str().unwrap(),
-            "-q",
-            "--duration",
-            "3000",
-            "--runs-dir",
-            runs.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+            &dir.join(tag),
+            &["--duration", "3000"],
         );
-        let mcap = only_run_dir(&runs).join("run.mcap");
         size.push(std::fs::metadata(&mcap).unwrap().len());
         read.push(mcap_check(&mcap, "valid"));
     }
