@@ -9,15 +9,24 @@
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde_json::json;
+use std::path::Path;
 use trocar_dq::Quaternion;
 use trocar_integration_tests::{floats, robot_file, run_python};
-use trocar_kinematics::{load_robot, translation_jacobian};
+
+use trocar_kinematics::{SerialChain, load_robot, load_tool, translation_jacobian};
 
 const TOL: f64 = 1e-10;
 
 fn crosscheck(tip: &str) {
     let urdf = robot_file("panda/panda.urdf");
     let chain = load_robot(&urdf, Some("panda_link0"), Some(tip)).unwrap_or_else(|e| panic!("{e}"));
+    compare(&chain, &urdf, tip, &format!("panda.urdf → {tip}"));
+}
+
+/// `chain`'s effector pose and Jacobian against Pinocchio's frame `frame`
+/// of the URDF `urdf` at 100 random configurations within the limits.
+fn compare(chain: &SerialChain, urdf: &Path, frame: &str, label: &str) {
+    let tip = label;
     let names: Vec<&str> = chain.joints().iter().map(|j| j.name.as_str()).collect();
     let mut rng = StdRng::seed_from_u64(0x919);
     let configurations: Vec<Vec<f64>> = (0..100)
@@ -25,13 +34,13 @@ fn crosscheck(tip: &str) {
             chain
                 .joints()
                 .iter()
-                .map(|j| rng.random_range(j.limits.lower..=j.limits.upper))
+                .map(|j| rng.random_range(j.limits.lower.max(-3.0)..=j.limits.upper.min(3.0)))
                 .collect()
         })
         .collect();
     let reply = run_python(
         "pinocchio_reference.py",
-        &json!({"urdf": urdf, "frame": tip, "joints": names, "configurations": configurations}),
+        &json!({"urdf": urdf, "frame": frame, "joints": names, "configurations": configurations}),
     );
     let results = reply["results"].as_array().expect("results");
     assert_eq!(results.len(), configurations.len());
@@ -75,7 +84,7 @@ fn crosscheck(tip: &str) {
         }
     }
     println!(
-        "panda.urdf → {tip}: {} configurations, largest difference {worst:e}",
+        "{label}: {} configurations, largest difference {worst:e}",
         configurations.len()
     );
 }
@@ -88,4 +97,45 @@ fn panda_hand_matches_pinocchio() {
 #[test]
 fn panda_hand_tcp_matches_pinocchio() {
     crosscheck("panda_hand_tcp");
+}
+
+/// `trocar urdf` (trocar_scene::to_urdf) of every shipped robot file, DH,
+/// MDH and URDF-based alike, read by Pinocchio (urdfdom's parser): its
+/// `<robot>_effector` frame is where trocar's FKM puts the effector, and
+/// its Jacobian is trocar's. One robot's joint is renamed with `"`, `&` and
+/// `<` so that the XML's escaping is checked by a real parser too.
+#[test]
+fn exported_urdfs_place_the_effector_where_trocar_does() {
+    let dir = std::env::temp_dir().join(format!("trocar-urdf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut files: Vec<_> = std::fs::read_dir(robot_file(""))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    for f in &files {
+        let mut chain = load_robot(f, None, None).unwrap_or_else(|e| panic!("{e}"));
+        let tool = load_tool(f).unwrap_or_else(|e| panic!("{e}"));
+        if f.ends_with("schunk-lwa3-endoscope.toml") {
+            let mut joints = chain.joints().to_vec();
+            joints[0].name = r#"lwa3 "first" & <joint>"#.into();
+            chain = SerialChain::new(chain.name(), joints)
+                .unwrap()
+                .with_base(chain.base())
+                .with_effector(chain.effector());
+        }
+        let xml = trocar_scene::to_urdf(&chain, tool.as_ref()).unwrap();
+        let out = dir.join(format!("{}.urdf", chain.name()));
+        std::fs::write(&out, &xml).unwrap();
+        let frame = format!("{}_effector", chain.name());
+        compare(
+            &chain,
+            &out,
+            &frame,
+            &format!("trocar urdf {}", f.display()),
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

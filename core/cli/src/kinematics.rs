@@ -133,3 +133,54 @@ fn fmt_row(v: &[f64]) -> String {
         .collect::<Vec<_>>()
         .join(" ")
 }
+
+/// Arguments of `trocar urdf`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct UrdfArgs {
+    /// Robot model: a trocar robot file (.toml, DH, MDH or URDF-based) or a URDF.
+    #[arg(long, value_name = "FILE")]
+    robot: PathBuf,
+    /// URDF only: the link the chain starts from (default: the root link).
+    #[arg(long, value_name = "LINK")]
+    base: Option<String>,
+    /// URDF only: the link the chain ends at (default: the only leaf).
+    #[arg(long, value_name = "LINK")]
+    tip: Option<String>,
+    /// Where to write the URDF (`-` or absent: standard output). An existing
+    /// file is not overwritten unless --force.
+    #[arg(short, long, value_name = "OUT.urdf")]
+    output: Option<PathBuf>,
+    /// Overwrite OUT.urdf.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `trocar urdf`: the chain (with its `[tool]`, drawn) as a URDF whose
+/// links are `<robot>_base`, `<robot>_link1`…, `<robot>_effector`.
+pub(crate) fn run_urdf(args: &UrdfArgs) -> CliResult {
+    let chain = load_robot(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
+    let tool = trocar_kinematics::load_tool(&args.robot)?;
+    let xml = trocar_scene::to_urdf(&chain, tool.as_ref())
+        .map_err(|e| CliError(format!("{}: {e}", args.robot.display())))?;
+    match args.output.as_deref() {
+        None => println!("{xml}"),
+        Some(p) if p.as_os_str() == "-" => println!("{xml}"),
+        Some(p) => {
+            if p.exists() && !args.force {
+                return Err(CliError(format!(
+                    "{} exists: give another -o or --force to overwrite it",
+                    p.display()
+                )));
+            }
+            std::fs::write(p, format!("{xml}\n"))
+                .map_err(|e| CliError(format!("cannot write {}: {e}", p.display())))?;
+            eprintln!(
+                "{}: {} joints, links {n}_base … {n}_effector",
+                p.display(),
+                chain.dof(),
+                n = chain.name()
+            );
+        }
+    }
+    Ok(())
+}

@@ -47,6 +47,8 @@ also goes into the run's log when `supervisor/log` is bound to a logger: run.mca
 enum Command {
     /// Effector pose and pose Jacobian of a robot at one configuration.
     Kinematics(kinematics::Args),
+    /// Write any robot file as a URDF (for RViz and Foxglove's URDF layer).
+    Urdf(kinematics::UrdfArgs),
     /// Run a workspace: load its robots and plugins, wire them, run the loop.
     Run(runtime::RunArgs),
     /// Send an order to the safety supervisors of a running workspace over
@@ -128,6 +130,7 @@ fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         Command::Kinematics(args) => kinematics::run(&args),
+        Command::Urdf(args) => kinematics::run_urdf(&args),
         Command::Experiment(cmd) => experiment::run(&cmd),
         Command::Fmu(cmd) => fmu::run(&cmd),
         Command::Run(a) => runtime::run_run(&a),

@@ -8,6 +8,7 @@ mod jacobian;
 mod manipulability;
 mod model_file;
 mod robot_file;
+mod tool;
 mod urdf;
 
 use std::path::Path;
@@ -21,6 +22,7 @@ pub use jacobian::{
 pub use manipulability::Manipulability;
 pub use model_file::{MAX_MODEL_BYTES, read_model};
 pub use robot_file::{frame_from_table, load_robot_file, parse_robot_file};
+pub use tool::{Tool, ToolKind, load_tool};
 pub use urdf::{load_urdf, parse_urdf};
 
 /// [`load_robot`], then places the robot in the room: `room_base` (a frame

@@ -17,7 +17,7 @@ use crate::{Error, Result, urdf};
 /// A number in a robot file: a TOML number, or a string with a multiple of
 /// π (`"pi/2"`, `"-pi/2"`, `"3*pi/4"`, `"2pi"`) or degrees (`"90deg"`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct Num(f64);
+pub(crate) struct Num(pub(crate) f64);
 
 impl<'de> Deserialize<'de> for Num {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
@@ -163,10 +163,12 @@ struct RobotSpec {
     urdf: Option<Spanned<String>>,
     base_link: Option<String>,
     tip_link: Option<String>,
+    /// Checked here; read by [`crate::load_tool`].
+    tool: Option<Spanned<crate::tool::ToolSpec>>,
 }
 
 /// 1-based line and column of a byte offset.
-fn line_col(src: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_col(src: &str, offset: usize) -> (usize, usize) {
     let upto = &src[..offset.min(src.len())];
     let line = upto.matches('\n').count() + 1;
     let col = upto.rfind('\n').map_or(upto.len(), |p| upto.len() - p - 1) + 1;
@@ -350,6 +352,9 @@ pub fn parse_robot_file(path: &Path, src: &str) -> Result<SerialChain> {
         ctx.err(span, e.message().to_string())
     })?;
     let convention = *spec.convention.get_ref();
+    if let Some(t) = &spec.tool {
+        t.get_ref().tool().map_err(|m| ctx.err(t.span(), m))?;
+    }
     let mut chain = if convention == Convention::Urdf {
         let Some(file) = &spec.urdf else {
             return Err(ctx.err(

@@ -1,0 +1,18 @@
+#![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
+
+pub mod body;
+pub mod foxglove;
+pub mod schemas;
+mod urdf_export;
+
+pub use urdf_export::{rpy, to_urdf};
+
+/// What can go wrong making a scene.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The URDF could not be written.
+    #[error("cannot write the URDF: {0}")]
+    Urdf(String),
+}
