@@ -4,6 +4,10 @@ what it holds as JSON.
 usage: mcap_check.py FILE valid    -> the summary: channels, schemas, attachments, metadata
        mcap_check.py FILE log      -> every message on /log, each checked against
                                       its channel's JSON Schema (PyPI jsonschema)
+       mcap_check.py FILE foxglove -> every foxglove.* message checked against
+                                      Foxglove's published schema (the files in
+                                      core/scene/foxglove-schemas, not the
+                                      channel's copy); what the scene holds
 """
 import json
 import sys
@@ -52,5 +56,64 @@ def log(path):
     print(json.dumps(out))
 
 
+def foxglove(path):
+    import os
+
+    import jsonschema
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    schema_dir = os.path.join(here, "..", "..", "core", "scene", "foxglove-schemas")
+    validators = {}
+    checked = {}
+    entities = {}
+    joint_names = {}
+    tf_pairs = {}
+    rcm_errors = {}
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        for schema, channel, message in r.iter_messages():
+            if not schema.name.startswith("foxglove."):
+                continue
+            if schema.name not in validators:
+                with open(os.path.join(schema_dir, schema.name + ".json")) as sf:
+                    published = json.load(sf)
+                cls = jsonschema.validators.validator_for(published)
+                cls.check_schema(published)
+                validators[schema.name] = cls(published)
+            data = json.loads(message.data)
+            errors = sorted(validators[schema.name].iter_errors(data), key=str)
+            if errors:
+                raise SystemExit(
+                    f"{channel.topic} ({schema.name}) at {message.log_time}: {errors[0].message}"
+                )
+            checked[schema.name] = checked.get(schema.name, 0) + 1
+            if schema.name == "foxglove.FrameTransforms":
+                for t in data["transforms"]:
+                    tf_pairs[t["child_frame_id"]] = t["parent_frame_id"]
+            elif schema.name == "foxglove.SceneUpdate":
+                for e in data["entities"]:
+                    entities[e["id"]] = {
+                        "frame_id": e["frame_id"],
+                        "cylinders": len(e["cylinders"]),
+                        "spheres": len(e["spheres"]),
+                        "lines": len(e["lines"]),
+                        "metadata": {m["key"]: m["value"] for m in e["metadata"]},
+                        "first": entities.get(e["id"], {}).get("first", message.log_time),
+                        "count": entities.get(e["id"], {}).get("count", 0) + 1,
+                    }
+                    if "rcm_error_m" in entities[e["id"]]["metadata"]:
+                        rcm_errors.setdefault(e["id"], []).append(
+                            float(entities[e["id"]]["metadata"]["rcm_error_m"]))
+            elif schema.name == "foxglove.JointStates":
+                joint_names[channel.topic] = [j["name"] for j in data["joints"]]
+    print(json.dumps({
+        "checked": checked,
+        "entities": entities,
+        "joint_names": joint_names,
+        "tf_parents": tf_pairs,
+        "rcm_error_max": {k: max(v) for k, v in rcm_errors.items()},
+    }))
+
+
 if __name__ == "__main__":
-    {"valid": valid, "log": log}[sys.argv[2]](sys.argv[1])
+    {"valid": valid, "log": log, "foxglove": foxglove}[sys.argv[2]](sys.argv[1])

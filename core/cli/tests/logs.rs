@@ -7,59 +7,12 @@
     reason = "tests: a panic is a failed test"
 )]
 
-use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{error_line, python, repo, trocar};
-
-/// Runs tests/python/mcap_check.py (the PyPI `mcap` reader) on a file.
-fn mcap_check(file: &std::path::Path, mode: &str) -> serde_json::Value {
-    let out = Command::new(python())
-        .arg(repo().join("tests/python/mcap_check.py"))
-        .arg(file)
-        .arg(mode)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "mcap reader failed on {}: {}\n(install: python3 -m pip install -r tests/requirements.txt)",
-        file.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON")
-}
-
-/// Runs the main workspace into a fresh `trocar-<tag>-runs-<pid>` directory;
-/// that directory and the run's MCAP.
-fn run_main_quietly(tag: &str) -> (PathBuf, PathBuf) {
-    let runs = std::env::temp_dir().join(format!("trocar-{tag}-runs-{}", std::process::id()));
-    let mcap = run_quietly("workspaces/lwa3-camera.toml", &runs, &[]);
-    (runs, mcap)
-}
-
-/// Runs workspace `ws` (with `extra` arguments) into `runs`, which must
-/// end up holding one run; its MCAP.
-fn run_quietly(ws: &str, runs: &std::path::Path, extra: &[&str]) -> PathBuf {
-    let mut args = vec!["run", ws, "-q", "--runs-dir", runs.to_str().unwrap()];
-    args.extend_from_slice(extra);
-    let out = trocar(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    only_run_dir(runs).join("run.mcap")
-}
-
-fn only_run_dir(runs: &std::path::Path) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(runs)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs[0].clone()
-}
+use common::{
+    error_line, mcap_check, only_run_dir, python, repo, run_main_quietly, run_quietly, trocar,
+};
 
 #[test]
 fn the_mcap_log_reads_back_with_the_reference_reader() {
@@ -87,20 +40,26 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
     // output feeds nothing but its supervisor).
     assert_eq!(ch[key("supervisor", "camera_arm_joint_command")], 99);
     assert_eq!(ch[key("camera_controller", "metrics")], 99);
-    // The arm for Foxglove: one FrameTransforms per joint state.
+    // The arm for Foxglove: one FrameTransforms and one named JointStates
+    // per joint state; on /scene its body (once a second of run time: each
+    // cycle at 1 Hz) and its RCM error line (each cycle).
     assert_eq!(ch["/tf"], 100);
+    assert_eq!(ch["/camera_arm/joint_states"], 100);
+    assert_eq!(ch["/scene"], 200);
     // Both transitions (IDLE → READY → ENGAGED in one cycle), and each on
     // /log for Foxglove's Log panel; no plugin logged a line.
     assert_eq!(ch[key("supervisor", "events")], 2);
     assert_eq!(ch["/log"], 2);
-    assert_eq!(ch.as_object().unwrap().len(), 8);
+    assert_eq!(ch.as_object().unwrap().len(), 10);
     assert_eq!(v["encodings"], serde_json::json!(["json"]));
     assert_eq!(v["schema_encodings"], serde_json::json!(["jsonschema"]));
     assert_eq!(
         v["schemas"],
         serde_json::json!([
             "foxglove.FrameTransforms",
+            "foxglove.JointStates",
             "foxglove.Log",
+            "foxglove.SceneUpdate",
             "trocar.CameraCommand",
             "trocar.Event",
             "trocar.JointCommand",

@@ -268,9 +268,10 @@ pub fn robot_body(chain: &SerialChain, tool: Option<&Tool>, dims: &Dims) -> Vec<
             shape: tip,
             role: Role::Tip,
         });
-        // The wall is only meaningful where the shaft crosses it: an
-        // endoscope's effector is on the trocar; an instrument's is its tip.
-        if t.kind == ToolKind::Endoscope {
+        // The trocar is the effector's place at the start (the `rcm` frame,
+        // its z the shaft's direction then), for endoscopes and instruments
+        // alike: the wall is a disc across the shaft there.
+        {
             parts.push(Part {
                 frame: Frame::Rcm,
                 shape: Shape::Cylinder {

@@ -35,7 +35,7 @@ fn bench(c: &mut Criterion) {
                     1 << 20,
                     BTreeMap::new(),
                     &[],
-                    None,
+                    Vec::new(),
                     vec!["trocar/b/arm/joint_state".into()],
                     Some(mcap::Compression::Zstd),
                 )

@@ -13,9 +13,8 @@ use trocar_plugin_api::msg::{Event, EventKind, Log, LogLine, Message};
 /// The schema name Foxglove recognises.
 pub const SCHEMA_NAME: &str = "foxglove.Log";
 
-/// The JSON Schema of `foxglove.Log` (its fields as Foxglove documents
-/// them: timestamp, level 0–5, message, name, file, line).
-pub const SCHEMA: &str = r#"{"title":"foxglove.Log","description":"A log message","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}},"level":{"title":"foxglove.LogLevel","oneOf":[{"title":"UNKNOWN","const":0},{"title":"DEBUG","const":1},{"title":"INFO","const":2},{"title":"WARNING","const":3},{"title":"ERROR","const":4},{"title":"FATAL","const":5}]},"message":{"type":"string"},"name":{"type":"string"},"file":{"type":"string"},"line":{"type":"integer","minimum":0}}}"#;
+/// The JSON Schema of `foxglove.Log`: Foxglove's published one.
+pub const SCHEMA: &str = trocar_scene::schemas::LOG;
 
 /// The topic of the log in the MCAP.
 pub const TOPIC: &str = "/log";

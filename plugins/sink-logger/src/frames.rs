@@ -1,57 +1,158 @@
-//! The robot as Foxglove draws it: for each joint state, a
-//! `foxglove.FrameTransforms` message with the frame tree of the arm — the
-//! base placed in `world` by its base pose, each link frame a child of the
-//! one before (`base` → `link1` → … → `linkN` → `effector`, the endoscope's
-//! trocar mark), so that Foxglove's 3D panel draws the skeleton — and the
-//! RCM pose (the effector pose at the first joint state: the trocar point in
-//! the room), a child of `world`.
+//! The robots as Foxglove draws them, derived in the writer thread from
+//! each drawn robot's JointState messages:
+//!
+//! - `/tf` (`foxglove.FrameTransforms`): the frame tree of the arm — the
+//!   base placed in `world` by its base pose, each link frame a child of
+//!   the one before (`base` → `link1` → … → `linkN` → `effector`, the
+//!   endoscope's trocar mark) — and the RCM pose (the effector pose at the
+//!   first joint state: the trocar point in the room), a child of `world`;
+//! - `/scene` (`foxglove.SceneUpdate`): the robot's body (trocar-scene's
+//!   links, housings, shaft, and the abdominal wall at the trocar), fixed
+//!   in those frames, sent at the first joint state and then once a second
+//!   of run time (so that a player that seeks finds it), and at every joint
+//!   state the shaft's RCM error as a line in `world`;
+//! - `/<robot>/joint_states` (`foxglove.JointStates`): the joint values
+//!   with the model's joint names (the wire's JointState carries none: the
+//!   names cost nothing here, off the control loop).
 
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::RobotConfig;
 use trocar_plugin_api::msg::{JointState, Message};
+use trocar_scene::body::{Dims, Part, robot_body};
+use trocar_scene::{foxglove, schemas};
 
-/// The schema name Foxglove recognises.
-pub const SCHEMA_NAME: &str = "foxglove.FrameTransforms";
+/// One derived message: its topic name, schema and JSON.
+#[derive(Debug)]
+pub struct Derived {
+    /// The MCAP topic.
+    pub topic: Topic,
+    /// Schema name (`foxglove.…`).
+    pub schema: &'static str,
+    /// Its JSON Schema.
+    pub schema_json: &'static str,
+    /// The message.
+    pub text: String,
+}
 
-/// The JSON Schema of `foxglove.FrameTransforms` (its fields as Foxglove
-/// documents them: timestamp, parent/child frame ids, translation, rotation
-/// as a quaternion x, y, z, w).
-pub const SCHEMA: &str = r#"{"title":"foxglove.FrameTransforms","type":"object","properties":{"transforms":{"type":"array","items":{"type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}},"parent_frame_id":{"type":"string"},"child_frame_id":{"type":"string"},"translation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"rotation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}}}}"#;
+/// Where a derived message goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// `/tf`.
+    Tf,
+    /// `/scene`.
+    Scene,
+    /// `/<robot>/joint_states` of the drawn robot with this index.
+    Joints(u32),
+}
 
-/// Link frames of one robot.
+/// How often the body is sent again, ns of run time.
+const BODY_EVERY_NS: u64 = 1_000_000_000;
+
+/// One drawn robot.
 #[derive(Debug)]
 pub struct Frames {
     /// The topic index whose JointState messages drive the frames.
     pub source: u32,
+    /// This robot's index among the drawn ones.
+    pub index: u32,
     chain: SerialChain,
-    name: String,
+    /// The robot's name (its frames' prefix).
+    pub name: String,
+    names: Vec<String>,
+    parts: Vec<Part>,
     rcm: Option<UnitDualQuaternion>,
+    /// Whether the RCM error line is drawn (a robot holding a tool: its
+    /// trocar is the effector's place at the start, the shaft along z).
+    rcm_line: bool,
+    body_sent_ns: Option<u64>,
 }
 
 impl Frames {
     /// Frames of `robot`, from the JointState messages of `source`.
     ///
     /// # Errors
-    /// When the robot model does not load.
-    pub fn new(robot: &RobotConfig, source: u32) -> Result<Self, String> {
+    /// When the robot model (or its `[tool]`) does not load.
+    pub fn new(robot: &RobotConfig, source: u32, index: u32) -> Result<Self, String> {
         let chain = trocar_plugin_support::load_chain(robot)?;
+        let tool = trocar_kinematics::load_tool(&robot.model).map_err(|e| e.to_string())?;
+        let parts = robot_body(&chain, tool.as_ref(), &Dims::default());
         Ok(Self {
             source,
+            index,
+            names: chain.joints().iter().map(|j| j.name.clone()).collect(),
+            rcm_line: tool.is_some(),
             chain,
             name: robot.name.clone(),
+            parts,
             rcm: None,
+            body_sent_ns: None,
         })
     }
 
-    /// The FrameTransforms JSON for an encoded JointState, or `None` for
-    /// anything else.
-    pub fn transforms(&mut self, bytes: &[u8]) -> Option<String> {
-        let s = JointState::decode(bytes).ok()?;
-        let links = self.chain.link_frames(&s.position).ok()?;
-        let effector = self.chain.fkm(&s.position).ok()?;
+    /// The messages derived from an encoded JointState (none for anything
+    /// else, or a state of the wrong size).
+    pub fn derive(&mut self, bytes: &[u8]) -> Vec<Derived> {
+        let Ok(s) = JointState::decode(bytes) else {
+            return Vec::new();
+        };
+        let Ok(links) = self.chain.link_frames(&s.position) else {
+            return Vec::new();
+        };
+        let Ok(effector) = self.chain.fkm(&s.position) else {
+            return Vec::new();
+        };
         let rcm = *self.rcm.get_or_insert(effector);
-        let (sec, nsec) = (s.time_ns / 1_000_000_000, s.time_ns % 1_000_000_000);
+        let mut out = vec![Derived {
+            topic: Topic::Tf,
+            schema: "foxglove.FrameTransforms",
+            schema_json: schemas::FRAME_TRANSFORMS,
+            text: self.transforms(s.time_ns, &links, &effector, &rcm),
+        }];
+        let due = self
+            .body_sent_ns
+            .is_none_or(|t| s.time_ns >= t.saturating_add(BODY_EVERY_NS));
+        if due {
+            self.body_sent_ns = Some(s.time_ns);
+            out.push(Derived {
+                topic: Topic::Scene,
+                schema: foxglove::SCENE_UPDATE,
+                schema_json: schemas::SCENE_UPDATE,
+                text: foxglove::body_update(&self.name, &self.parts, s.time_ns),
+            });
+        }
+        if self.rcm_line {
+            out.push(Derived {
+                topic: Topic::Scene,
+                schema: foxglove::SCENE_UPDATE,
+                schema_json: schemas::SCENE_UPDATE,
+                text: foxglove::rcm_error_update(
+                    &self.name,
+                    rcm.translation(),
+                    &effector,
+                    s.time_ns,
+                ),
+            });
+        }
+        out.push(Derived {
+            topic: Topic::Joints(self.index),
+            schema: foxglove::JOINT_STATES,
+            schema_json: schemas::JOINT_STATES,
+            text: foxglove::joint_states(&self.names, &s.position, &s.velocity, s.time_ns),
+        });
+        out
+    }
+
+    /// The FrameTransforms JSON (written with `format!`: this one is sent
+    /// at every joint state and is the largest; ryu's shortest forms).
+    fn transforms(
+        &self,
+        time_ns: u64,
+        links: &[UnitDualQuaternion],
+        effector: &UnitDualQuaternion,
+        rcm: &UnitDualQuaternion,
+    ) -> String {
+        let (sec, nsec) = (time_ns / 1_000_000_000, time_ns % 1_000_000_000);
         let mut buf = ryu::Buffer::new();
         let mut tf = |parent: &str, child: &str, x: &UnitDualQuaternion| {
             let t = x.translation();
@@ -81,9 +182,9 @@ impl Frames {
         items.push(tf(
             &parent.0,
             &format!("{}/effector", self.name),
-            &(parent.1.inverse() * effector),
+            &(parent.1.inverse() * *effector),
         ));
-        items.push(tf("world", &format!("{}/rcm", self.name), &rcm));
-        Some(format!(r#"{{"transforms":[{}]}}"#, items.join(",")))
+        items.push(tf("world", &format!("{}/rcm", self.name), rcm));
+        format!(r#"{{"transforms":[{}]}}"#, items.join(","))
     }
 }

@@ -40,6 +40,10 @@ struct Config {
     /// Draw the robot in Foxglove: the input (e.g. "in0") that carries its
     /// JointState; the robot comes from `[robot]`.
     frames_from: Option<String>,
+    /// Draw these robots (any of the workspace's): robot name → the input
+    /// that carries its JointState.
+    #[serde(default)]
+    draw: BTreeMap<String, String>,
     robot: Option<trocar_plugin_api::config::RobotConfig>,
 }
 
@@ -140,6 +144,7 @@ impl Plugin for Logger {
         };
         let dir = c
             .dir
+            .as_ref()
             .map_or_else(|| c.run.dir.clone(), |d| c.run.dir.join(d));
         std::fs::create_dir_all(&dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
@@ -163,26 +168,7 @@ impl Plugin for Logger {
             );
             let mut attach: Vec<PathBuf> = c.run.workspace_file.iter().cloned().collect();
             attach.extend(c.run.robot_models.iter().cloned());
-            let frames = match (&c.frames_from, &c.robot) {
-                (None, _) => None,
-                (Some(_), None) => {
-                    return Err("frames_from needs a robot: set `robot = \"<name>\"` on the logger instance".into());
-                }
-                (Some(port), Some(robot)) => {
-                    let key = port
-                        .strip_prefix("in")
-                        .and_then(|n| n.parse::<u32>().ok())
-                        .and_then(|p| keys.get(&p))
-                        .ok_or_else(|| {
-                            format!("frames_from = \"{port}\": not a bound input of this logger")
-                        })?;
-                    let index = keys.values().position(|k| k == key).unwrap_or(0);
-                    Some(frames::Frames::new(
-                        robot,
-                        u32::try_from(index).unwrap_or(0),
-                    )?)
-                }
-            };
+            let frames = drawn(&c, &keys)?;
             let mut sink = McapSink::open(
                 &dir.join("run.mcap"),
                 c.queue.unwrap_or(65_536),
@@ -361,6 +347,50 @@ impl Plugin for Logger {
     }
 }
 
+/// The robots to draw: `draw`'s, and the instance's own with `frames_from`.
+fn drawn(c: &Config, keys: &BTreeMap<u32, String>) -> Result<Vec<frames::Frames>, String> {
+    let mut wanted: Vec<(trocar_plugin_api::config::RobotConfig, &String)> = Vec::new();
+    if let Some(port) = &c.frames_from {
+        let robot = c.robot.clone().ok_or(
+            "frames_from needs a robot: set `robot = \"<name>\"` on the logger instance, or use draw = { <robot> = \"<input>\" }",
+        )?;
+        wanted.push((robot, port));
+    }
+    for (name, port) in &c.draw {
+        let robot = c.run.robots.get(name).cloned().ok_or_else(|| {
+            let known: Vec<&str> = c.run.robots.keys().map(String::as_str).collect();
+            format!(
+                "draw: no robot `{name}` in this workspace (its robots: {})",
+                known.join(", ")
+            )
+        })?;
+        if wanted.iter().any(|(r, _)| r.name == robot.name) {
+            return Err(format!("draw: robot `{name}` is drawn twice"));
+        }
+        wanted.push((robot, port));
+    }
+    let mut out = Vec::new();
+    for (i, (robot, port)) in wanted.into_iter().enumerate() {
+        let key = port
+            .strip_prefix("in")
+            .and_then(|n| n.parse::<u32>().ok())
+            .and_then(|p| keys.get(&p))
+            .ok_or_else(|| {
+                format!(
+                    "draw {}: \"{port}\" is not a bound input of this logger (bind its joint state to it)",
+                    robot.name
+                )
+            })?;
+        let index = keys.values().position(|k| k == key).unwrap_or(0);
+        out.push(frames::Frames::new(
+            &robot,
+            u32::try_from(index).unwrap_or(0),
+            u32::try_from(i).unwrap_or(0),
+        )?);
+    }
+    Ok(out)
+}
+
 fn log_payload(text: String) -> Payload {
     Payload::Json {
         schema: foxglove_log::SCHEMA_NAME,
@@ -418,6 +448,7 @@ export_plugin! {
         queue: int, "messages the MCAP queue holds before it drops (default 65536)";
         compression: string = "zstd", "MCAP chunk compression: \"zstd\" or \"none\"";
         required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
-        frames_from: string, "the input (e.g. \"in0\") with the robot's JointState, for Foxglove frames";
+        frames_from: string, "the input (e.g. \"in0\") with the instance robot's JointState: draw it (/tf, /scene)";
+        draw: table, "robots to draw in Foxglove: { <robot> = \"<input with its JointState>\" }";
     ],
 }

@@ -32,6 +32,21 @@ pub const TF_TOPIC: u32 = u32::MAX;
 /// The topic index of the log lines (`/log`, `foxglove.Log`).
 pub const LOG_TOPIC: u32 = u32::MAX - 1;
 
+/// The topic index of the scene (`/scene`, `foxglove.SceneUpdate`).
+pub const SCENE_TOPIC: u32 = u32::MAX - 2;
+
+/// The topic index of the first drawn robot's named joint states
+/// (`/<robot>/joint_states`); the next robots' count down from it.
+pub const JOINTS_TOPIC: u32 = u32::MAX - 3;
+
+fn derived_topic(t: crate::frames::Topic) -> u32 {
+    match t {
+        crate::frames::Topic::Tf => TF_TOPIC,
+        crate::frames::Topic::Scene => SCENE_TOPIC,
+        crate::frames::Topic::Joints(i) => JOINTS_TOPIC - i,
+    }
+}
+
 /// A record's contents.
 #[derive(Debug)]
 pub enum Payload {
@@ -96,9 +111,13 @@ fn write_loop(
     shared: &Shared,
     written: &AtomicU64,
     in_flight: &AtomicU64,
-    mut frames: Option<crate::frames::Frames>,
+    mut frames: Vec<crate::frames::Frames>,
     topics: &[String],
 ) -> Result<u64, String> {
+    let joint_topics: Vec<String> = frames
+        .iter()
+        .map(|f| format!("/{}/joint_states", f.name))
+        .collect();
     let mut channels: BTreeMap<u32, u16> = BTreeMap::new();
     let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
     let mut seq = 0u32;
@@ -130,27 +149,31 @@ fn write_loop(
         let mut spent: Vec<Vec<u8>> = Vec::new();
         let n_batch = batch.len() as u64;
         in_flight.fetch_sub(n_batch, Ordering::Relaxed);
-        // The robot's frames are derived here, off the control loop, each
-        // right after its joint state: the file's order is the loop's order
-        // whatever the batches were, so identical runs give identical files.
-        let mut records = Vec::with_capacity(batch.len() + 1);
+        // The robots' frames and scene are derived here, off the control
+        // loop, each right after its joint state: the file's order is the
+        // loop's order whatever the batches were, so identical runs give
+        // identical files.
+        let mut records = Vec::with_capacity(batch.len() + 4);
         for r in batch.drain(..) {
-            let tf = frames.as_mut().and_then(|f| match &r.payload {
-                Payload::Trocar(bytes) if r.topic == f.source => {
-                    f.transforms(bytes).map(|text| Record {
-                        topic: TF_TOPIC,
-                        time_ns: r.time_ns,
-                        payload: Payload::Json {
-                            schema: crate::frames::SCHEMA_NAME,
-                            schema_json: crate::frames::SCHEMA,
-                            text,
-                        },
-                    })
-                }
-                _ => None,
-            });
+            let derived = match &r.payload {
+                Payload::Trocar(bytes) => frames
+                    .iter_mut()
+                    .find(|f| f.source == r.topic)
+                    .map(|f| f.derive(bytes))
+                    .unwrap_or_default(),
+                Payload::Json { .. } => Vec::new(),
+            };
+            let time_ns = r.time_ns;
             records.push(r);
-            records.extend(tf);
+            records.extend(derived.into_iter().map(|d| Record {
+                topic: derived_topic(d.topic),
+                time_ns,
+                payload: Payload::Json {
+                    schema: d.schema,
+                    schema_json: d.schema_json,
+                    text: d.text,
+                },
+            }));
         }
         for r in records {
             // The schema is only built for a channel's first message.
@@ -179,12 +202,14 @@ fn write_loop(
                     Box::new(move || (schema.to_string(), schema_json.to_string())),
                 ),
             };
-            let topic_name: &str = if r.topic == TF_TOPIC {
-                "/tf"
-            } else if r.topic == LOG_TOPIC {
-                crate::foxglove_log::TOPIC
-            } else {
-                topics.get(r.topic as usize).map_or("unknown", |t| t)
+            let topic_name: &str = match r.topic {
+                TF_TOPIC => "/tf",
+                LOG_TOPIC => crate::foxglove_log::TOPIC,
+                SCENE_TOPIC => "/scene",
+                t if t <= JOINTS_TOPIC && t > JOINTS_TOPIC - 1024 => joint_topics
+                    .get((JOINTS_TOPIC - t) as usize)
+                    .map_or("unknown", |t| t),
+                t => topics.get(t as usize).map_or("unknown", |t| t),
             };
             let channel = match channels.get(&r.topic) {
                 Some(c) => *c,
@@ -239,7 +264,7 @@ impl McapSink {
         capacity: usize,
         metadata: BTreeMap<String, String>,
         attachments: &[PathBuf],
-        frames: Option<crate::frames::Frames>,
+        frames: Vec<crate::frames::Frames>,
         topics: Vec<String>,
         compression: Option<mcap::Compression>,
     ) -> Result<Self, String> {

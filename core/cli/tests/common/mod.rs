@@ -44,3 +44,51 @@ pub(crate) fn error_line(args: &[&str]) -> String {
     assert!(lines[0].starts_with("error: "), "{stderr}");
     lines[0].to_string()
 }
+
+/// Runs tests/python/mcap_check.py (the PyPI `mcap` reader) on a file.
+pub(crate) fn mcap_check(file: &std::path::Path, mode: &str) -> serde_json::Value {
+    let out = Command::new(python())
+        .arg(repo().join("tests/python/mcap_check.py"))
+        .arg(file)
+        .arg(mode)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "mcap reader failed on {}: {}\n(install: python3 -m pip install -r tests/requirements.txt)",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+/// Runs the main workspace into a fresh `trocar-<tag>-runs-<pid>` directory;
+/// that directory and the run's MCAP.
+pub(crate) fn run_main_quietly(tag: &str) -> (PathBuf, PathBuf) {
+    let runs = std::env::temp_dir().join(format!("trocar-{tag}-runs-{}", std::process::id()));
+    let mcap = run_quietly("workspaces/lwa3-camera.toml", &runs, &[]);
+    (runs, mcap)
+}
+
+/// Runs workspace `ws` (with `extra` arguments) into `runs`, which must
+/// end up holding one run; its MCAP.
+pub(crate) fn run_quietly(ws: &str, runs: &std::path::Path, extra: &[&str]) -> PathBuf {
+    let mut args = vec!["run", ws, "-q", "--runs-dir", runs.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let out = trocar(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    only_run_dir(runs).join("run.mcap")
+}
+
+pub(crate) fn only_run_dir(runs: &std::path::Path) -> PathBuf {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(runs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].clone()
+}
