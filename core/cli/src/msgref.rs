@@ -4,8 +4,8 @@
 //! the guide with it.
 
 use trocar_msg::{
-    CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Log, Message,
-    Metrics, PoseMsg, SafetyCommand, ToolCommand,
+    CameraCommandMsg, Event, GripperCommand, GripperState, Image, JointCommand, JointState, Log,
+    Message, Metrics, PoseMsg, SafetyCommand, ToolCommand,
 };
 
 /// Every message type: its id, its Rust type and its C name stem.
@@ -25,6 +25,7 @@ pub(crate) const TYPES: &[(u8, &str, &str)] = &[
     (GripperCommand::TYPE_ID, "GripperCommand", "gripper_command"),
     (GripperState::TYPE_ID, "GripperState", "gripper_state"),
     (Log::TYPE_ID, "Log", "log"),
+    (Image::TYPE_ID, "Image", "image"),
 ];
 
 fn type_words(v: &serde_json::Value) -> String {
@@ -87,7 +88,7 @@ mod tests {
     fn every_type_id_is_listed_once_with_its_c_name() {
         let mut ids: Vec<u8> = TYPES.iter().map(|t| t.0).collect();
         ids.sort_unstable();
-        assert_eq!(ids, (1..=11).collect::<Vec<u8>>());
+        assert_eq!(ids, (1..=12).collect::<Vec<u8>>());
         let header = include_str!("../../plugin-api/include/trocar_msg.h");
         for &(id, _, stem) in TYPES {
             assert!(header.contains(&format!("trocar_encode_{stem}(")), "{stem}");

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use trocar_plugin_api::describe::Description;
 use trocar_plugin_api::msg::{
-    CameraCommandMsg, CommandMode, Event, EventKind, GripperCommand, GripperState, JointCommand,
+    CameraCommandMsg, CommandMode, Event, EventKind, GripperCommand, GripperState, Image, JointCommand,
     JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand,
     ToolCommand,
 };
@@ -533,6 +533,19 @@ fn sample(t: u8, q: &[f64], time_ns: u64) -> Vec<u8> {
                 source: "validator".into(),
                 text: "a line".into(),
             }],
+        }
+        .encode(),
+        Image::TYPE_ID => Image {
+            time_ns,
+            frame: "validator/camera".into(),
+            width: 4,
+            height: 3,
+            fx: 3.0,
+            fy: 3.0,
+            cx: 2.0,
+            cy: 1.5,
+            data: vec![128; 36],
+            ..Image::default()
         }
         .encode(),
         // JointState, and ports of any type.

@@ -7,9 +7,11 @@ use serde_json::{Map, Value, json};
 
 use crate::{
     CameraCommandMsg, CommandMode, DecodeError, Event, EventKind, GripperCommand, GripperState,
-    JointCommand, JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction,
-    SafetyCommand, ToolCommand, peek,
+    Image, ImageEncoding, JointCommand, JointState, Log, LogLevel, LogLine, Message, Metrics,
+    PoseMsg, SafetyAction, SafetyCommand, ToolCommand, peek,
 };
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
 
 /// The schema name of a type id (`trocar.JointState`, …).
 #[must_use]
@@ -83,6 +85,21 @@ pub fn schema(type_id: u8) -> Value {
             }}}}),
             "plugins' log lines of the current and the previous cycle",
         ),
+        Image::TYPE_ID => (
+            json!({
+                "time_ns": time,
+                "frame": {"type": "string", "description": "the camera frame (x right, y down, z forward)"},
+                "encoding": {"type": "string", "enum": ["rgb8", "jpeg"]},
+                "width": {"type": "integer", "description": "px"},
+                "height": {"type": "integer", "description": "px"},
+                "fx": {"type": "number", "description": "focal length along x, px"},
+                "fy": {"type": "number", "description": "focal length along y, px"},
+                "cx": {"type": "number", "description": "principal point x, px"},
+                "cy": {"type": "number", "description": "principal point y, px"},
+                "data": {"type": "string", "contentEncoding": "base64", "description": "the pixels (rgb8 rows, top first) or the JPEG file"}
+            }),
+            "a camera frame with its pinhole intrinsics",
+        ),
         _ => (json!({}), "unknown"),
     };
     json!({"title": schema_name(type_id), "description": desc, "type": "object", "properties": props})
@@ -150,6 +167,12 @@ pub fn to_json(bytes: &[u8]) -> Result<Value, DecodeError> {
                 .map(|l| json!({"seq": l.seq, "time_ns": l.time_ns, "level": l.level.name(), "source": l.source, "text": l.text}))
                 .collect();
             json!({"time_ns": m.time_ns, "lines": lines})
+        }
+        Image::TYPE_ID => {
+            let m = Image::decode(bytes)?;
+            json!({"time_ns": m.time_ns, "frame": m.frame, "encoding": m.encoding.name(),
+                "width": m.width, "height": m.height, "fx": m.fx, "fy": m.fy, "cx": m.cx, "cy": m.cy,
+                "data": BASE64.encode(&m.data)})
         }
         other => {
             return Err(DecodeError::WrongType {
@@ -357,6 +380,33 @@ pub fn from_json(type_id: u8, v: &Value) -> Result<Vec<u8>, DecodeError> {
                 .collect::<Result<_, DecodeError>>()?;
             Log { time_ns, lines }.encode()
         }
+        Image::TYPE_ID => Image {
+            time_ns,
+            frame: field_str(v, "frame")?,
+            encoding: match v["encoding"].as_str() {
+                Some("rgb8") => ImageEncoding::Rgb8,
+                Some("jpeg") => ImageEncoding::Jpeg,
+                _ => {
+                    return Err(DecodeError::InvalidValue {
+                        field: "encoding",
+                        value: 0,
+                    });
+                }
+            },
+            width: field_u32(v, "width")?,
+            height: field_u32(v, "height")?,
+            fx: field_f64(v, "fx")?,
+            fy: field_f64(v, "fy")?,
+            cx: field_f64(v, "cx")?,
+            cy: field_f64(v, "cy")?,
+            data: BASE64
+                .decode(field_str(v, "data")?)
+                .map_err(|_| DecodeError::InvalidValue {
+                    field: "data (not base64)",
+                    value: 0,
+                })?,
+        }
+        .encode(),
         other => {
             return Err(DecodeError::WrongType {
                 expected: 0,

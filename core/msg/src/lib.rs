@@ -5,12 +5,14 @@ use std::fmt;
 
 mod envelope;
 mod events;
+mod image;
 #[cfg(feature = "json")]
 pub mod json;
 mod orders;
 
 pub use envelope::{ENVELOPE_VERSION, Envelope};
 pub use events::{Event, EventKind, Log, LogLevel, LogLine, MAX_LOG_LINES};
+pub use image::{Image, ImageEncoding, MAX_IMAGE_SIDE};
 
 pub use orders::{
     ACTUATOR_TYPES, GripperCommand, GripperState, SafetyAction, SafetyCommand, ToolCommand,
@@ -98,6 +100,7 @@ pub fn type_name(id: u8) -> &'static str {
         GripperCommand::TYPE_ID => "GripperCommand",
         GripperState::TYPE_ID => "GripperState",
         Log::TYPE_ID => "Log",
+        Image::TYPE_ID => "Image",
         _ => "unknown",
     }
 }
@@ -152,6 +155,7 @@ pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
         GripperCommand::TYPE_ID => GripperCommand::decode(bytes).map(|_| t),
         GripperState::TYPE_ID => GripperState::decode(bytes).map(|_| t),
         Log::TYPE_ID => Log::decode(bytes).map(|_| t),
+        Image::TYPE_ID => Image::decode(bytes).map(|_| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -315,6 +319,14 @@ impl Reader<'_> {
         let n = usize::from(self.u16()?);
         let b = self.take(n)?;
         String::from_utf8(b.to_vec()).map_err(|_| DecodeError::NotUtf8(field))
+    }
+
+    /// `n` raw bytes.
+    ///
+    /// # Errors
+    /// When the payload ends.
+    pub fn bytes(&mut self, n: usize) -> Result<&[u8], DecodeError> {
+        self.take(n)
     }
 
     fn count(&mut self, field: &'static str, max: usize) -> Result<usize, DecodeError> {

@@ -426,6 +426,48 @@ static inline int trocar_decode_log(const uint8_t *b, size_t len, uint64_t *time
     return trocar__close(&r);
 }
 
+/* Image (a camera frame): time, frame id, encoding (0 rgb8, 1 jpeg),
+ * width, height, fx, fy, cx, cy (px), then n data bytes: rows of R, G, B
+ * top first (rgb8, n = 3 width height) or a JPEG file. */
+static inline size_t trocar_encode_image(uint8_t *buf, size_t cap, uint64_t time_ns, const char *frame,
+                                         uint8_t encoding, uint32_t width, uint32_t height,
+                                         const double k[4], const uint8_t *data, uint32_t n) {
+    TrocarWriter w = trocar__begin(buf, cap, TROCAR_MSG_IMAGE);
+    trocar__u64(&w, time_ns);
+    trocar__str(&w, frame);
+    trocar__u8(&w, encoding);
+    trocar__u32(&w, width);
+    trocar__u32(&w, height);
+    for (int i = 0; i < 4; i++) trocar__f64(&w, k[i]);
+    trocar__u32(&w, n);
+    trocar__put(&w, data, n);
+    return trocar__end(&w);
+}
+/* The data is not copied: *data points into b (valid while b is). */
+static inline int trocar_decode_image(const uint8_t *b, size_t len, uint64_t *time_ns, char *frame,
+                                      size_t frame_cap, uint8_t *encoding, uint32_t *width,
+                                      uint32_t *height, double k[4], const uint8_t **data, uint32_t *n) {
+    TrocarReader r = trocar__open(b, len, TROCAR_MSG_IMAGE);
+    *time_ns = trocar__get_u64(&r);
+    trocar__get_str(&r, frame, frame_cap);
+    *encoding = trocar__get_u8(&r);
+    *width = trocar__get_u32(&r);
+    *height = trocar__get_u32(&r);
+    for (int i = 0; i < 4; i++) k[i] = trocar__get_f64(&r);
+    *n = trocar__get_u32(&r);
+    *data = trocar__take(&r, *n);
+    if (r.err) return r.err;
+    if (*encoding > 1 || *width == 0 || *height == 0 || *width > 8192 || *height > 8192)
+        return TROCAR_MSG_EVALUE;
+    if (*encoding == 0 && (uint64_t)*n != (uint64_t)*width * *height * 3) return TROCAR_MSG_EVALUE;
+    if (*encoding == 1 && (*n < 2 || (*data)[0] != 0xFF || (*data)[1] != 0xD8)) return TROCAR_MSG_EVALUE;
+    /* x - x is 0 for a finite x, NaN for NaN and for ±inf. */
+    for (int i = 0; i < 4; i++)
+        if (k[i] - k[i] != 0.0) return TROCAR_MSG_EVALUE;
+    if (!(k[0] > 0.0) || !(k[1] > 0.0)) return TROCAR_MSG_EVALUE;
+    return trocar__close(&r);
+}
+
 #ifdef __cplusplus
 }
 #endif

@@ -70,6 +70,7 @@ extern "C" {
 #define TROCAR_MSG_GRIPPER_COMMAND 9
 #define TROCAR_MSG_GRIPPER_STATE 10
 #define TROCAR_MSG_LOG 11
+#define TROCAR_MSG_IMAGE 12
 
 /* Declared configuration (ABI 1.2): value types, key flags, descriptor flag. */
 #define TROCAR_CONFIG_FLOAT 1

@@ -147,6 +147,22 @@ fn every_message_type_round_trips_through_c() {
             }
             .encode(),
         ),
+        (
+            "image",
+            Image {
+                time_ns: 27,
+                frame: "camera_arm/camera".into(),
+                encoding: ImageEncoding::Rgb8,
+                width: 2,
+                height: 1,
+                fx: 1.5,
+                fy: 1.25,
+                cx: 1.0,
+                cy: 0.5,
+                data: vec![255, 0, 0, 0, 128, 255],
+            }
+            .encode(),
+        ),
     ];
     let mut src = String::from(
         "#include <stdio.h>\n#include \"trocar_msg.h\"\nstatic void hex(const char *k, const uint8_t *b, size_t n) { printf(\"%s \", k); for (size_t i = 0; i < n; i++) printf(\"%02x\", b[i]); printf(\"\\n\"); }\n",
@@ -197,6 +213,11 @@ fn every_message_type_round_trips_through_c() {
     const char *sp[2] = {src[0], src[1]}, *tp[2] = {txt[0], txt[1]};
     n = trocar_encode_log(o, sizeof o, t, sq, tm, lv, sp, tp, k); hex("log", o, n);
     printf("log.cap %d\n", trocar_decode_log(log, sizeof log, &t, sq, tm, lv, &src[0][0], 32, &txt[0][0], 32, 1, &k)); }
+  { char fr[32]; uint8_t enc; uint32_t w, h, nd; double kk[4]; const uint8_t *px;
+    if (trocar_decode_image(image, sizeof image, &t, fr, sizeof fr, &enc, &w, &h, kk, &px, &nd)) return 12;
+    printf("image.f %llu [%s] %u %ux%u %g %g %g %g %u %u %u\n", (unsigned long long)t, fr, enc, w, h, kk[0], kk[1], kk[2], kk[3], nd, px[0], px[5]);
+    n = trocar_encode_image(o, sizeof o, t, fr, enc, w, h, kk, px, nd); hex("image", o, n);
+    printf("image.short %d\n", trocar_decode_image(image, sizeof image - 1, &t, fr, sizeof fr, &enc, &w, &h, kk, &px, &nd)); }
   printf("too_small %zu\n", trocar_encode_gripper_state(o, 20, 1, 0.5, 0.5));
   return 0;
 }
@@ -253,5 +274,10 @@ fn every_message_type_round_trips_through_c() {
         "25 2 4 24 2 [camera_controller] [gain clipped] 1 0 [watchdog] [stale]"
     );
     assert_eq!(line("log.cap"), "-5");
+    assert_eq!(
+        line("image.f"),
+        "27 [camera_arm/camera] 0 2x1 1.5 1.25 1 0.5 6 255 255"
+    );
+    assert_eq!(line("image.short"), "-1");
     assert_eq!(line("too_small"), "0");
 }
