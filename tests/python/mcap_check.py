@@ -4,6 +4,9 @@ what it holds as JSON.
 usage: mcap_check.py FILE valid    -> the summary: channels, schemas, attachments, metadata
        mcap_check.py FILE log      -> every message on /log, each checked against
                                       its channel's JSON Schema (PyPI jsonschema)
+       mcap_check.py FILE endoscope -> the last foxglove.RawImage: its green blobs
+                                      (centroid, pixels), its calibration and the
+                                      /tf of the same time
        mcap_check.py FILE foxglove -> every foxglove.* message checked against
                                       Foxglove's published schema (the files in
                                       core/scene/foxglove-schemas, not the
@@ -115,5 +118,59 @@ def foxglove(path):
     }))
 
 
+def endoscope(path):
+    import base64
+
+    images, calibrations, tfs = [], {}, {}
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        for schema, channel, message in r.iter_messages():
+            if schema.name == "foxglove.RawImage":
+                images.append((message.log_time, json.loads(message.data)))
+            elif schema.name == "foxglove.CameraCalibration":
+                calibrations[message.log_time] = json.loads(message.data)
+            elif schema.name == "foxglove.FrameTransforms":
+                tfs.setdefault(message.log_time, []).extend(json.loads(message.data)["transforms"])
+    t, img = images[-1]
+    w, h = img["width"], img["height"]
+    px = base64.b64decode(img["data"])
+    assert img["encoding"] == "rgb8" and len(px) == w * h * 3 and img["step"] == 3 * w
+    # Green pixels (a target; its burnt-out highlight is left out), then
+    # their 4-connected blobs.
+    green = bytearray(w * h)
+    for i in range(w * h):
+        r_, g, b = px[3 * i], px[3 * i + 1], px[3 * i + 2]
+        if g > r_ + 20 and g > b + 20:
+            green[i] = 1
+    blobs = []
+    seen = bytearray(w * h)
+    for start in range(w * h):
+        if not green[start] or seen[start]:
+            continue
+        stack, n, su, sv = [start], 0, 0.0, 0.0
+        seen[start] = 1
+        while stack:
+            i = stack.pop()
+            u, v = i % w, i // w
+            n += 1
+            su += u + 0.5
+            sv += v + 0.5
+            for j in (i - 1 if u > 0 else -1, i + 1 if u < w - 1 else -1, i - w, i + w):
+                if 0 <= j < w * h and green[j] and not seen[j]:
+                    seen[j] = 1
+                    stack.append(j)
+        if n >= 20:
+            blobs.append({"u": su / n, "v": sv / n, "pixels": n})
+    print(json.dumps({
+        "images": len(images),
+        "times": [x[0] for x in images],
+        "frame_id": img["frame_id"],
+        "width": w, "height": h,
+        "blobs": blobs,
+        "calibration": calibrations.get(t),
+        "tf": tfs.get(t),
+    }))
+
+
 if __name__ == "__main__":
-    {"valid": valid, "log": log, "foxglove": foxglove}[sys.argv[2]](sys.argv[1])
+    {"valid": valid, "log": log, "foxglove": foxglove, "endoscope": endoscope}[sys.argv[2]](sys.argv[1])

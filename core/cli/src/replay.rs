@@ -131,6 +131,17 @@ fn type_id(schema: &str) -> Option<u8> {
     (1..=6u8).find(|t| trocar_msg::json::schema_name(*t) == schema)
 }
 
+/// A logged camera frame (Foxglove's image JSON, as the logger writes it)
+/// against a re-run's Image (trocar's JSON): the same pixels (both base64)
+/// at the same time.
+fn same_image(logged: &Value, new: &Value) -> bool {
+    let stamp = |v: &Value| {
+        v["timestamp"]["sec"].as_u64().unwrap_or(0) * 1_000_000_000
+            + v["timestamp"]["nsec"].as_u64().unwrap_or(0)
+    };
+    logged["data"] == new["data"] && stamp(logged) == new["time_ns"].as_u64().unwrap_or(u64::MAX)
+}
+
 /// Runs the replay; returns the comparison.
 pub(crate) fn replay(a: &ReplayArgs) -> CliResult<Comparison> {
     let log = read_log(&a.file).map_err(|e| fail(e.to_string()))?;
@@ -255,8 +266,15 @@ pub(crate) fn replay(a: &ReplayArgs) -> CliResult<Comparison> {
             continue;
         };
         let n = logged.len().max(new.len());
+        let image = log
+            .schemas
+            .get(topic)
+            .is_some_and(|s| s == "foxglove.CompressedImage" || s == "foxglove.RawImage");
         let differ = (0..n)
-            .filter(|i| logged.get(*i).map(|(_, v)| v) != new.get(*i))
+            .filter(|i| match (logged.get(*i).map(|(_, v)| v), new.get(*i)) {
+                (Some(a), Some(b)) if image => !same_image(a, b),
+                (a, b) => a != b,
+            })
             .count();
         cmp.compared += n;
         cmp.mismatches += differ;

@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use trocar_plugin_api::describe::Description;
 use trocar_plugin_api::msg::{
-    CameraCommandMsg, CommandMode, Event, EventKind, GripperCommand, GripperState, Image, JointCommand,
-    JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction, SafetyCommand,
-    ToolCommand,
+    CameraCommandMsg, CommandMode, Event, EventKind, GripperCommand, GripperState, Image,
+    JointCommand, JointState, Log, LogLevel, LogLine, Message, Metrics, PoseMsg, SafetyAction,
+    SafetyCommand, ToolCommand,
 };
 use trocar_plugin_api::raw;
 use trocar_plugin_api::testing::{Harness, Setup as HarnessSetup};

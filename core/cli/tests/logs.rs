@@ -46,16 +46,25 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
     assert_eq!(ch["/tf"], 100);
     assert_eq!(ch["/camera_arm/joint_states"], 100);
     assert_eq!(ch["/scene"], 200);
+    // The endoscope: a frame per cycle (its 30 Hz is faster than the 1 Hz
+    // loop), each with its calibration.
+    assert_eq!(ch[key("endoscope", "image")], 100);
+    assert_eq!(
+        ch[format!("{}/calibration", key("endoscope", "image"))],
+        100
+    );
     // Both transitions (IDLE → READY → ENGAGED in one cycle), and each on
     // /log for Foxglove's Log panel; no plugin logged a line.
     assert_eq!(ch[key("supervisor", "events")], 2);
     assert_eq!(ch["/log"], 2);
-    assert_eq!(ch.as_object().unwrap().len(), 10);
+    assert_eq!(ch.as_object().unwrap().len(), 12);
     assert_eq!(v["encodings"], serde_json::json!(["json"]));
     assert_eq!(v["schema_encodings"], serde_json::json!(["jsonschema"]));
     assert_eq!(
         v["schemas"],
         serde_json::json!([
+            "foxglove.CameraCalibration",
+            "foxglove.CompressedImage",
             "foxglove.FrameTransforms",
             "foxglove.JointStates",
             "foxglove.Log",
@@ -72,7 +81,11 @@ fn the_mcap_log_reads_back_with_the_reference_reader() {
         .iter()
         .map(|t| t["child_frame_id"].as_str().unwrap())
         .collect();
-    assert_eq!(ids.len(), 7 + 3, "base, 7 links, effector, rcm: {ids:?}");
+    assert_eq!(
+        ids.len(),
+        7 + 4,
+        "base, 7 links, effector, camera, rcm: {ids:?}"
+    );
     assert!(ids.contains(&"camera_arm/rcm") && ids.contains(&"camera_arm/link7"));
     // The RCM frame is the effector's at the start: the trocar point.
     let rcm = tf
@@ -320,8 +333,9 @@ fn replay_reproduces_a_run_bit_for_bit_and_a_changed_controller_differs() {
     );
     assert!(
         // 398 + the supervisor's two transitions, each logged (they go out
-        // one a cycle, so that the logger sees both).
-        stdout.contains("400 messages compared, mismatches = 0"),
+        // one a cycle, so that the logger sees both), + the endoscope's 100
+        // frames, pixel for pixel.
+        stdout.contains("500 messages compared, mismatches = 0"),
         "{stdout}"
     );
     let out = trocar(&[
@@ -419,9 +433,12 @@ fn the_compressed_log_is_4x_smaller_with_the_same_messages() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let robots = repo().join("workspaces/robots");
+    // The content of the log before the endoscope image: one frame only.
     let text = std::fs::read_to_string(repo().join("workspaces/lwa3-camera.toml"))
         .unwrap()
-        .replace("\"robots/", &format!("\"{}/", robots.display()));
+        .replace("\"robots/", &format!("\"{}/", robots.display()))
+        .replace("width = 320", "rate_hz = 0.0001\nwidth = 320");
+    assert!(text.contains("rate_hz = 0.0001"));
     let plain = text.replace(
         "frames_from = \"in0\"",
         "frames_from = \"in0\"\ncompression = \"none\"",

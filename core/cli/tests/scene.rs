@@ -68,6 +68,9 @@ fn every_foxglove_message_of_the_main_job_validates_against_foxglove_schemas() {
     assert_eq!(v["checked"]["foxglove.JointStates"], 100);
     assert_eq!(v["checked"]["foxglove.SceneUpdate"], 200);
     assert_eq!(v["checked"]["foxglove.Log"], 2);
+    assert_eq!(v["checked"]["foxglove.CompressedImage"], 100);
+    assert_eq!(v["checked"]["foxglove.CameraCalibration"], 100);
+    assert_eq!(v["tf_parents"]["camera_arm/camera"], "camera_arm/effector");
     assert_chain(&v["tf_parents"], "camera_arm", 7);
     assert_body(&v["entities"], "camera_arm", 7);
     let names: Vec<String> = (1..=7).map(|i| format!("lwa3_joint{i}")).collect();
@@ -110,4 +113,131 @@ fn the_three_arm_room_draws_every_robot_trocar_and_shaft() {
     // The instruments' names are the xArm URDF's.
     assert_eq!(v["joint_names"]["/tool_left/joint_states"][0], "joint1");
     let _ = std::fs::remove_dir_all(&runs);
+}
+
+/// Targets in the camera's view from the port (the §3.5 square's corners
+/// are at the image's edges there), in the trocar frame, m.
+const TARGETS: [[f64; 3]; 3] = [
+    [0.0, 0.0, 0.07],
+    [0.012, -0.02, 0.075],
+    [-0.02, 0.01, 0.065],
+];
+
+/// The pose of `frame` in `world`, composed along the `/tf` transforms.
+fn world_pose(tf: &serde_json::Value, frame: &str) -> trocar_dq::UnitDualQuaternion {
+    let all = tf.as_array().unwrap();
+    let mut x = trocar_dq::UnitDualQuaternion::IDENTITY;
+    let mut f = frame.to_string();
+    while f != "world" {
+        let t = all
+            .iter()
+            .find(|t| t["child_frame_id"] == f.as_str())
+            .unwrap_or_else(|| panic!("no transform to {f}"));
+        let g = |o: &str, k: &str| t[o][k].as_f64().unwrap();
+        let step = trocar_dq::UnitDualQuaternion::from_rotation_translation(
+            trocar_dq::Quaternion::new(
+                g("rotation", "w"),
+                g("rotation", "x"),
+                g("rotation", "y"),
+                g("rotation", "z"),
+            ),
+            [
+                g("translation", "x"),
+                g("translation", "y"),
+                g("translation", "z"),
+            ],
+        );
+        x = step * x;
+        f = t["parent_frame_id"].as_str().unwrap().to_string();
+    }
+    x
+}
+
+#[test]
+fn the_endoscope_logs_a_frame_per_period_with_the_targets_where_the_projection_says() {
+    // The three-arm room with the camera at its defaults (640×480, 30 Hz),
+    // raw RGB (no JPEG artefacts in the measurement), for 1 s of its 100 Hz
+    // loop.
+    let root = common::repo();
+    let dir = std::env::temp_dir().join(format!("trocar-endo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("workspaces/or-three-arms.toml"))
+        .unwrap()
+        .replace(
+            "rate_hz = 10.0\nwidth = 320\nheight = 240\n",
+            &format!("format = \"rgb8\"\ntargets = {:?}\n", TARGETS.concat()),
+        )
+        .replace(
+            "model = \"robots/",
+            &format!("model = \"{}/workspaces/robots/", root.display()),
+        );
+    assert!(text.contains("format = \"rgb8\""));
+    let ws = dir.join("or.toml");
+    std::fs::write(&ws, text).unwrap();
+    let runs = dir.join("runs");
+    let mcap = run_quietly(ws.to_str().unwrap(), &runs, &["--duration", "1.0"]);
+    let v = mcap_check(&mcap, "endoscope");
+    // 30 Hz for 1 s: frames at 0, 33.3, 66.7 … 966.7 ms, each on the first
+    // cycle at or after its time (the loop's 10 ms grid).
+    assert_eq!(v["images"], 30, "{}", v["times"]);
+    let times: Vec<u64> = v["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_u64().unwrap())
+        .collect();
+    for (i, t) in times.iter().enumerate() {
+        let due = (i as u64 * 1_000_000_000).div_ceil(30);
+        let cycle = due.div_ceil(10_000_000) * 10_000_000;
+        assert_eq!(*t, cycle, "frame {i}");
+    }
+    assert_eq!(v["frame_id"], "camera_arm/camera");
+    // The targets where the pinhole model puts them, from the logged
+    // frames and calibration alone.
+    let k = &v["calibration"]["K"];
+    let kf = |i: usize| k[i].as_f64().unwrap();
+    let intrinsics = trocar_scene::camera::Intrinsics {
+        width: 640,
+        height: 480,
+        fx: kf(0),
+        fy: kf(4),
+        cx: kf(2),
+        cy: kf(5),
+    };
+    let camera = world_pose(&v["tf"], "camera_arm/camera");
+    let rcm = world_pose(&v["tf"], "camera_arm/rcm");
+    let blobs = v["blobs"].as_array().unwrap();
+    let mut matched = 0;
+    for t in TARGETS {
+        let c = camera.inverse().transform_point(rcm.transform_point(t));
+        let Some([u, v]) = trocar_scene::camera::sphere_image_center(&intrinsics, c, 0.004) else {
+            continue;
+        };
+        // Only targets wholly in the image (a cut silhouette has another
+        // centroid): a margin of its apparent radius, and some.
+        let d = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let m =
+            1.5 * intrinsics.fx * 0.004 / (d * d - 0.004 * 0.004).sqrt() / (c[2] / d).powi(2) + 3.0;
+        if !(m..640.0 - m).contains(&u) || !(m..480.0 - m).contains(&v) {
+            println!("target {t:?}: at ({u:.1}, {v:.1}) px, not wholly in view");
+            continue;
+        }
+        let near = blobs
+            .iter()
+            .map(|b| {
+                let du = b["u"].as_f64().unwrap() - u;
+                let dv = b["v"].as_f64().unwrap() - v;
+                (du.hypot(dv), b["pixels"].as_u64().unwrap())
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap();
+        println!(
+            "target {t:?}: expected at ({u:.2}, {v:.2}) px, found {:.3} px away ({} px)",
+            near.0, near.1
+        );
+        assert!(near.0 < 1.0, "target {t:?}: {} px off", near.0);
+        matched += 1;
+    }
+    assert_eq!(matched, TARGETS.len(), "{blobs:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -111,7 +111,9 @@ impl Message for Image {
         let n = r.u32()? as usize;
         let data = r.bytes(n)?.to_vec();
         match encoding {
-            ImageEncoding::Rgb8 if data.len() as u64 != u64::from(width) * u64::from(height) * 3 => {
+            ImageEncoding::Rgb8
+                if data.len() as u64 != u64::from(width) * u64::from(height) * 3 =>
+            {
                 return Err(DecodeError::BadLength(format!(
                     "an rgb8 image of {width}×{height} has {} bytes, not {}",
                     u64::from(width) * u64::from(height) * 3,

@@ -1,8 +1,11 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+pub mod abdomen;
 pub mod body;
+pub mod camera;
 pub mod foxglove;
+pub mod render;
 pub mod schemas;
 mod urdf_export;
 

@@ -2,8 +2,8 @@
 //! shortest round-trip form, a header row MATLAB and pandas read.
 
 use trocar_plugin_api::msg::{
-    self, CameraCommandMsg, Event, GripperCommand, GripperState, JointCommand, JointState, Log,
-    Message, Metrics, PoseMsg, SafetyCommand, ToolCommand,
+    self, CameraCommandMsg, Event, GripperCommand, GripperState, Image, JointCommand, JointState,
+    Log, Message, Metrics, PoseMsg, SafetyCommand, ToolCommand,
 };
 
 pub(crate) fn secs(ns: u64) -> f64 {
@@ -234,6 +234,22 @@ pub(crate) fn csv(
                     l.text.replace('"', "'").replace('\n', " ")
                 ));
             }
+        }
+        Image::TYPE_ID => {
+            // An index of the frames (the pixels are in run.mcap).
+            let m = Image::decode(bytes).map_err(err)?;
+            head(&|h: &mut Line| {
+                for k in ["frame", "encoding", "width", "height", "bytes"] {
+                    h.text(k);
+                }
+            });
+            row.num(secs(m.time_ns));
+            row.text(&m.frame);
+            row.text(m.encoding.name());
+            row.num(f64::from(m.width));
+            row.num(f64::from(m.height));
+            #[allow(clippy::cast_precision_loss, reason = "at most 1 MiB")]
+            row.num(m.data.len() as f64);
         }
         other => return Err(format!("unknown message type {other}")),
     }

@@ -6,6 +6,8 @@
 //!   the one before (`base` → `link1` → … → `linkN` → `effector`, the
 //!   endoscope's trocar mark) — and the RCM pose (the effector pose at the
 //!   first joint state: the trocar point in the room), a child of `world`;
+//!   for an endoscope, its camera (`<robot>/camera`, x right, y down, z
+//!   forward: the frame of its images), a child of the effector;
 //! - `/scene` (`foxglove.SceneUpdate`): the robot's body (trocar-scene's
 //!   links, housings, shaft, and the abdominal wall at the trocar), fixed
 //!   in those frames, sent at the first joint state and then once a second
@@ -65,6 +67,9 @@ pub struct Frames {
     /// Whether the RCM error line is drawn (a robot holding a tool: its
     /// trocar is the effector's place at the start, the shaft along z).
     rcm_line: bool,
+    /// An endoscope's camera on the shaft (`<robot>/camera`, a child of
+    /// the effector: the frame of its images).
+    camera: Option<UnitDualQuaternion>,
     body_sent_ns: Option<u64>,
 }
 
@@ -82,6 +87,9 @@ impl Frames {
             index,
             names: chain.joints().iter().map(|j| j.name.clone()).collect(),
             rcm_line: tool.is_some(),
+            camera: tool
+                .filter(|t| t.kind == trocar_kinematics::ToolKind::Endoscope)
+                .map(|t| trocar_scene::camera::camera_on_shaft(&t)),
             chain,
             name: robot.name.clone(),
             parts,
@@ -184,6 +192,13 @@ impl Frames {
             &format!("{}/effector", self.name),
             &(parent.1.inverse() * *effector),
         ));
+        if let Some(c) = &self.camera {
+            items.push(tf(
+                &format!("{}/effector", self.name),
+                &format!("{}/camera", self.name),
+                c,
+            ));
+        }
         items.push(tf("world", &format!("{}/rcm", self.name), rcm));
         format!(r#"{{"transforms":[{}]}}"#, items.join(","))
     }

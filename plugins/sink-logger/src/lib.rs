@@ -49,6 +49,8 @@ struct Config {
 
 mod csv;
 #[doc(hidden)]
+pub mod foxglove_image;
+#[doc(hidden)]
 pub mod foxglove_log;
 #[doc(hidden)]
 pub mod frames;

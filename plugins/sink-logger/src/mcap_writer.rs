@@ -11,7 +11,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
 
-use trocar_msg::json;
+use trocar_msg::{Message as _, json};
 
 /// One message for the writer thread.
 #[derive(Debug)]
@@ -38,6 +38,10 @@ pub const SCENE_TOPIC: u32 = u32::MAX - 2;
 /// The topic index of the first drawn robot's named joint states
 /// (`/<robot>/joint_states`); the next robots' count down from it.
 pub const JOINTS_TOPIC: u32 = u32::MAX - 3;
+
+/// The topic index of topic `i`'s camera calibration
+/// (`<key>/calibration`) is `CALIBRATION_TOPIC - i`.
+pub const CALIBRATION_TOPIC: u32 = u32::MAX - 2048;
 
 fn derived_topic(t: crate::frames::Topic) -> u32 {
     match t {
@@ -154,7 +158,33 @@ fn write_loop(
         // loop's order whatever the batches were, so identical runs give
         // identical files.
         let mut records = Vec::with_capacity(batch.len() + 4);
-        for r in batch.drain(..) {
+        for mut r in batch.drain(..) {
+            // A camera frame: written as Foxglove's image and calibration.
+            if let Payload::Trocar(bytes) = &r.payload
+                && bytes.get(2) == Some(&trocar_msg::Image::TYPE_ID)
+            {
+                let Some((schema, schema_json, image, calibration)) =
+                    crate::foxglove_image::convert(bytes)
+                else {
+                    continue;
+                };
+                records.push(Record {
+                    topic: CALIBRATION_TOPIC.saturating_sub(r.topic),
+                    time_ns: r.time_ns,
+                    payload: Payload::Json {
+                        schema: "foxglove.CameraCalibration",
+                        schema_json: trocar_scene::schemas::CAMERA_CALIBRATION,
+                        text: calibration,
+                    },
+                });
+                r.payload = Payload::Json {
+                    schema,
+                    schema_json,
+                    text: image,
+                };
+                records.push(r);
+                continue;
+            }
             let derived = match &r.payload {
                 Payload::Trocar(bytes) => frames
                     .iter_mut()
@@ -176,6 +206,7 @@ fn write_loop(
             }));
         }
         for r in records {
+            let calibration_name: String;
             // The schema is only built for a channel's first message.
             let (text, schema): (String, Box<dyn Fn() -> (String, String)>) = match r.payload {
                 Payload::Trocar(bytes) => {
@@ -209,6 +240,12 @@ fn write_loop(
                 t if t <= JOINTS_TOPIC && t > JOINTS_TOPIC - 1024 => joint_topics
                     .get((JOINTS_TOPIC - t) as usize)
                     .map_or("unknown", |t| t),
+                t if t <= CALIBRATION_TOPIC && t > CALIBRATION_TOPIC - 1024 => {
+                    calibration_name = topics
+                        .get((CALIBRATION_TOPIC - t) as usize)
+                        .map_or_else(|| "unknown".to_string(), |k| format!("{k}/calibration"));
+                    &calibration_name
+                }
                 t => topics.get(t as usize).map_or("unknown", |t| t),
             };
             let channel = match channels.get(&r.topic) {

@@ -1,0 +1,640 @@
+//! A CPU renderer for the simulated endoscope: one ray per pixel, cast
+//! against analytic solids (spheres, capsules, the abdominal floor), shaded
+//! by a light at the camera (an endoscope carries its light at the tip:
+//! the image darkens with depth as a real one does), with a procedural
+//! tissue texture. Why a ray caster of our own rather than a rasteriser or
+//! a rendering crate: the scene is a few dozen analytic solids, for which a
+//! ray caster is exact — a sphere's silhouette is the true perspective
+//! ellipse, with no tessellation error, which the image tests rely on to
+//! 1 px — and small (this file); the well-kept Rust renderers (wgpu, bevy,
+//! three-d) need a GPU or a windowing stack this project does not have, and
+//! the CPU rasterisers on crates.io would need our solids tessellated
+//! first. A 640×480 frame costs some 10–30 ms on one core (`trocar bench`
+//! measures it), off the control thread.
+
+use trocar_dq::UnitDualQuaternion;
+
+use crate::camera::Intrinsics;
+
+/// What a solid is made of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Material {
+    /// Moist tissue: a procedural texture of reds, fat and vessels.
+    Tissue,
+    /// A task target (green).
+    Target,
+    /// An obstacle (blue).
+    Obstacle,
+    /// Steel: an instrument's shaft.
+    Steel,
+    /// Black: an instrument's jaws.
+    Black,
+}
+
+/// An analytic solid in the room's coordinates, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Solid {
+    /// A sphere.
+    Sphere {
+        /// Centre.
+        center: [f64; 3],
+        /// Radius.
+        radius: f64,
+        /// Material.
+        material: Material,
+    },
+    /// A capsule: the points within `radius` of the segment `a`–`b`.
+    Capsule {
+        /// One end of the axis.
+        a: [f64; 3],
+        /// The other end.
+        b: [f64; 3],
+        /// Radius.
+        radius: f64,
+        /// Material.
+        material: Material,
+    },
+    /// The half-space behind a plane (the abdominal floor): the points `p`
+    /// with `normal · p ≥ offset`, seen from where `normal · p < offset`.
+    Floor {
+        /// Unit normal, pointing away from the camera's side.
+        normal: [f64; 3],
+        /// `normal · p` on the plane.
+        offset: f64,
+    },
+}
+
+/// A rendered frame: RGB8 rows, top first, and for each pixel the index
+/// of the solid it shows (`u16::MAX`: none).
+#[derive(Debug, Clone, Default)]
+pub struct Frame {
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Pixels.
+    pub rgb: Vec<u8>,
+    /// Solid per pixel.
+    pub ids: Vec<u16>,
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn axpy(o: [f64; 3], t: f64, d: [f64; 3]) -> [f64; 3] {
+    [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]
+}
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let n = dot(v, v).sqrt();
+    if n > 0.0 {
+        let m = 1.0 / n;
+        [v[0] * m, v[1] * m, v[2] * m]
+    } else {
+        v
+    }
+}
+
+/// The nearest ray parameter t > `near` at which the unit ray `o + t d`
+/// enters a sphere.
+fn hit_sphere(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64, near: f64) -> Option<f64> {
+    let oc = sub(o, c);
+    let b = dot(oc, d);
+    let q = dot(oc, oc) - r * r;
+    let disc = b * b - q;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    [-b - s, -b + s].into_iter().find(|t| *t > near)
+}
+
+fn hit_capsule(
+    o: [f64; 3],
+    d: [f64; 3],
+    a: [f64; 3],
+    b: [f64; 3],
+    r: f64,
+    near: f64,
+) -> Option<f64> {
+    // The infinite cylinder, clipped to the segment, then the end spheres.
+    let ba = sub(b, a);
+    let len2 = dot(ba, ba);
+    let mut best: Option<f64> = None;
+    let mut keep = |t: f64| {
+        if t > near && best.is_none_or(|b| t < b) {
+            best = Some(t);
+        }
+    };
+    if len2 > 0.0 {
+        let oa = sub(o, a);
+        let dd = dot(d, ba) / len2;
+        let od = dot(oa, ba) / len2;
+        // Components perpendicular to the axis.
+        let dp = sub(d, [ba[0] * dd, ba[1] * dd, ba[2] * dd]);
+        let op = sub(oa, [ba[0] * od, ba[1] * od, ba[2] * od]);
+        let qa = dot(dp, dp);
+        let qb = dot(op, dp);
+        let qc = dot(op, op) - r * r;
+        let disc = qb * qb - qa * qc;
+        if qa > 0.0 && disc >= 0.0 {
+            let t = (-qb - disc.sqrt()) / qa;
+            let s = od + t * dd;
+            if (0.0..=1.0).contains(&s) {
+                keep(t);
+            }
+        }
+    }
+    for c in [a, b] {
+        if let Some(t) = hit_sphere(o, d, c, r, near) {
+            keep(t);
+        }
+    }
+    best
+}
+
+impl Solid {
+    /// The entry distance along the unit ray, if it hits beyond `near`.
+    #[must_use]
+    pub fn hit(&self, o: [f64; 3], d: [f64; 3], near: f64) -> Option<f64> {
+        match *self {
+            Self::Sphere { center, radius, .. } => hit_sphere(o, d, center, radius, near),
+            Self::Capsule { a, b, radius, .. } => hit_capsule(o, d, a, b, radius, near),
+            Self::Floor { normal, offset } => {
+                let dn = dot(d, normal);
+                (dn > 1e-12)
+                    .then(|| (offset - dot(o, normal)) / dn)
+                    .filter(|t| *t > near)
+            }
+        }
+    }
+
+    /// The outward normal at a surface point `p`.
+    fn normal(&self, p: [f64; 3]) -> [f64; 3] {
+        match *self {
+            Self::Sphere { center, .. } => unit(sub(p, center)),
+            Self::Capsule { a, b, .. } => {
+                let ba = sub(b, a);
+                let len2 = dot(ba, ba).max(1e-18);
+                let s = (dot(sub(p, a), ba) / len2).clamp(0.0, 1.0);
+                unit(sub(p, axpy(a, s, ba)))
+            }
+            Self::Floor { normal, .. } => [-normal[0], -normal[1], -normal[2]],
+        }
+    }
+
+    /// The solid in other coordinates: `to` takes room points to them.
+    #[must_use]
+    pub fn moved(&self, to: &UnitDualQuaternion) -> Self {
+        match *self {
+            Self::Sphere {
+                center,
+                radius,
+                material,
+            } => Self::Sphere {
+                center: to.transform_point(center),
+                radius,
+                material,
+            },
+            Self::Capsule {
+                a,
+                b,
+                radius,
+                material,
+            } => Self::Capsule {
+                a: to.transform_point(a),
+                b: to.transform_point(b),
+                radius,
+                material,
+            },
+            Self::Floor { normal, offset } => {
+                // A point of the plane, moved, fixes the new offset.
+                let p = to.transform_point([
+                    normal[0] * offset,
+                    normal[1] * offset,
+                    normal[2] * offset,
+                ]);
+                let normal = to.rotation().rotate(normal);
+                Self::Floor {
+                    normal,
+                    offset: dot(normal, p),
+                }
+            }
+        }
+    }
+
+    fn material(&self) -> Material {
+        match *self {
+            Self::Sphere { material, .. } | Self::Capsule { material, .. } => material,
+            Self::Floor { .. } => Material::Tissue,
+        }
+    }
+}
+
+/// Value noise on the integer lattice, smoothly interpolated: 0…1.
+fn noise(p: [f64; 3]) -> f64 {
+    fn hash(x: i64, y: i64, z: i64) -> f64 {
+        let mut h = (x.wrapping_mul(73_856_093)
+            ^ y.wrapping_mul(19_349_663)
+            ^ z.wrapping_mul(83_492_791)) as u64;
+        h ^= h >> 13;
+        h = h.wrapping_mul(0x5bd1_e995);
+        h ^= h >> 15;
+        #[allow(clippy::cast_precision_loss, reason = "a 16-bit fraction")]
+        let f = (h & 0xFFFF) as f64 / 65_535.0;
+        f
+    }
+    // floor() without a libm call (it was 7 % of a frame).
+    #[allow(
+        clippy::cast_possible_truncation,
+        clippy::cast_precision_loss,
+        reason = "lattice cells of a small scene"
+    )]
+    let fl = |v: f64| {
+        let i = v as i64;
+        if (i as f64) > v { i - 1 } else { i }
+    };
+    let (ix, iy, iz) = (fl(p[0]), fl(p[1]), fl(p[2]));
+    #[allow(clippy::cast_precision_loss, reason = "as above")]
+    let f = |v: f64| v - fl(v) as f64;
+    let s = |t: f64| t * t * (3.0 - 2.0 * t);
+    let (fx, fy, fz) = (s(f(p[0])), s(f(p[1])), s(f(p[2])));
+    let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+    let c = |dx, dy, dz| hash(ix + dx, iy + dy, iz + dz);
+    lerp(
+        lerp(
+            lerp(c(0, 0, 0), c(1, 0, 0), fx),
+            lerp(c(0, 1, 0), c(1, 1, 0), fx),
+            fy,
+        ),
+        lerp(
+            lerp(c(0, 0, 1), c(1, 0, 1), fx),
+            lerp(c(0, 1, 1), c(1, 1, 1), fx),
+            fy,
+        ),
+        fz,
+    )
+}
+
+/// Tissue colour at a point (m): reds and pinks, patches of yellow fat,
+/// dark vessels.
+fn tissue(p: [f64; 3]) -> [f64; 3] {
+    let q = |k: f64| [p[0] * k, p[1] * k, p[2] * k];
+    let coarse = noise(q(40.0));
+    let n = 0.5 * coarse + 0.3 * noise(q(130.0)) + 0.2 * noise(q(420.0));
+    let mut c = [0.50 + 0.45 * n, 0.10 + 0.25 * n, 0.10 + 0.20 * n];
+    let fat = noise(q(18.0));
+    if fat > 0.68 {
+        let w = ((fat - 0.68) / 0.1).min(1.0);
+        c = [
+            c[0] + (0.92 - c[0]) * w,
+            c[1] + (0.74 - c[1]) * w,
+            c[2] + (0.42 - c[2]) * w,
+        ];
+    }
+    // Vessels: an iso-line of the coarse noise.
+    let vessel = (coarse - 0.5).abs();
+    if vessel < 0.02 {
+        let w = 1.0 - vessel / 0.02;
+        c = [
+            c[0] * (1.0 - 0.5 * w),
+            c[1] * (1.0 - 0.7 * w),
+            c[2] * (1.0 - 0.6 * w),
+        ];
+    }
+    c
+}
+
+/// The tissue's colours, painted once on a square of the trocar's plane
+/// and looked up (bilinearly) where a ray hits: the procedural texture per
+/// pixel cost most of a frame.
+#[derive(Debug, Clone)]
+pub struct Texture {
+    frame: TexFrame,
+    /// Texels per metre.
+    scale: f64,
+    side: usize,
+    texels: Vec<[f32; 3]>,
+}
+
+/// Where a texture lies: its centre and its axes.
+#[derive(Debug, Clone, Copy)]
+pub struct TexFrame {
+    origin: [f64; 3],
+    ex: [f64; 3],
+    ey: [f64; 3],
+}
+
+impl Texture {
+    /// A `side`×`side` texture over the square of half-width `half` (m)
+    /// about `frame`'s origin in its x–y plane (for the abdomen: the RCM
+    /// frame; points are projected along its z).
+    #[must_use]
+    pub fn paint(frame: &UnitDualQuaternion, half: f64, side: usize) -> Self {
+        let origin = frame.translation();
+        let ex = frame.rotation().rotate([1.0, 0.0, 0.0]);
+        let ey = frame.rotation().rotate([0.0, 1.0, 0.0]);
+        let side = side.max(2);
+        #[allow(clippy::cast_precision_loss, reason = "side is small")]
+        let scale = side as f64 / (2.0 * half);
+        let mut texels = Vec::with_capacity(side * side);
+        for j in 0..side {
+            for i in 0..side {
+                #[allow(clippy::cast_precision_loss, reason = "side is small")]
+                let (x, y) = (i as f64 / scale - half, j as f64 / scale - half);
+                #[allow(clippy::cast_possible_truncation, reason = "colours")]
+                let c = tissue([x, y, 0.0]).map(|v| v as f32);
+                texels.push(c);
+            }
+        }
+        Self {
+            frame: TexFrame { origin, ex, ey },
+            scale,
+            side,
+            texels,
+        }
+    }
+
+    /// Its frame in other coordinates (`to` takes room points to them).
+    #[must_use]
+    pub fn seen_from(&self, to: &UnitDualQuaternion) -> TexFrame {
+        let r = to.rotation();
+        TexFrame {
+            origin: to.transform_point(self.frame.origin),
+            ex: r.rotate(self.frame.ex),
+            ey: r.rotate(self.frame.ey),
+        }
+    }
+
+    fn at(&self, p: [f64; 3], f: &TexFrame) -> [f64; 3] {
+        let d = sub(p, f.origin);
+        #[allow(clippy::cast_precision_loss, reason = "side is small")]
+        let half = self.side as f64 / 2.0;
+        let x = dot(d, f.ex) * self.scale + half;
+        let y = dot(d, f.ey) * self.scale + half;
+        #[allow(clippy::cast_precision_loss, reason = "side is small")]
+        let max = (self.side - 2) as f64;
+        let (x, y) = (x.clamp(0.0, max), y.clamp(0.0, max));
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "clamped"
+        )]
+        let (i, j) = (x as usize, y as usize);
+        #[allow(clippy::cast_precision_loss, reason = "small")]
+        let (fx, fy) = ((x - i as f64) as f32, (y - j as f64) as f32);
+        let t = |i: usize, j: usize| self.texels[j * self.side + i];
+        let (a, b, c, e) = (t(i, j), t(i + 1, j), t(i, j + 1), t(i + 1, j + 1));
+        let mut out = [0.0; 3];
+        for k in 0..3 {
+            let top = a[k] + (b[k] - a[k]) * fx;
+            let bottom = c[k] + (e[k] - c[k]) * fx;
+            out[k] = f64::from(top + (bottom - top) * fy);
+        }
+        out
+    }
+}
+
+fn albedo(m: Material, p: [f64; 3]) -> ([f64; 3], f64, i32) {
+    // (colour, specular strength, shininess)
+    match m {
+        Material::Tissue => (tissue(p), 0.35, 40),
+        Material::Target => ([0.15, 0.80, 0.25], 0.5, 60),
+        Material::Obstacle => ([0.15, 0.35, 0.90], 0.5, 60),
+        Material::Steel => ([0.62, 0.64, 0.68], 0.9, 80),
+        Material::Black => ([0.05, 0.05, 0.06], 0.6, 60),
+    }
+}
+
+/// The light's strength: 1 at this distance from the tip, falling with its
+/// square (clamped near the lens).
+const LIGHT_DISTANCE: f64 = 0.08;
+
+/// Linear light to gamma 2.2, by a table of 4096 steps (a `powf` per
+/// channel was a third of a frame's time).
+struct Gamma([u8; 4096]);
+
+impl Gamma {
+    fn new() -> Self {
+        let mut t = [0u8; 4096];
+        for (i, b) in t.iter_mut().enumerate() {
+            #[allow(clippy::cast_precision_loss, reason = "i < 4096")]
+            let v = i as f64 / 4095.0;
+            #[allow(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "0…255"
+            )]
+            let x = (v.powf(1.0 / 2.2) * 255.0).round() as u8;
+            *b = x;
+        }
+        Self(t)
+    }
+
+    fn byte(&self, v: f64) -> u8 {
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "0…4095"
+        )]
+        let i = (v.clamp(0.0, 1.0) * 4095.0 + 0.5) as usize;
+        self.0[i.min(4095)]
+    }
+}
+
+/// A conservative image box `[u0, v0, u1, v1]` (px) outside which `s`
+/// cannot show: the projected corners of the cubes around its spheres; the
+/// whole plane for the floor or a solid that reaches behind the camera.
+fn screen_box(s: &Solid, camera: &UnitDualQuaternion, k: &Intrinsics) -> [f64; 4] {
+    const ALL: [f64; 4] = [
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+    ];
+    let balls: Vec<([f64; 3], f64)> = match *s {
+        Solid::Sphere { center, radius, .. } => vec![(center, radius)],
+        Solid::Capsule { a, b, radius, .. } => vec![(a, radius), (b, radius)],
+        Solid::Floor { .. } => return ALL,
+    };
+    let to_cam = camera.inverse();
+    let mut bx = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for (c, r) in balls {
+        let c = to_cam.transform_point(c);
+        // A margin of a pixel's worth for rounding.
+        let r = r * 1.01 + 1e-6;
+        for corner in 0..8 {
+            let p = [
+                c[0] + if corner & 1 == 0 { -r } else { r },
+                c[1] + if corner & 2 == 0 { -r } else { r },
+                c[2] + if corner & 4 == 0 { -r } else { r },
+            ];
+            let Some([u, v]) = k.project(p).filter(|_| p[2] > 1e-6) else {
+                return ALL;
+            };
+            bx = [bx[0].min(u), bx[1].min(v), bx[2].max(u), bx[3].max(v)];
+        }
+    }
+    [bx[0] - 1.0, bx[1] - 1.0, bx[2] + 1.0, bx[3] + 1.0]
+}
+
+/// Renders `solids` from a camera at `camera` (its pose in the room; x
+/// right, y down, z forward) with intrinsics `k`, into `frame`, reusing its
+/// buffers; tissue takes its colours from `tex` (else computed per pixel,
+/// slowly). Nothing nearer than 1 mm to the lens is seen. Bands of rows go
+/// to `threads` threads (1: this one only).
+pub fn render(
+    solids: &[Solid],
+    tex: Option<&Texture>,
+    camera: &UnitDualQuaternion,
+    k: &Intrinsics,
+    frame: &mut Frame,
+) {
+    render_with(solids, tex, camera, k, frame, 1);
+}
+
+/// What every pixel of one frame shares: the solids in camera
+/// coordinates and their image boxes.
+struct Prepared<'a> {
+    local: Vec<Solid>,
+    sphere_q: Vec<f64>,
+    boxes: Vec<[f64; 4]>,
+    tex: Option<(&'a Texture, TexFrame)>,
+    camera: UnitDualQuaternion,
+    gamma: Gamma,
+}
+
+/// [`render`] on `threads` threads.
+pub fn render_with(
+    solids: &[Solid],
+    tex: Option<&Texture>,
+    camera: &UnitDualQuaternion,
+    k: &Intrinsics,
+    frame: &mut Frame,
+    threads: usize,
+) {
+    let (w, h) = (k.width as usize, k.height as usize);
+    frame.width = k.width;
+    frame.height = k.height;
+    frame.rgb.resize(w * h * 3, 0);
+    frame.ids.resize(w * h, u16::MAX);
+    // Everything in camera coordinates: rays start at 0 and need no
+    // rotation; a sphere's test is then a few products.
+    let inv = camera.inverse();
+    let local: Vec<Solid> = solids.iter().map(|s| s.moved(&inv)).collect();
+    let p = Prepared {
+        sphere_q: local
+            .iter()
+            .map(|s| match *s {
+                Solid::Sphere { center, radius, .. } => dot(center, center) - radius * radius,
+                _ => 0.0,
+            })
+            .collect(),
+        local,
+        boxes: solids.iter().map(|s| screen_box(s, camera, k)).collect(),
+        tex: tex.map(|t| (t, t.seen_from(&inv))),
+        camera: *camera,
+        gamma: Gamma::new(),
+    };
+    let threads = threads.clamp(1, 16).min(h.max(1));
+    let band = h.div_ceil(threads);
+    if threads == 1 {
+        rows(&p, k, 0, &mut frame.rgb, &mut frame.ids);
+        return;
+    }
+    std::thread::scope(|scope| {
+        for (i, (rgb, ids)) in frame
+            .rgb
+            .chunks_mut(band * w * 3)
+            .zip(frame.ids.chunks_mut(band * w))
+            .enumerate()
+        {
+            let p = &p;
+            scope.spawn(move || rows(p, k, i * band, rgb, ids));
+        }
+    });
+}
+
+/// Renders the rows from `v0` into `rgb` and `ids` (as many rows as they
+/// hold).
+fn rows(p: &Prepared<'_>, k: &Intrinsics, v0: usize, rgb: &mut [u8], ids: &mut [u16]) {
+    let w = k.width as usize;
+    let near = 1e-3;
+    let (mut u, mut v) = (0usize, v0);
+    for (n, id_out) in ids.iter_mut().enumerate() {
+        if n > 0 {
+            u += 1;
+            if u == w {
+                u = 0;
+                v += 1;
+            }
+        }
+        #[allow(
+            clippy::cast_possible_truncation,
+            reason = "image sides are at most 8192"
+        )]
+        let d = unit(k.ray(u as u32, v as u32));
+        #[allow(clippy::cast_precision_loss, reason = "image sides are small")]
+        let (fu, fv) = (u as f64 + 0.5, v as f64 + 0.5);
+        let mut best: Option<(f64, usize)> = None;
+        for (i, s) in p.local.iter().enumerate() {
+            let b = p.boxes[i];
+            if fu < b[0] || fu > b[2] || fv < b[1] || fv > b[3] {
+                continue;
+            }
+            let t = match *s {
+                Solid::Sphere { center, .. } => {
+                    // |t d − c|² = r²: t² − 2 t (c·d) + q = 0.
+                    let cd = dot(center, d);
+                    let disc = cd * cd - p.sphere_q[i];
+                    if disc < 0.0 {
+                        continue;
+                    }
+                    let r = disc.sqrt();
+                    if cd - r > near {
+                        cd - r
+                    } else if cd + r > near {
+                        cd + r
+                    } else {
+                        continue;
+                    }
+                }
+                _ => match s.hit([0.0; 3], d, near) {
+                    Some(t) => t,
+                    None => continue,
+                },
+            };
+            if best.is_none_or(|(b, _)| t < b) {
+                best = Some((t, i));
+            }
+        }
+        let px = &mut rgb[n * 3..n * 3 + 3];
+        let Some((t, i)) = best else {
+            px.copy_from_slice(&[0, 0, 0]);
+            *id_out = u16::MAX;
+            continue;
+        };
+        let s = &p.local[i];
+        let hit = [t * d[0], t * d[1], t * d[2]];
+        let nrm = s.normal(hit);
+        let (c, ks, shine) = match (s.material(), &p.tex) {
+            (Material::Tissue, Some((tx, f))) => (tx.at(hit, f), 0.35, 40),
+            // Without a texture, tissue is computed in the room's frame.
+            (m, _) => albedo(m, p.camera.transform_point(hit)),
+        };
+        // The light is at the lens: l = v = −d, so n·l = n·h.
+        let cos = (-dot(nrm, d)).max(0.0);
+        let fall = (LIGHT_DISTANCE / t.max(0.02)).powi(2).min(2.5);
+        let spec = ks * cos.powi(shine) * fall;
+        let lit = |a: f64| p.gamma.byte(0.02 * a + a * cos * fall + spec);
+        px.copy_from_slice(&[lit(c[0]), lit(c[1]), lit(c[2])]);
+        *id_out = u16::try_from(i).unwrap_or(u16::MAX - 1);
+    }
+}
