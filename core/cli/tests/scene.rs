@@ -241,3 +241,69 @@ fn the_endoscope_logs_a_frame_per_period_with_the_targets_where_the_projection_s
     assert_eq!(matched, TARGETS.len(), "{blobs:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn on_the_wall_clock_the_camera_drops_frames_instead_of_slowing_the_loop() {
+    // The 100 Hz wall-clock workspace with a camera asking for 1000 frames
+    // a second at 640×480 on one render thread: far more than it can draw.
+    // Every cycle then has a frame due; each is drawn or dropped, never
+    // waited for.
+    let root = common::repo();
+    let dir = std::env::temp_dir().join(format!("trocar-endo-wall-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("workspaces/lwa3-camera-live.toml"))
+        .unwrap()
+        .replace(
+            "model = \"robots/",
+            &format!("model = \"{}/workspaces/robots/", root.display()),
+        )
+        + r#"
+[[instances]]
+name = "endoscope"
+plugin = "sensor-endoscope"
+robot = "camera_arm"
+[instances.config]
+rate_hz = 1000.0
+threads = 1
+
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "endoscope/joint_state"
+[[bindings]]
+from = "endoscope/image"
+to = "logger/in14"
+[[bindings]]
+from = "endoscope/metrics"
+to = "logger/in15"
+"#;
+    let ws = dir.join("live.toml");
+    std::fs::write(&ws, text).unwrap();
+    let runs = dir.join("runs");
+    let mcap = run_quietly(ws.to_str().unwrap(), &runs, &["--duration", "2.0"]);
+    let v = mcap_check(&mcap, "valid");
+    let m = &v["last"]["trocar/lwa3-camera-live/endoscope/metrics"]["values"];
+    let frames = m["frames"].as_f64().unwrap();
+    let dropped = m["frames_dropped"].as_f64().unwrap();
+    let states = v["channels"]["trocar/lwa3-camera-live/camera_arm_driver/joint_state"]
+        .as_f64()
+        .unwrap();
+    let logged = v["channels"]["trocar/lwa3-camera-live/endoscope/image"]
+        .as_f64()
+        .unwrap();
+    println!(
+        "wall clock, 1000 Hz asked: {frames} frames drawn, {dropped} dropped, {states} joint states, {logged} frames logged, last render {} ms",
+        m["render_ms"]
+    );
+    assert!(frames >= 1.0 && dropped > frames, "{m}");
+    // Each cycle's frame was drawn or dropped: none was waited for (the
+    // last one or two may still be in hand when the run ends).
+    assert!(
+        (frames + dropped - states).abs() <= 2.0,
+        "{frames} + {dropped} vs {states} cycles"
+    );
+    assert!(
+        (logged - frames).abs() <= 1.0,
+        "{logged} logged, {frames} drawn"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![forbid(unsafe_code)]
 
+pub mod contact_sheet;
 pub mod controllers;
 pub mod plot;
 pub mod qp;

@@ -57,7 +57,7 @@ pub struct PlotError {
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         // The font is compiled in and known to parse; a failure would only
         // leave labels out, never break a plot.

@@ -1,6 +1,7 @@
 //! `trocar report RUN.mcap -o DIR`: PNG plots of a logged run — RCM error,
 //! tip tracking error, joint positions and velocities, the tip path — with
-//! the same plotting code as the experiments.
+//! the same plotting code as the experiments, and a contact sheet of every
+//! logged camera (`frames-<instance>.<port>.png`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -281,6 +282,27 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
             (1000, 360),
         )?;
         files.push(f);
+    }
+    // The camera views: a contact sheet per image topic.
+    for (topic, frames) in &log.topics {
+        let image = log
+            .schemas
+            .get(topic)
+            .is_some_and(|s| s == "foxglove.CompressedImage" || s == "foxglove.RawImage");
+        if !image {
+            continue;
+        }
+        let name = short(topic).replace('/', ".");
+        let f = dir.join(format!("frames-{name}.png"));
+        let title = format!(
+            "{}: {} of its {} frames",
+            short(topic),
+            frames.len().min(12),
+            frames.len()
+        );
+        if crate::contact_sheet::write_sheet(frames, &title, &f)? {
+            files.push(f);
+        }
     }
     Ok(files)
 }
