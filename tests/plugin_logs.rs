@@ -269,7 +269,7 @@ fn a_node_hears_the_log_of_the_others_and_refuses_forged_lines() {
         "name = \"logger\"\nplugin = \"sink-logger\"\nnode = \"console\"",
         "name = \"logger\"\nplugin = \"sink-logger\"\nnode = \"controllers\"",
     );
-    assert!(text.contains("node = \"controllers\"\n\n[[bindings]]"));
+    assert!(text.contains("plugin = \"sink-logger\"\nnode = \"controllers\"\n"));
     let ws = write_workspace(&dir, "or.toml", &text);
     let checked = check(Workspace::load(&ws).unwrap()).unwrap_or_else(|p| panic!("{p}"));
     let nodes: Vec<String> = ["camera", "left", "right", "controllers"]

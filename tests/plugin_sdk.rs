@@ -227,6 +227,7 @@ fn every_shipped_plugin_passes_validate() {
         ("fmu", fmu, vec![]),
         ("sink-tracker", String::new(), vec![]),
         ("sink-logger", String::new(), vec![]),
+        ("sensor-endoscope", "width = 64\nheight = 48".into(), vec![]),
         (
             "input-script",
             "keys = [{ t = 0.0, u = [0.0, 0.1, 0.0, 0.0] }]".into(),

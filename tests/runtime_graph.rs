@@ -617,6 +617,6 @@ fn check_create_finds_a_nan_gain_and_a_misspelt_key_at_their_lines() {
         String::from_utf8_lossy(&ok.stderr)
     );
     assert!(
-        String::from_utf8_lossy(&ok.stdout).contains("every instance created and destroyed (5)")
+        String::from_utf8_lossy(&ok.stdout).contains("every instance created and destroyed (6)")
     );
 }

@@ -39,6 +39,11 @@ pub(crate) struct RunArgs {
     /// How long to wait for the other nodes, s.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     wait: f64,
+    /// Serve the run live over the Foxglove WebSocket protocol (default
+    /// 127.0.0.1:8765), through this process's sink-logger: in Foxglove,
+    /// Open connection → Foxglove WebSocket → ws://ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    foxglove: Option<String>,
 }
 
 /// Which bus a run uses.
@@ -75,6 +80,31 @@ fn timestamp() -> String {
     )
 }
 
+/// `--foxglove ADDR`: the first sink-logger of this process serves the live
+/// view (its `live` key).
+fn serve_live(ws: &mut trocar_runtime::Workspace, local: &[bool], addr: &str) -> CliResult {
+    let logger = ws
+        .instances
+        .iter_mut()
+        .enumerate()
+        .find(|(i, inst)| inst.plugin == "sink-logger" && local.get(*i).copied().unwrap_or(true))
+        .map(|(_, inst)| inst)
+        .ok_or_else(|| {
+            CliError(
+                "--foxglove serves the run through a sink-logger of this process: add one (docs/logs.md#live-in-foxglove)"
+                    .into(),
+            )
+        })?;
+    if let Some(old) = logger.config.get("live") {
+        eprintln!(
+            "note: --foxglove {addr} replaces the logger `{}`'s live = {old}",
+            logger.name
+        );
+    }
+    logger.config.insert("live".into(), addr.into());
+    Ok(())
+}
+
 pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     if let Some(d) = a.duration
         && !(d.is_finite() && d > 0.0 && d <= 1e7)
@@ -102,6 +132,9 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     // A bad FMU is found here, before a run directory exists (only this
     // process's: another node's FMU file lives on that node's machine).
     check_fmus(&checked.workspace, &plan.local)?;
+    if let Some(addr) = &a.foxglove {
+        serve_live(&mut checked.workspace, &plan.local, addr)?;
+    }
     if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
         // Other processes cannot follow a simulated clock.
         println!(

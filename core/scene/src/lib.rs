@@ -7,6 +7,7 @@ pub mod camera;
 pub mod foxglove;
 pub mod render;
 pub mod schemas;
+mod texture;
 mod urdf_export;
 
 pub use urdf_export::{rpy, to_urdf};

@@ -248,10 +248,11 @@ impl Plugin for Endoscope {
         let effector = self.chain.fkm(&state.position).map_err(|e| e.to_string())?;
         if self.scene.is_none() {
             let solids = self.abdomen.solids(&effector);
-            let texture = self.abdomen.texture(&effector);
+            // The texture is painted on the render thread (some 100 ms):
+            // never in the loop.
             self.worker = Some(Worker::start(
                 self.k,
-                texture,
+                (self.abdomen.clone(), effector),
                 self.format,
                 self.frame_id.clone(),
                 self.threads,
@@ -321,11 +322,15 @@ impl Endoscope {
 
     fn metrics(&self, ctx: &Context<'_>) -> Result<(), String> {
         #[allow(clippy::cast_precision_loss, reason = "counts")]
-        let values = vec![
+        let mut values = vec![
             ("frames".to_string(), self.frames as f64),
             ("frames_dropped".to_string(), self.dropped as f64),
-            ("render_ms".to_string(), self.render_ms),
         ];
+        // A wall-clock time: on the simulated clock it would make two
+        // identical runs' logs differ.
+        if !self.wait {
+            values.push(("render_ms".to_string(), self.render_ms));
+        }
         ctx.write(
             ports::metrics,
             &Metrics {

@@ -7,6 +7,7 @@ use std::thread::JoinHandle;
 
 use trocar_dq::UnitDualQuaternion;
 use trocar_plugin_api::msg::{Image, ImageEncoding};
+use trocar_scene::abdomen::Abdomen;
 use trocar_scene::camera::Intrinsics;
 use trocar_scene::render::{Frame, Solid, Texture, render_with};
 
@@ -53,10 +54,11 @@ pub(crate) struct Worker {
 }
 
 impl Worker {
-    /// Starts the thread.
+    /// Starts the thread, which first paints the abdomen's texture for
+    /// the trocar at `scene.1`.
     pub(crate) fn start(
         k: Intrinsics,
-        texture: Texture,
+        scene: (Abdomen, UnitDualQuaternion),
         format: Format,
         frame_id: String,
         threads: usize,
@@ -65,7 +67,10 @@ impl Worker {
         let s2 = Arc::clone(&shared);
         let thread = std::thread::Builder::new()
             .name("trocar-endoscope".into())
-            .spawn(move || run(&s2, &k, &texture, format, &frame_id, threads))
+            .spawn(move || {
+                let texture = scene.0.texture(&scene.1);
+                run(&s2, &k, &texture, format, &frame_id, threads);
+            })
             .map_err(|e| format!("cannot start the render thread: {e}"))?;
         Ok(Self {
             shared,

@@ -35,7 +35,7 @@ fn bench(c: &mut Criterion) {
                     1 << 20,
                     BTreeMap::new(),
                     &[],
-                    Vec::new(),
+                    trocar_plugin_sink_logger::mcap_writer::Views::default(),
                     vec!["trocar/b/arm/joint_state".into()],
                     Some(mcap::Compression::Zstd),
                 )

@@ -40,6 +40,8 @@ struct Config {
     /// Draw the robot in Foxglove: the input (e.g. "in0") that carries its
     /// JointState; the robot comes from `[robot]`.
     frames_from: Option<String>,
+    /// Serve the live view on this address (Foxglove WebSocket protocol).
+    live: Option<String>,
     /// Draw these robots (any of the workspace's): robot name → the input
     /// that carries its JointState.
     #[serde(default)]
@@ -54,6 +56,8 @@ pub mod foxglove_image;
 pub mod foxglove_log;
 #[doc(hidden)]
 pub mod frames;
+#[doc(hidden)]
+pub mod live;
 #[doc(hidden)]
 pub mod mcap_writer;
 use mcap_writer::{McapSink, Payload, Record};
@@ -171,18 +175,34 @@ impl Plugin for Logger {
             let mut attach: Vec<PathBuf> = c.run.workspace_file.iter().cloned().collect();
             attach.extend(c.run.robot_models.iter().cloned());
             let frames = drawn(&c, &keys)?;
+            let live = match &c.live {
+                Some(addr) => {
+                    let l = live::Live::start(addr, &c.run.workspace)?;
+                    eprintln!(
+                        "sink-logger: live view on ws://{} (Foxglove: Open connection → Foxglove WebSocket)",
+                        l.addr
+                    );
+                    Some(l)
+                }
+                None => None,
+            };
             let mut sink = McapSink::open(
                 &dir.join("run.mcap"),
                 c.queue.unwrap_or(65_536),
                 meta,
                 &attach,
-                frames,
+                mcap_writer::Views { frames, live },
                 keys.values().cloned().collect(),
                 compression,
             )?;
             sink.wait_when_full = c.run.simulated();
             Some(sink)
         } else {
+            if c.live.is_some() {
+                return Err(
+                    "live needs the MCAP writer (mcap = true): it serves what the log holds".into(),
+                );
+            }
             None
         };
         // Topic indices follow `keys`' order, as given to the writer.
@@ -452,5 +472,6 @@ export_plugin! {
         required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
         frames_from: string, "the input (e.g. \"in0\") with the instance robot's JointState: draw it (/tf, /scene)";
         draw: table, "robots to draw in Foxglove: { <robot> = \"<input with its JointState>\" }";
+        live: string, "serve the live view on host:port (Foxglove WebSocket; trocar run --foxglove sets it)";
     ],
 }

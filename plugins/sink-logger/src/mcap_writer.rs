@@ -67,6 +67,16 @@ pub enum Payload {
     },
 }
 
+/// What the writer thread makes besides the file: the robots drawn
+/// (`/tf`, `/scene`, named joint states) and the live view.
+#[derive(Debug, Default)]
+pub struct Views {
+    /// The drawn robots.
+    pub frames: Vec<crate::frames::Frames>,
+    /// The live server, if any.
+    pub live: Option<crate::live::Live>,
+}
+
 /// The writer: a thread that owns the file.
 #[derive(Debug)]
 pub struct McapSink {
@@ -117,6 +127,7 @@ fn write_loop(
     in_flight: &AtomicU64,
     mut frames: Vec<crate::frames::Frames>,
     topics: &[String],
+    mut live: Option<crate::live::Live>,
 ) -> Result<u64, String> {
     let joint_topics: Vec<String> = frames
         .iter()
@@ -278,6 +289,9 @@ fn write_loop(
             };
             w.write_to_known_channel(&header, text.as_bytes())
                 .map_err(err)?;
+            if let Some(l) = live.as_mut() {
+                l.publish(topic_name, &*schema, text.as_bytes());
+            }
             written.fetch_add(1, Ordering::Relaxed);
         }
         if let Ok(mut free) = shared.free.lock() {
@@ -301,10 +315,11 @@ impl McapSink {
         capacity: usize,
         metadata: BTreeMap<String, String>,
         attachments: &[PathBuf],
-        frames: Vec<crate::frames::Frames>,
+        views: Views,
         topics: Vec<String>,
         compression: Option<mcap::Compression>,
     ) -> Result<Self, String> {
+        let Views { frames, live } = views;
         let file =
             File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
         let mut w = mcap::WriteOptions::new()
@@ -349,7 +364,7 @@ impl McapSink {
         );
         let thread = std::thread::Builder::new()
             .name("trocar-mcap".into())
-            .spawn(move || write_loop(w, &s2, &w2, &f2, frames, &topics))
+            .spawn(move || write_loop(w, &s2, &w2, &f2, frames, &topics, live))
             .map_err(|e| e.to_string())?;
         Ok(Self {
             shared,

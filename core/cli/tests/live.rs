@@ -1,0 +1,142 @@
+//! `trocar run --foxglove`: a Python client of the Foxglove WebSocket
+//! protocol (PyPI `websockets`) receives the run live — `/tf`, the scene,
+//! the endoscope image — and what a hostile client sends changes nothing.
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    reason = "tests: a panic is a failed test"
+)]
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+
+mod common;
+use common::{python, repo};
+
+#[test]
+fn a_websocket_client_sees_the_run_live_and_cannot_command_it() {
+    let root = repo();
+    let dir = std::env::temp_dir().join(format!("trocar-live-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The 100 Hz wall-clock workspace with the endoscope (light: 10 Hz).
+    let text = std::fs::read_to_string(root.join("workspaces/lwa3-camera-live.toml"))
+        .unwrap()
+        .replace(
+            "model = \"robots/",
+            &format!("model = \"{}/workspaces/robots/", root.display()),
+        )
+        + r#"
+[[instances]]
+name = "endoscope"
+plugin = "sensor-endoscope"
+robot = "camera_arm"
+[instances.config]
+rate_hz = 10.0
+width = 320
+height = 240
+
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "endoscope/joint_state"
+[[bindings]]
+from = "endoscope/image"
+to = "logger/in14"
+"#;
+    let ws = dir.join("live.toml");
+    std::fs::write(&ws, text).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_trocar"))
+        .args([
+            "run",
+            ws.to_str().unwrap(),
+            "--duration",
+            "6",
+            "--foxglove",
+            "127.0.0.1:0",
+        ])
+        .arg("--runs-dir")
+        .arg(dir.join("runs"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The logger says where it serves (port 0: a free one).
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut url = None;
+    let mut line = String::new();
+    while err.read_line(&mut line).unwrap() > 0 {
+        if let Some(at) = line.find("ws://") {
+            url = Some(line[at..].split_whitespace().next().unwrap().to_string());
+            break;
+        }
+        line.clear();
+    }
+    let url = url.expect("the live view's address on stderr");
+    let out = Command::new(python())
+        .arg(root.join("tests/python/foxglove_live.py"))
+        .arg(&url)
+        .arg("3")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "the client failed: {}\n(install: python3 -m pip install -r tests/requirements.txt)",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let run = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{stdout}");
+    println!("live: {}", v["received"]);
+    // The SDK's name of foxglove.websocket.v1 (the same protocol).
+    assert_eq!(v["subprotocol"], "foxglove.sdk.v1");
+    let image = "trocar/lwa3-camera-live/endoscope/image";
+    for (topic, schema) in [
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/scene", "foxglove.SceneUpdate"),
+        (image, "foxglove.CompressedImage"),
+        ("/camera_arm/joint_states", "foxglove.JointStates"),
+    ] {
+        assert_eq!(v["advertised"][topic]["schemaName"], schema, "{topic}");
+        assert!(
+            v["received"][topic].as_u64().unwrap_or(0) >= 1,
+            "{topic}: {}",
+            v["received"]
+        );
+    }
+    // 3 s of a 100 Hz loop: far more than one frame of the arm.
+    assert!(
+        v["received"]["/tf"].as_u64().unwrap() > 100,
+        "{}",
+        v["received"]
+    );
+    assert!(v["first"]["/tf"]["transforms"].as_array().unwrap().len() >= 10);
+    assert_eq!(v["first"][image]["format"], "jpeg");
+    assert_eq!(v["first"][image]["frame_id"], "camera_arm/camera");
+    // The hostile client's e-stop and command went nowhere: the server
+    // takes no client messages, and the arm ran to the end engaged with
+    // its two start-up transitions only.
+    let status = v["status"].to_string();
+    assert!(
+        status.contains("does not support clientPublish"),
+        "{status}"
+    );
+    assert!(stdout.contains("ENGAGED at the end"), "{stdout}");
+    assert!(stdout.contains("2 transitions"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_live_address_is_refused_before_the_run() {
+    let runs = std::env::temp_dir().join(format!("trocar-live-bad-{}", std::process::id()));
+    let e = common::error_line(&[
+        "run",
+        "workspaces/lwa3-camera.toml",
+        "-q",
+        "--foxglove",
+        "nonsense",
+        "--runs-dir",
+        runs.to_str().unwrap(),
+    ]);
+    assert!(e.contains("live = \"nonsense\": give host:port"), "{e}");
+    let _ = std::fs::remove_dir_all(&runs);
+}
