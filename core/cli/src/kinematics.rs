@@ -10,7 +10,20 @@ use crate::error::{CliError, CliResult};
 /// Arguments of `trocar kinematics`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// Robot model: a trocar robot file (.toml) or a URDF (.urdf).
+    #[command(flatten)]
+    model: RobotArgs,
+    /// Joint values, comma-separated, in rad (revolute) or m (prismatic).
+    #[arg(long, value_name = "Q1,Q2,…", allow_hyphen_values = true)]
+    q: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The robot a command works on.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RobotArgs {
+    /// Robot model: a trocar robot file (.toml: DH, MDH or URDF-based) or a URDF (.urdf).
     #[arg(long, value_name = "FILE")]
     robot: PathBuf,
     /// URDF only: the link the chain starts from (default: the root link).
@@ -19,12 +32,16 @@ pub(crate) struct Args {
     /// URDF only: the link the chain ends at (default: the only leaf).
     #[arg(long, value_name = "LINK")]
     tip: Option<String>,
-    /// Joint values, comma-separated, in rad (revolute) or m (prismatic).
-    #[arg(long, value_name = "Q1,Q2,…", allow_hyphen_values = true)]
-    q: String,
-    /// Print one JSON object instead of a table.
-    #[arg(long)]
-    json: bool,
+}
+
+impl RobotArgs {
+    fn load(&self) -> CliResult<trocar_kinematics::SerialChain> {
+        Ok(load_robot(
+            &self.robot,
+            self.base.as_deref(),
+            self.tip.as_deref(),
+        )?)
+    }
 }
 
 /// Parses `--q`: comma-separated finite numbers.
@@ -45,13 +62,13 @@ fn parse_q(s: &str) -> CliResult<Vec<f64>> {
 
 /// Runs `trocar kinematics`.
 pub(crate) fn run(args: &Args) -> CliResult {
-    let chain = load_robot(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
+    let chain = args.model.load()?;
     let q = parse_q(&args.q)?;
     chain.check_configuration(&q).map_err(|e| {
         CliError(format!(
             "--q for {} ({}): {e}",
             chain.name(),
-            args.robot.display()
+            args.model.robot.display()
         ))
     })?;
     if let Err(e) = chain.check_within_limits(&q) {
@@ -82,7 +99,7 @@ pub(crate) fn run(args: &Args) -> CliResult {
         "robot       {} ({} joints, {})",
         chain.name(),
         chain.dof(),
-        args.robot.display()
+        args.model.robot.display()
     );
     println!("q           {}", fmt_list(&q, 6));
     println!("pose vec8   {}", fmt_list(&x.to_array(), 9));
@@ -137,15 +154,8 @@ fn fmt_row(v: &[f64]) -> String {
 /// Arguments of `trocar urdf`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct UrdfArgs {
-    /// Robot model: a trocar robot file (.toml, DH, MDH or URDF-based) or a URDF.
-    #[arg(long, value_name = "FILE")]
-    robot: PathBuf,
-    /// URDF only: the link the chain starts from (default: the root link).
-    #[arg(long, value_name = "LINK")]
-    base: Option<String>,
-    /// URDF only: the link the chain ends at (default: the only leaf).
-    #[arg(long, value_name = "LINK")]
-    tip: Option<String>,
+    #[command(flatten)]
+    model: RobotArgs,
     /// Where to write the URDF (`-` or absent: standard output). An existing
     /// file is not overwritten unless --force.
     #[arg(short, long, value_name = "OUT.urdf")]
@@ -158,10 +168,10 @@ pub(crate) struct UrdfArgs {
 /// Runs `trocar urdf`: the chain (with its `[tool]`, drawn) as a URDF whose
 /// links are `<robot>_base`, `<robot>_link1`…, `<robot>_effector`.
 pub(crate) fn run_urdf(args: &UrdfArgs) -> CliResult {
-    let chain = load_robot(&args.robot, args.base.as_deref(), args.tip.as_deref())?;
-    let tool = trocar_kinematics::load_tool(&args.robot)?;
+    let chain = args.model.load()?;
+    let tool = trocar_kinematics::load_tool(&args.model.robot)?;
     let xml = trocar_scene::to_urdf(&chain, tool.as_ref())
-        .map_err(|e| CliError(format!("{}: {e}", args.robot.display())))?;
+        .map_err(|e| CliError(format!("{}: {e}", args.model.robot.display())))?;
     match args.output.as_deref() {
         None => println!("{xml}"),
         Some(p) if p.as_os_str() == "-" => println!("{xml}"),

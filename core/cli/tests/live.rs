@@ -17,33 +17,14 @@ use common::{python, repo};
 fn a_websocket_client_sees_the_run_live_and_cannot_command_it() {
     let root = repo();
     let dir = std::env::temp_dir().join(format!("trocar-live-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     // The 100 Hz wall-clock workspace with the endoscope (light: 10 Hz).
-    let text = std::fs::read_to_string(root.join("workspaces/lwa3-camera-live.toml"))
-        .unwrap()
-        .replace(
-            "model = \"robots/",
-            &format!("model = \"{}/workspaces/robots/", root.display()),
-        )
-        + r#"
-[[instances]]
-name = "endoscope"
-plugin = "sensor-endoscope"
-robot = "camera_arm"
-[instances.config]
-rate_hz = 10.0
-width = 320
-height = 240
-
-[[bindings]]
-from = "camera_arm_driver/joint_state"
-to = "endoscope/joint_state"
-[[bindings]]
-from = "endoscope/image"
-to = "logger/in14"
-"#;
-    let ws = dir.join("live.toml");
-    std::fs::write(&ws, text).unwrap();
+    let ws = common::workspace_copy(
+        &dir,
+        "lwa3-camera-live.toml",
+        "live",
+        &|t| t,
+        &common::endoscope_on("logger/in14", "rate_hz = 10.0\nwidth = 320\nheight = 240"),
+    );
     let mut child = Command::new(env!("CARGO_BIN_EXE_trocar"))
         .args([
             "run",

@@ -158,22 +158,16 @@ fn the_endoscope_logs_a_frame_per_period_with_the_targets_where_the_projection_s
     // The three-arm room with the camera at its defaults (640×480, 30 Hz),
     // raw RGB (no JPEG artefacts in the measurement), for 1 s of its 100 Hz
     // loop.
-    let root = common::repo();
     let dir = std::env::temp_dir().join(format!("trocar-endo-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string(root.join("workspaces/or-three-arms.toml"))
-        .unwrap()
-        .replace(
+    let edit = |t: String| {
+        let t = t.replace(
             "rate_hz = 10.0\nwidth = 320\nheight = 240\n",
             &format!("format = \"rgb8\"\ntargets = {:?}\n", TARGETS.concat()),
-        )
-        .replace(
-            "model = \"robots/",
-            &format!("model = \"{}/workspaces/robots/", root.display()),
         );
-    assert!(text.contains("format = \"rgb8\""));
-    let ws = dir.join("or.toml");
-    std::fs::write(&ws, text).unwrap();
+        assert!(t.contains("format = \"rgb8\""));
+        t
+    };
+    let ws = common::workspace_copy(&dir, "or-three-arms.toml", "or", &edit, "");
     let runs = dir.join("runs");
     let mcap = run_quietly(ws.to_str().unwrap(), &runs, &["--duration", "1.0"]);
     let v = mcap_check(&mcap, "endoscope");
@@ -248,36 +242,10 @@ fn on_the_wall_clock_the_camera_drops_frames_instead_of_slowing_the_loop() {
     // a second at 640×480 on one render thread: far more than it can draw.
     // Every cycle then has a frame due; each is drawn or dropped, never
     // waited for.
-    let root = common::repo();
     let dir = std::env::temp_dir().join(format!("trocar-endo-wall-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string(root.join("workspaces/lwa3-camera-live.toml"))
-        .unwrap()
-        .replace(
-            "model = \"robots/",
-            &format!("model = \"{}/workspaces/robots/", root.display()),
-        )
-        + r#"
-[[instances]]
-name = "endoscope"
-plugin = "sensor-endoscope"
-robot = "camera_arm"
-[instances.config]
-rate_hz = 1000.0
-threads = 1
-
-[[bindings]]
-from = "camera_arm_driver/joint_state"
-to = "endoscope/joint_state"
-[[bindings]]
-from = "endoscope/image"
-to = "logger/in14"
-[[bindings]]
-from = "endoscope/metrics"
-to = "logger/in15"
-"#;
-    let ws = dir.join("live.toml");
-    std::fs::write(&ws, text).unwrap();
+    let extra = common::endoscope_on("logger/in14", "rate_hz = 1000.0\nthreads = 1")
+        + "[[bindings]]\nfrom = \"endoscope/metrics\"\nto = \"logger/in15\"\n";
+    let ws = common::workspace_copy(&dir, "lwa3-camera-live.toml", "live", &|t| t, &extra);
     let runs = dir.join("runs");
     let mcap = run_quietly(ws.to_str().unwrap(), &runs, &["--duration", "2.0"]);
     let v = mcap_check(&mcap, "valid");

@@ -92,3 +92,48 @@ pub(crate) fn only_run_dir(runs: &std::path::Path) -> PathBuf {
     assert_eq!(dirs.len(), 1, "{dirs:?}");
     dirs[0].clone()
 }
+
+/// A shipped workspace (`workspaces/<name>`) written into `dir` as
+/// `<tag>.toml` with its robot models found from there, its text changed by
+/// `edit` and `extra` appended (instances and bindings); its path.
+pub(crate) fn workspace_copy(
+    dir: &std::path::Path,
+    name: &str,
+    tag: &str,
+    edit: &dyn Fn(String) -> String,
+    extra: &str,
+) -> PathBuf {
+    std::fs::create_dir_all(dir).expect("a temporary directory");
+    let root = repo();
+    let text = std::fs::read_to_string(root.join("workspaces").join(name))
+        .expect("a shipped workspace")
+        .replace(
+            "model = \"robots/",
+            &format!("model = \"{}/workspaces/robots/", root.display()),
+        );
+    let ws = dir.join(format!("{tag}.toml"));
+    std::fs::write(&ws, edit(text) + extra).expect("the workspace is written");
+    ws
+}
+
+/// An endoscope on the main workspaces' camera arm (`config` its
+/// configuration lines), its image bound to `logger_input`.
+pub(crate) fn endoscope_on(logger_input: &str, config: &str) -> String {
+    format!(
+        r#"
+[[instances]]
+name = "endoscope"
+plugin = "sensor-endoscope"
+robot = "camera_arm"
+[instances.config]
+{config}
+
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "endoscope/joint_state"
+[[bindings]]
+from = "endoscope/image"
+to = "{logger_input}"
+"#
+    )
+}
