@@ -36,7 +36,7 @@ pub(crate) struct BenchArgs {
 
 /// One measured figure.
 #[derive(Debug, Serialize)]
-struct Figure {
+pub(crate) struct Figure {
     name: String,
     /// Median time per operation, ns.
     median_ns: f64,
@@ -68,8 +68,9 @@ struct Output {
     main_workspace_real_time_factor_at_100hz: f64,
     /// Cycles from a camera command to the driver's motion (0: same cycle).
     input_to_driver_cycles: u64,
-    /// Wall-clock loops at 4 kHz: a bare sleep-until-deadline loop and the
-    /// Omega 7 workspace through the runtime.
+    /// Wall-clock loops: at 4 kHz a bare sleep-until-deadline loop and the
+    /// Omega 7 workspace through the runtime; at 100 Hz the live workspace
+    /// with and without the endoscope and the live Foxglove server.
     loops: Vec<crate::bench_loops::LoopFigures>,
 }
 
@@ -92,7 +93,7 @@ fn machine() -> Machine {
 
 /// Times `f` in batches of `batch` calls, `batches` times: the median and the
 /// 99th percentile of the per-call mean of each batch.
-fn measure(name: &str, batches: usize, batch: u64, mut f: impl FnMut()) -> Figure {
+pub(crate) fn measure(name: &str, batches: usize, batch: u64, mut f: impl FnMut()) -> Figure {
     for _ in 0..batch.min(1000) {
         f();
     }
@@ -431,8 +432,13 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
     // The main workspace, end to end.
     let cycles = if a.quick { 1000.0 } else { 5000.0 };
     let dir = std::env::temp_dir().join(format!("trocar-bench-{}", std::process::id()));
-    let ws = Workspace::load(Path::new("workspaces/lwa3-camera.toml"))
+    let mut ws = Workspace::load(Path::new("workspaces/lwa3-camera.toml"))
         .map_err(|p| fail(p.to_string()))?;
+    // Without the endoscope: on the simulated clock the loop waits for its
+    // frames (its own figures are below).
+    ws.instances.retain(|i| i.name != "endoscope");
+    ws.bindings
+        .retain(|b| b.from.0 != "endoscope" && b.to.0 != "endoscope");
     let prepared = prepare(check(ws).map_err(|p| fail(p.to_string()))?, &dir)
         .map_err(|p| fail(p.to_string()))?;
     let mut opts = RunOptions::new(dir.clone());
@@ -453,9 +459,19 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
             .map_err(fail)?;
     let loop_s = if a.quick { 0.25 } else { 3.0 };
     eprintln!("timing 4 kHz wall-clock loops ({loop_s} s each)…");
+    eprintln!("timing endoscope frames…");
+    figures.extend(crate::bench_camera::render_figures(if a.quick {
+        3
+    } else {
+        20
+    }));
+    let camera_s = if a.quick { 1.0 } else { 10.0 };
+    eprintln!("timing the 100 Hz live workspace with and without the camera ({camera_s} s each)…");
     let loops = vec![
         crate::bench_loops::bare_loop(4000.0, loop_s),
         crate::bench_loops::omega_loop(4000.0, loop_s).map_err(fail)?,
+        crate::bench_camera::camera_loop(camera_s, false).map_err(fail)?,
+        crate::bench_camera::camera_loop(camera_s, true).map_err(fail)?,
     ];
     let zenoh = if a.zenoh {
         let n = if a.quick { 500 } else { 5000 };

@@ -2,6 +2,7 @@
 #![forbid(unsafe_code)]
 
 mod bench;
+mod bench_camera;
 mod bench_latency;
 mod bench_loops;
 mod bench_zenoh;
