@@ -467,16 +467,25 @@ fn bench_json_has_every_figure() {
         "RCM step with interpolation (N = 5)",
         "plugin step through the C ABI (no-op step)",
         "in-process bus hop (publish → deliver)",
+        "endoscope frame 640×480, render on 1 thread(s)",
+        "endoscope frame 640×480, JPEG encoding (q 85)",
     ] {
         assert!(names.contains(&want), "{want} missing: {names:?}");
     }
     let loops = v["loops"].as_array().expect("loops");
-    assert_eq!(loops.len(), 2, "{loops:?}");
-    for l in loops {
+    assert_eq!(loops.len(), 4, "{loops:?}");
+    for l in &loops[..2] {
         assert_eq!(l["rate_hz"].as_f64(), Some(4000.0), "{l}");
         assert_eq!(l["cycles"].as_u64(), Some(1000), "0.25 s at 4 kHz: {l}");
         assert!(l["period_mean_us"].as_f64().unwrap() > 0.0, "{l}");
     }
+    // The 100 Hz workspace without and with the camera and the live
+    // server: 1 s each.
+    for l in &loops[2..] {
+        assert_eq!(l["rate_hz"].as_f64(), Some(100.0), "{l}");
+        assert_eq!(l["cycles"].as_u64(), Some(100), "1 s at 100 Hz: {l}");
+    }
+    assert!(loops[3]["name"].as_str().unwrap().contains("endoscope"));
     assert!(loops[1]["name"].as_str().unwrap().contains("Omega 7"));
     for f in v["figures"].as_array().unwrap() {
         let (m, p) = (
