@@ -7,7 +7,7 @@ use std::path::Path;
 
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{Tool, ToolKind};
-use trocar_runtime::{RunOptions, Workspace, check, prepare};
+use trocar_runtime::Workspace;
 use trocar_scene::abdomen::Abdomen;
 use trocar_scene::camera::{Intrinsics, camera_on_shaft};
 use trocar_scene::render::{Frame, render_with};
@@ -83,36 +83,14 @@ pub(crate) fn camera_loop(seconds: f64, with_camera: bool) -> Result<LoopFigures
 
 fn run_loop(ws_file: &Path, seconds: f64, with_camera: bool) -> Result<LoopFigures, String> {
     let ws = Workspace::load(ws_file).map_err(|p| p.to_string())?;
-    let dir = std::env::temp_dir().join(format!("trocar-bench-camera-{}", std::process::id()));
-    let prepared =
-        prepare(check(ws).map_err(|p| p.to_string())?, &dir).map_err(|p| p.to_string())?;
-    let mut opts = RunOptions::new(dir.clone());
-    opts.duration_s = Some(seconds);
-    opts.realtime = true;
-    let report = prepared.run(&opts, |_| {});
-    let _ = std::fs::remove_dir_all(&dir);
-    let m = report
-        .metrics
-        .get("trocar/lwa3-camera-live/tracker/metrics")
-        .ok_or("the live workspace published no tracker metrics")?;
-    let get = |k: &str| {
-        m.iter()
-            .find(|(n, _)| n == k)
-            .map(|(_, v)| *v)
-            .ok_or(format!("tracker metric {k} missing"))
-    };
-    Ok(LoopFigures {
-        name: if with_camera {
-            "live workspace + endoscope 640×480 at 30 Hz + live Foxglove server".into()
+    crate::bench_loops::timed_run(
+        ws,
+        seconds,
+        "trocar/lwa3-camera-live/tracker/metrics",
+        if with_camera {
+            "live workspace + endoscope 640×480 at 30 Hz + live Foxglove server"
         } else {
-            "live workspace (5 plugins, MCAP + CSV logging)".into()
+            "live workspace (5 plugins, MCAP + CSV logging)"
         },
-        rate_hz: 100.0,
-        cycles: report.cycles,
-        period_mean_us: get("loop_period_mean_s")? * 1e6,
-        period_max_us: get("loop_period_max_s")? * 1e6,
-        jitter_rms_us: get("loop_jitter_rms_s")? * 1e6,
-        jitter_max_us: get("loop_jitter_max_s")? * 1e6,
-        overruns: report.overruns,
-    })
+    )
 }

@@ -73,7 +73,24 @@ pub(crate) fn omega_loop(rate_hz: f64, seconds: f64) -> Result<LoopFigures, Stri
         .map_err(|p| p.to_string())?;
     ws.rate_hz = rate_hz;
     ws.clock = trocar_runtime::ClockMode::Wall;
-    let dir = std::env::temp_dir().join(format!("trocar-bench-omega-{}", std::process::id()));
+    timed_run(
+        ws,
+        seconds,
+        "trocar/lwa3-camera-omega7/tracker/metrics",
+        "Omega 7 workspace (5 plugins, MCAP + CSV logging)",
+    )
+}
+
+/// Runs `ws` on the wall clock for `seconds` in real time and reads the
+/// loop's timing from its tracker's metrics (`tracker` names their key).
+pub(crate) fn timed_run(
+    ws: Workspace,
+    seconds: f64,
+    tracker: &str,
+    name: &str,
+) -> Result<LoopFigures, String> {
+    let rate_hz = ws.rate_hz;
+    let dir = std::env::temp_dir().join(format!("trocar-bench-loop-{}", std::process::id()));
     let prepared =
         prepare(check(ws).map_err(|p| p.to_string())?, &dir).map_err(|p| p.to_string())?;
     let mut opts = RunOptions::new(dir.clone());
@@ -83,8 +100,8 @@ pub(crate) fn omega_loop(rate_hz: f64, seconds: f64) -> Result<LoopFigures, Stri
     let _ = std::fs::remove_dir_all(&dir);
     let m = report
         .metrics
-        .get("trocar/lwa3-camera-omega7/tracker/metrics")
-        .ok_or("the Omega 7 workspace published no tracker metrics")?;
+        .get(tracker)
+        .ok_or(format!("the workspace published no {tracker}"))?;
     let get = |k: &str| {
         m.iter()
             .find(|(n, _)| n == k)
@@ -92,7 +109,7 @@ pub(crate) fn omega_loop(rate_hz: f64, seconds: f64) -> Result<LoopFigures, Stri
             .ok_or(format!("tracker metric {k} missing"))
     };
     Ok(LoopFigures {
-        name: "Omega 7 workspace (5 plugins, MCAP + CSV logging)".into(),
+        name: name.into(),
         rate_hz,
         cycles: report.cycles,
         period_mean_us: get("loop_period_mean_s")? * 1e6,
