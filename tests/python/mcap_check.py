@@ -11,6 +11,9 @@ usage: mcap_check.py FILE valid    -> the summary: channels, schemas, attachment
                                       Foxglove's published schema (the files in
                                       core/scene/foxglove-schemas, not the
                                       channel's copy); what the scene holds
+       mcap_check.py FILE epoch    -> the clock metadata, the log times' range, and
+                                      how many foxglove.* stamps differ from their
+                                      record's log time
 """
 import json
 import sys
@@ -172,5 +175,34 @@ def endoscope(path):
     }))
 
 
+def epoch(path):
+    """Foxglove places a message by its stamp (the 3D panel looks frames up
+    by it): every stamp must be its record's log time."""
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        clock = {m.name: m.metadata for m in r.iter_metadata()}.get("trocar.clock")
+        lo, hi, n, stamped, off = None, None, 0, 0, []
+        for schema, channel, message in r.iter_messages():
+            t = message.log_time
+            lo = t if lo is None else min(lo, t)
+            hi = t if hi is None else max(hi, t)
+            n += 1
+            if not schema.name.startswith("foxglove."):
+                continue
+            data = json.loads(message.data)
+            stamps = []
+            if "timestamp" in data:
+                stamps.append(data["timestamp"])
+            for key in ("transforms", "entities"):
+                stamps += [x["timestamp"] for x in data.get(key, []) if "timestamp" in x]
+            for s in stamps:
+                stamped += 1
+                ns = s["sec"] * 1_000_000_000 + s["nsec"]
+                if ns != t:
+                    off.append({"topic": channel.topic, "stamp": ns, "log_time": t})
+    print(json.dumps({"clock": clock, "first": lo, "last": hi, "messages": n,
+                      "stamps": stamped, "off": off[:5], "off_count": len(off)}))
+
+
 if __name__ == "__main__":
-    {"valid": valid, "log": log, "foxglove": foxglove, "endoscope": endoscope}[sys.argv[2]](sys.argv[1])
+    {"valid": valid, "log": log, "foxglove": foxglove, "endoscope": endoscope, "epoch": epoch}[sys.argv[2]](sys.argv[1])

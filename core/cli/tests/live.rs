@@ -13,27 +13,33 @@ use std::process::{Command, Stdio};
 mod common;
 use common::{python, repo};
 
+fn epoch_now_ns() -> u64 {
+    u64::try_from(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_nanos(),
+    )
+    .unwrap()
+}
+
 #[test]
 fn a_websocket_client_sees_the_run_live_and_cannot_command_it() {
     let root = repo();
     let dir = std::env::temp_dir().join(format!("trocar-live-{}", std::process::id()));
-    // The 100 Hz wall-clock workspace with the endoscope (light: 10 Hz).
+    // The 100 Hz wall-clock workspace with the endoscope (light: 10 Hz),
+    // served by its `[foxglove]` table (port 0: a free one).
     let ws = common::workspace_copy(
         &dir,
         "lwa3-camera-live.toml",
         "live",
         &|t| t,
-        &common::endoscope_on("logger/in14", "rate_hz = 10.0\nwidth = 320\nheight = 240"),
+        &(common::endoscope_on("logger/in14", "rate_hz = 10.0\nwidth = 320\nheight = 240")
+            + "\n[foxglove]\nlisten = \"127.0.0.1:0\"\n"),
     );
+    let before = epoch_now_ns();
     let mut child = Command::new(env!("CARGO_BIN_EXE_trocar"))
-        .args([
-            "run",
-            ws.to_str().unwrap(),
-            "--duration",
-            "6",
-            "--foxglove",
-            "127.0.0.1:0",
-        ])
+        .args(["run", ws.to_str().unwrap(), "--duration", "6"])
         .arg("--runs-dir")
         .arg(dir.join("runs"))
         .stdout(Stdio::piped())
@@ -103,6 +109,49 @@ fn a_websocket_client_sees_the_run_live_and_cannot_command_it() {
     );
     assert!(stdout.contains("ENGAGED at the end"), "{stdout}");
     assert!(stdout.contains("2 transitions"), "{stdout}");
+    let after = epoch_now_ns();
+
+    // The log of this wall-clock run is stamped in epoch time: its start
+    // in the metadata, every record within the run's wall-clock span, and
+    // every Foxglove stamp equal to its record's log time.
+    let mcap = common::only_run_dir(&dir.join("runs")).join("run.mcap");
+    let e = common::mcap_check(&mcap, "epoch");
+    assert_eq!(e["clock"]["clock"], "wall", "{e}");
+    let start: u64 = e["clock"]["start_epoch_ns"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((before..after).contains(&start), "{before} {start} {after}");
+    assert!(e["clock"]["start_time"].as_str().unwrap().ends_with('Z'));
+    let (first, last) = (e["first"].as_u64().unwrap(), e["last"].as_u64().unwrap());
+    assert!(first >= start && last <= after, "{e}");
+    assert!(last - first > 5_000_000_000, "6 s of run: {e}");
+    assert!(e["stamps"].as_u64().unwrap() > 500, "{e}");
+    assert_eq!(e["off_count"], 0, "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_foxglove_table_that_names_no_logger_is_refused_at_its_line() {
+    let dir = std::env::temp_dir().join(format!("trocar-live-table-{}", std::process::id()));
+    for (table, want) in [
+        (
+            "[foxglove]\nlogger = \"tracker\"\n",
+            "logger = \"tracker\": the live view is served by a sink-logger instance; name one of: logger",
+        ),
+        (
+            "[foxglove]\nlisten = \"localhost\"\n",
+            "listen = \"localhost\": give an IP address and port",
+        ),
+    ] {
+        let ws = common::workspace_copy(&dir, "lwa3-camera.toml", "table", &|t| t, table);
+        let e = common::error_line(&["check", ws.to_str().unwrap()]);
+        assert!(e.contains(want), "{e}");
+        // At the key's line: the table is the file's last two lines.
+        let lines = std::fs::read_to_string(&ws).unwrap().lines().count();
+        assert!(e.contains(&format!(":{lines}:")), "{e} (line {lines})");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -52,7 +52,8 @@ pub const LOG_FORMAT_MAJOR: &str = "0";
 pub struct Log {
     /// Topic → (time s, JSON message).
     pub topics: BTreeMap<String, Vec<(f64, Value)>>,
-    /// The run's metadata (`trocar.run`).
+    /// The run's metadata (`trocar.run`, with `trocar.clock`'s `clock`,
+    /// `start_epoch_ns` and `start_time`).
     pub metadata: BTreeMap<String, String>,
     /// Topic → schema name (`trocar.JointState`, …).
     pub schemas: BTreeMap<String, String>,
@@ -80,7 +81,12 @@ pub fn read_log(path: &Path) -> Result<Log, ReportError> {
         match r.map_err(|e| not_mcap(e.to_string()))? {
             mcap::records::Record::Header(h) => profile = Some(h.profile),
             mcap::records::Record::Metadata(m) if m.name == "trocar.run" => {
-                log.metadata = m.metadata
+                log.metadata.extend(m.metadata);
+            }
+            // How the records are stamped (at the file's end): a wall-clock
+            // run's are in epoch time from its start.
+            mcap::records::Record::Metadata(m) if m.name == "trocar.clock" => {
+                log.metadata.extend(m.metadata);
             }
             mcap::records::Record::Attachment { header, data, .. } => {
                 log.attachments.insert(header.name, data.into_owned());
@@ -109,6 +115,12 @@ pub fn read_log(path: &Path) -> Result<Log, ReportError> {
             ),
         });
     }
+    // Times from the run's start, whatever the clock.
+    let start_ns: u64 = log
+        .metadata
+        .get("start_epoch_ns")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
     for m in mcap::MessageStream::new(&bytes).map_err(|e| not_mcap(e.to_string()))? {
         let m = m.map_err(|e| not_mcap(e.to_string()))?;
         let Ok(v) = serde_json::from_slice::<Value>(&m.data) else {
@@ -120,7 +132,7 @@ pub fn read_log(path: &Path) -> Result<Log, ReportError> {
                 .or_insert_with(|| s.name.clone());
         }
         #[allow(clippy::cast_precision_loss)]
-        let t = m.log_time as f64 * 1e-9;
+        let t = m.log_time.saturating_sub(start_ns) as f64 * 1e-9;
         log.topics
             .entry(m.channel.topic.clone())
             .or_default()

@@ -14,11 +14,13 @@ use trocar_scene::schemas;
 pub type Converted = (&'static str, &'static str, String, String);
 
 /// The Foxglove messages of an encoded Image, or `None` if it does not
-/// decode.
+/// decode; `epoch_ns` is added to its time (the run's start on the wall
+/// clock).
 #[must_use]
-pub fn convert(bytes: &[u8]) -> Option<Converted> {
+pub fn convert(bytes: &[u8], epoch_ns: u64) -> Option<Converted> {
     let m = Image::decode(bytes).ok()?;
-    let stamp = json!({"sec": m.time_ns / 1_000_000_000, "nsec": m.time_ns % 1_000_000_000});
+    let t = m.time_ns.saturating_add(epoch_ns);
+    let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
     let data = BASE64.encode(&m.data);
     let (schema, schema_json, image) = match m.encoding {
         ImageEncoding::Jpeg => (

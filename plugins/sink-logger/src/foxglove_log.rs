@@ -35,9 +35,10 @@ pub fn json(time_ns: u64, level: u8, name: &str, message: &str) -> String {
 
 /// An event as a log line: info INFO, hold WARNING, fault, watchdog and
 /// e-stop ERROR; its source (`supervisor/<robot>` or the instance) is the
-/// name.
+/// name; its stamp is `epoch_ns` after its time (the run's start on the
+/// wall clock, else 0).
 #[must_use]
-pub fn event_json(bytes: &[u8]) -> Option<(u64, String)> {
+pub fn event_json(bytes: &[u8], epoch_ns: u64) -> Option<(u64, String)> {
     let e = Event::decode(bytes).ok()?;
     let level = match e.kind {
         EventKind::Info => 2,
@@ -45,7 +46,10 @@ pub fn event_json(bytes: &[u8]) -> Option<(u64, String)> {
         EventKind::Fault | EventKind::Watchdog | EventKind::EStop => 4,
     };
     let text = format!("{}: {}", e.kind.name(), e.text);
-    Some((e.time_ns, json(e.time_ns, level, &e.source, &text)))
+    Some((
+        e.time_ns,
+        json(e.time_ns.saturating_add(epoch_ns), level, &e.source, &text),
+    ))
 }
 
 /// The lines already written, by source.

@@ -99,11 +99,13 @@ impl Frames {
     }
 
     /// The messages derived from an encoded JointState (none for anything
-    /// else, or a state of the wrong size).
-    pub fn derive(&mut self, bytes: &[u8]) -> Vec<Derived> {
-        let Ok(s) = JointState::decode(bytes) else {
+    /// else, or a state of the wrong size), stamped `epoch_ns` after its
+    /// time (the run's start on the wall clock, else 0).
+    pub fn derive(&mut self, bytes: &[u8], epoch_ns: u64) -> Vec<Derived> {
+        let Ok(mut s) = JointState::decode(bytes) else {
             return Vec::new();
         };
+        s.time_ns = s.time_ns.saturating_add(epoch_ns);
         let Ok(links) = self.chain.link_frames(&s.position) else {
             return Vec::new();
         };

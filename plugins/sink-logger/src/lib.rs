@@ -93,6 +93,12 @@ pub struct Logger {
     required: bool,
     /// Plugins' log lines written so far (`supervisor/log` repeats them).
     log_lines: foxglove_log::LogLines,
+    /// Whether the run is on the wall clock (its log is stamped in epoch
+    /// time from the first step on).
+    wall: bool,
+    /// The run's start, ns since the Unix epoch (0 until the first step
+    /// of a wall-clock run, and on the simulated clock).
+    epoch_ns: u64,
 }
 
 /// The CSV files are flushed every this many steps: a killed run loses no
@@ -101,6 +107,13 @@ pub struct Logger {
 const CSV_FLUSH_STEPS: u32 = 25;
 
 use csv::{Line, csv};
+
+/// Now, ns since the Unix epoch (0 if the system clock is before it).
+fn epoch_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
 
 impl Logger {
     /// A CSV file could not be written: with `required`, the logger
@@ -225,10 +238,20 @@ impl Plugin for Logger {
             unflushed: 0,
             required: c.required,
             log_lines: foxglove_log::LogLines::default(),
+            wall: !c.run.simulated(),
+            epoch_ns: 0,
         })
     }
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
+        if self.wall && self.epoch_ns == 0 {
+            // The run's clock started `now_ns` ago: its start in epoch time
+            // (within the microseconds between the two readings).
+            self.epoch_ns = epoch_now_ns().saturating_sub(ctx.now_ns()).max(1);
+            if let Some(m) = &self.mcap {
+                m.set_start_epoch(self.epoch_ns);
+            }
+        }
         let mut failed = None;
         for (port, key) in &self.keys {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
@@ -249,7 +272,7 @@ impl Plugin for Logger {
                             topic: mcap_writer::LOG_TOPIC,
                             time_ns: l.time_ns,
                             payload: log_payload(foxglove_log::json(
-                                l.time_ns,
+                                l.time_ns.saturating_add(self.epoch_ns),
                                 l.level.foxglove(),
                                 &l.source,
                                 &l.text,
@@ -269,7 +292,8 @@ impl Plugin for Logger {
                         payload: Payload::Trocar(buf),
                     });
                     if t == Event::TYPE_ID
-                        && let Some((time_ns, text)) = foxglove_log::event_json(bytes)
+                        && let Some((time_ns, text)) =
+                            foxglove_log::event_json(bytes, self.epoch_ns)
                     {
                         m.send(Record {
                             topic: mcap_writer::LOG_TOPIC,

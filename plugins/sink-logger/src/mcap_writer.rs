@@ -20,7 +20,9 @@ pub struct Record {
     /// [`McapSink::open`] (an index, not a string: nothing to count or free
     /// across threads per message), or [`TF_TOPIC`].
     pub topic: u32,
-    /// Time on the run's clock, ns (log and publish time).
+    /// Time on the run's clock, ns (log and publish time: the writer adds
+    /// the run's start in epoch time on the wall clock, see
+    /// [`McapSink::set_start_epoch`]).
     pub time_ns: u64,
     /// What to write.
     pub payload: Payload,
@@ -108,6 +110,9 @@ struct Shared {
     /// Payload buffers handed back by the writer for reuse, so the loop
     /// does not allocate (and the writer does not free) one per message.
     free: Mutex<Vec<Vec<u8>>>,
+    /// The run's start, ns since the Unix epoch (0: the simulated clock,
+    /// whose records are stamped from 0).
+    start_epoch_ns: AtomicU64,
 }
 
 /// The most spare buffers kept.
@@ -119,6 +124,44 @@ const POLL: std::time::Duration = std::time::Duration::from_millis(1);
 /// MCAP chunks are written whole; a run killed with SIGKILL keeps every
 /// chunk completed before (64 KiB: a few hundred cycles of a camera arm).
 const CHUNK: u64 = 64 * 1024;
+
+/// The name of the metadata record that says how the records are stamped
+/// (written when the file is finished: a wall-clock run's start is known
+/// at its first cycle).
+pub const CLOCK_METADATA: &str = "trocar.clock";
+
+/// `trocar.clock`: `clock` (`simulated` or `wall`), `start_epoch_ns` (what
+/// was added to the run's clock in every record's log time; 0 on the
+/// simulated clock) and, on the wall clock, `start_time` (UTC, RFC 3339).
+fn clock_metadata(start_epoch_ns: u64) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    let wall = start_epoch_ns > 0;
+    m.insert(
+        "clock".to_string(),
+        if wall { "wall" } else { "simulated" }.to_string(),
+    );
+    m.insert("start_epoch_ns".to_string(), start_epoch_ns.to_string());
+    if wall {
+        m.insert("start_time".to_string(), rfc3339(start_epoch_ns));
+    }
+    m
+}
+
+/// `ns` since the Unix epoch as RFC 3339 UTC with microseconds.
+fn rfc3339(ns: u64) -> String {
+    let t = time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ns))
+        .unwrap_or(time::OffsetDateTime::UNIX_EPOCH);
+    format!(
+        "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}.{:06}Z",
+        t.year(),
+        u8::from(t.month()),
+        t.day(),
+        t.hour(),
+        t.minute(),
+        t.second(),
+        t.microsecond()
+    )
+}
 
 fn write_loop(
     mut w: mcap::Writer<std::io::BufWriter<File>>,
@@ -164,6 +207,8 @@ fn write_loop(
         let mut spent: Vec<Vec<u8>> = Vec::new();
         let n_batch = batch.len() as u64;
         in_flight.fetch_sub(n_batch, Ordering::Relaxed);
+        // Set before the first record was queued (the queue's lock orders it).
+        let epoch = shared.start_epoch_ns.load(Ordering::Relaxed);
         // The robots' frames and scene are derived here, off the control
         // loop, each right after its joint state: the file's order is the
         // loop's order whatever the batches were, so identical runs give
@@ -175,7 +220,7 @@ fn write_loop(
                 && bytes.get(2) == Some(&trocar_msg::Image::TYPE_ID)
             {
                 let Some((schema, schema_json, image, calibration)) =
-                    crate::foxglove_image::convert(bytes)
+                    crate::foxglove_image::convert(bytes, epoch)
                 else {
                     continue;
                 };
@@ -200,7 +245,7 @@ fn write_loop(
                 Payload::Trocar(bytes) => frames
                     .iter_mut()
                     .find(|f| f.source == r.topic)
-                    .map(|f| f.derive(bytes))
+                    .map(|f| f.derive(bytes, epoch))
                     .unwrap_or_default(),
                 Payload::Json { .. } => Vec::new(),
             };
@@ -284,8 +329,8 @@ fn write_loop(
             let header = mcap::records::MessageHeader {
                 channel_id: channel,
                 sequence: seq,
-                log_time: r.time_ns,
-                publish_time: r.time_ns,
+                log_time: r.time_ns.saturating_add(epoch),
+                publish_time: r.time_ns.saturating_add(epoch),
             };
             w.write_to_known_channel(&header, text.as_bytes())
                 .map_err(err)?;
@@ -299,6 +344,11 @@ fn write_loop(
             free.extend(spent.drain(..).take(room));
         }
     }
+    w.write_metadata(&mcap::records::Metadata {
+        name: CLOCK_METADATA.into(),
+        metadata: clock_metadata(shared.start_epoch_ns.load(Ordering::Relaxed)),
+    })
+    .map_err(err)?;
     w.finish().map_err(err)?;
     Ok(written.load(Ordering::Relaxed))
 }
@@ -379,6 +429,13 @@ impl McapSink {
             written,
             path: path.to_path_buf(),
         })
+    }
+
+    /// Stamps the records in epoch time: `ns` (the run's start, since the
+    /// Unix epoch) is added to every record's time. Call it before the
+    /// first [`McapSink::send`] (a wall-clock run, at its first cycle).
+    pub fn set_start_epoch(&self, ns: u64) {
+        self.shared.start_epoch_ns.store(ns, Ordering::Relaxed);
     }
 
     /// An empty buffer for a payload, reused from messages already written
