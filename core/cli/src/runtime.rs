@@ -80,24 +80,37 @@ fn timestamp() -> String {
     )
 }
 
-/// `--foxglove ADDR`: the first sink-logger of this process serves the live
-/// view (its `live` key).
-fn serve_live(ws: &mut trocar_runtime::Workspace, local: &[bool], addr: &str) -> CliResult {
+/// `--foxglove ADDR` (or the workspace's `[foxglove]` table): a
+/// sink-logger of this process serves the live view (its `live` key) —
+/// the table's `logger`, else the first.
+fn serve_live(
+    ws: &mut trocar_runtime::Workspace,
+    local: &[bool],
+    addr: &str,
+    named: Option<&str>,
+) -> CliResult {
     let logger = ws
         .instances
         .iter_mut()
         .enumerate()
-        .find(|(i, inst)| inst.plugin == "sink-logger" && local.get(*i).copied().unwrap_or(true))
+        .find(|(i, inst)| {
+            inst.plugin == "sink-logger"
+                && named.is_none_or(|n| inst.name == n)
+                && local.get(*i).copied().unwrap_or(true)
+        })
         .map(|(_, inst)| inst)
         .ok_or_else(|| {
-            CliError(
-                "--foxglove serves the run through a sink-logger of this process: add one (docs/logs.md#live-in-foxglove)"
+            CliError(match named {
+                Some(n) => format!(
+                    "[foxglove] logger = \"{n}\" runs on another node: serve the live view there (its `trocar run --node`), or name a logger of this process"
+                ),
+                None => "--foxglove serves the run through a sink-logger of this process: add one (docs/logs.md#live-in-foxglove)"
                     .into(),
-            )
+            })
         })?;
     if let Some(old) = logger.config.get("live") {
         eprintln!(
-            "note: --foxglove {addr} replaces the logger `{}`'s live = {old}",
+            "note: the live view on {addr} replaces the logger `{}`'s live = {old}",
             logger.name
         );
     }
@@ -133,7 +146,23 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     // process's: another node's FMU file lives on that node's machine).
     check_fmus(&checked.workspace, &plan.local)?;
     if let Some(addr) = &a.foxglove {
-        serve_live(&mut checked.workspace, &plan.local, addr)?;
+        serve_live(&mut checked.workspace, &plan.local, addr, None)?;
+    } else if let Some(v) = checked.workspace.foxglove.clone() {
+        // In a distributed run only the node of the table's logger serves.
+        let here = checked
+            .workspace
+            .instances
+            .iter()
+            .zip(&plan.local)
+            .any(|(i, l)| *l && i.name == v.logger);
+        if here {
+            serve_live(
+                &mut checked.workspace,
+                &plan.local,
+                &v.listen,
+                Some(&v.logger),
+            )?;
+        }
     }
     if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
         // Other processes cannot follow a simulated clock.

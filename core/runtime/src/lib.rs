@@ -12,6 +12,7 @@ pub mod error;
 mod ffi;
 pub mod graph;
 mod instance_config;
+pub mod live_view;
 pub mod net;
 pub mod paths;
 mod plugin_log;

@@ -126,6 +126,7 @@ struct WorkspaceSpec {
     #[serde(default)]
     bindings: Vec<Spanned<BindingSpec>>,
     security: Option<Spanned<crate::security::SecuritySpec>>,
+    foxglove: Option<Spanned<crate::live_view::FoxgloveSpec>>,
 }
 
 /// The reserved instance name of the safety supervisor's ports
@@ -237,6 +238,9 @@ pub struct Workspace {
     pub bindings: Vec<Binding>,
     /// The `[security]` table (distributed runs).
     pub security: crate::security::Security,
+    /// The `[foxglove]` table: the run served live (`trocar run` serves it
+    /// unless `--foxglove` says otherwise).
+    pub foxglove: Option<crate::live_view::LiveView>,
 }
 
 /// Line and column of byte offsets in one text: the line starts are found
@@ -503,6 +507,13 @@ impl Workspace {
             &problem,
             &mut problems,
         );
+        let foxglove = crate::live_view::parse(
+            spec.foxglove.as_ref(),
+            &instances,
+            &at,
+            &problem,
+            &mut problems,
+        );
         if !problems.is_empty() {
             return Err(Problems(problems));
         }
@@ -518,6 +529,7 @@ impl Workspace {
             instances,
             bindings,
             security,
+            foxglove,
         })
     }
 
