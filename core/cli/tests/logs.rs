@@ -273,6 +273,8 @@ fn report_draws_a_run_and_refuses_what_is_not_one() {
         "rcm-and-tracking-error.png",
         "tip-path.png",
         "joints-camera_arm_driver.joint_state.png",
+        "frames-endoscope.image.png",
+        "room.png",
     ] {
         let b = std::fs::read(plots.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!(&b[..4], b"\x89PNG", "{f}");

@@ -7,6 +7,7 @@ pub mod plot;
 pub mod qp;
 pub mod rcm;
 pub mod report;
+pub mod room_view;
 pub mod target_task;
 
 use std::path::PathBuf;

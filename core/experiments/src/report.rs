@@ -1,7 +1,8 @@
 //! `trocar report RUN.mcap -o DIR`: PNG plots of a logged run — RCM error,
 //! tip tracking error, joint positions and velocities, the tip path — with
-//! the same plotting code as the experiments, and a contact sheet of every
-//! logged camera (`frames-<instance>.<port>.png`).
+//! the same plotting code as the experiments, a contact sheet of every
+//! logged camera (`frames-<instance>.<port>.png`) and a picture of the 3D
+//! view (`room.png`: the log's `/scene` placed by its `/tf`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -315,6 +316,11 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
         if crate::contact_sheet::write_sheet(frames, &title, &f)? {
             files.push(f);
         }
+    }
+    // The 3D view: the robots, their trocars and shafts as Foxglove draws them.
+    let f = dir.join("room.png");
+    if crate::room_view::write_room(log, &f)? {
+        files.push(f);
     }
     Ok(files)
 }

@@ -15,6 +15,7 @@
 use trocar_dq::UnitDualQuaternion;
 
 use crate::camera::Intrinsics;
+use crate::geometry::{axpy, dot, hit_capsule, hit_cylinder, hit_sphere, sub, unit};
 use crate::texture::tissue;
 pub use crate::texture::{TexFrame, Texture};
 
@@ -31,6 +32,14 @@ pub enum Material {
     Steel,
     /// Black: an instrument's jaws.
     Black,
+    /// A plain colour, sRGB, with its opacity (255: opaque; a translucent
+    /// solid shows the nearest opaque one behind it through it).
+    Paint {
+        /// Red, green, blue.
+        rgb: [u8; 3],
+        /// Opacity.
+        alpha: u8,
+    },
 }
 
 /// An analytic solid in the room's coordinates, m.
@@ -47,6 +56,18 @@ pub enum Solid {
     },
     /// A capsule: the points within `radius` of the segment `a`–`b`.
     Capsule {
+        /// One end of the axis.
+        a: [f64; 3],
+        /// The other end.
+        b: [f64; 3],
+        /// Radius.
+        radius: f64,
+        /// Material.
+        material: Material,
+    },
+    /// A solid cylinder with flat ends: the points within `radius` of the
+    /// axis between `a` and `b`.
+    Cylinder {
         /// One end of the axis.
         a: [f64; 3],
         /// The other end.
@@ -80,83 +101,6 @@ pub struct Frame {
     pub ids: Vec<u16>,
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn axpy(o: [f64; 3], t: f64, d: [f64; 3]) -> [f64; 3] {
-    [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]
-}
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = dot(v, v).sqrt();
-    if n > 0.0 {
-        let m = 1.0 / n;
-        [v[0] * m, v[1] * m, v[2] * m]
-    } else {
-        v
-    }
-}
-
-/// The nearest ray parameter t > `near` at which the unit ray `o + t d`
-/// enters a sphere.
-fn hit_sphere(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64, near: f64) -> Option<f64> {
-    let oc = sub(o, c);
-    let b = dot(oc, d);
-    let q = dot(oc, oc) - r * r;
-    let disc = b * b - q;
-    if disc < 0.0 {
-        return None;
-    }
-    let s = disc.sqrt();
-    [-b - s, -b + s].into_iter().find(|t| *t > near)
-}
-
-fn hit_capsule(
-    o: [f64; 3],
-    d: [f64; 3],
-    a: [f64; 3],
-    b: [f64; 3],
-    r: f64,
-    near: f64,
-) -> Option<f64> {
-    // The infinite cylinder, clipped to the segment, then the end spheres.
-    let ba = sub(b, a);
-    let len2 = dot(ba, ba);
-    let mut best: Option<f64> = None;
-    let mut keep = |t: f64| {
-        if t > near && best.is_none_or(|b| t < b) {
-            best = Some(t);
-        }
-    };
-    if len2 > 0.0 {
-        let oa = sub(o, a);
-        let dd = dot(d, ba) / len2;
-        let od = dot(oa, ba) / len2;
-        // Components perpendicular to the axis.
-        let dp = sub(d, [ba[0] * dd, ba[1] * dd, ba[2] * dd]);
-        let op = sub(oa, [ba[0] * od, ba[1] * od, ba[2] * od]);
-        let qa = dot(dp, dp);
-        let qb = dot(op, dp);
-        let qc = dot(op, op) - r * r;
-        let disc = qb * qb - qa * qc;
-        if qa > 0.0 && disc >= 0.0 {
-            let t = (-qb - disc.sqrt()) / qa;
-            let s = od + t * dd;
-            if (0.0..=1.0).contains(&s) {
-                keep(t);
-            }
-        }
-    }
-    for c in [a, b] {
-        if let Some(t) = hit_sphere(o, d, c, r, near) {
-            keep(t);
-        }
-    }
-    best
-}
-
 impl Solid {
     /// The entry distance along the unit ray, if it hits beyond `near`.
     #[must_use]
@@ -164,6 +108,7 @@ impl Solid {
         match *self {
             Self::Sphere { center, radius, .. } => hit_sphere(o, d, center, radius, near),
             Self::Capsule { a, b, radius, .. } => hit_capsule(o, d, a, b, radius, near),
+            Self::Cylinder { a, b, radius, .. } => hit_cylinder(o, d, a, b, radius, near),
             Self::Floor { normal, offset } => {
                 let dn = dot(d, normal);
                 (dn > 1e-12)
@@ -182,6 +127,22 @@ impl Solid {
                 let len2 = dot(ba, ba).max(1e-18);
                 let s = (dot(sub(p, a), ba) / len2).clamp(0.0, 1.0);
                 unit(sub(p, axpy(a, s, ba)))
+            }
+            Self::Cylinder { a, b, radius, .. } => {
+                let ba = sub(b, a);
+                let len2 = dot(ba, ba).max(1e-18);
+                let s = dot(sub(p, a), ba) / len2;
+                let r = sub(p, axpy(a, s.clamp(0.0, 1.0), ba));
+                // On an end disc (within its radius of the axis, at an end).
+                let len = len2.sqrt();
+                let eps = 1e-9 * len.max(radius);
+                if s * len <= eps && dot(r, r) < radius * radius * (1.0 - 1e-6) {
+                    unit([-ba[0], -ba[1], -ba[2]])
+                } else if (1.0 - s) * len <= eps && dot(r, r) < radius * radius * (1.0 - 1e-6) {
+                    unit(ba)
+                } else {
+                    unit(sub(p, axpy(a, s, ba)))
+                }
             }
             Self::Floor { normal, .. } => [-normal[0], -normal[1], -normal[2]],
         }
@@ -211,6 +172,17 @@ impl Solid {
                 radius,
                 material,
             },
+            Self::Cylinder {
+                a,
+                b,
+                radius,
+                material,
+            } => Self::Cylinder {
+                a: to.transform_point(a),
+                b: to.transform_point(b),
+                radius,
+                material,
+            },
             Self::Floor { normal, offset } => {
                 // A point of the plane, moved, fixes the new offset.
                 let p = to.transform_point([
@@ -229,7 +201,9 @@ impl Solid {
 
     fn material(&self) -> Material {
         match *self {
-            Self::Sphere { material, .. } | Self::Capsule { material, .. } => material,
+            Self::Sphere { material, .. }
+            | Self::Capsule { material, .. }
+            | Self::Cylinder { material, .. } => material,
             Self::Floor { .. } => Material::Tissue,
         }
     }
@@ -243,6 +217,45 @@ fn albedo(m: Material, p: [f64; 3]) -> ([f64; 3], f64, i32) {
         Material::Obstacle => ([0.15, 0.35, 0.90], 0.5, 60),
         Material::Steel => ([0.62, 0.64, 0.68], 0.9, 80),
         Material::Black => ([0.05, 0.05, 0.06], 0.6, 60),
+        Material::Paint { rgb, .. } => {
+            // sRGB to linear light (the output is gamma-encoded again).
+            let lin = |c: u8| (f64::from(c) / 255.0).powf(2.2);
+            ([lin(rgb[0]), lin(rgb[1]), lin(rgb[2])], 0.15, 30)
+        }
+    }
+}
+
+/// How a frame is lit: a light at the camera, whose strength falls with
+/// the square of the distance beyond `distance` (1 there, at most 2.5),
+/// over an `ambient` floor; pixels that show nothing are `background`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lighting {
+    /// Where the light's strength is 1, m.
+    pub distance: f64,
+    /// The light every surface gets, in linear units of its colour.
+    pub ambient: f64,
+    /// The colour of empty pixels.
+    pub background: [u8; 3],
+}
+
+impl Lighting {
+    /// An endoscope's: its light at the tip, strong at 8 cm, dark beyond;
+    /// black where nothing is.
+    pub const ENDOSCOPE: Self = Self {
+        distance: LIGHT_DISTANCE,
+        ambient: 0.02,
+        background: [0, 0, 0],
+    };
+
+    /// A view of the room from `distance` away: lit evenly as far as the
+    /// scene reaches, over a pale grey.
+    #[must_use]
+    pub fn room(distance: f64) -> Self {
+        Self {
+            distance,
+            ambient: 0.15,
+            background: [236, 238, 241],
+        }
     }
 }
 
@@ -294,7 +307,9 @@ fn screen_box(s: &Solid, camera: &UnitDualQuaternion, k: &Intrinsics) -> [f64; 4
     ];
     let balls: Vec<([f64; 3], f64)> = match *s {
         Solid::Sphere { center, radius, .. } => vec![(center, radius)],
-        Solid::Capsule { a, b, radius, .. } => vec![(a, radius), (b, radius)],
+        Solid::Capsule { a, b, radius, .. } | Solid::Cylinder { a, b, radius, .. } => {
+            vec![(a, radius), (b, radius)]
+        }
         Solid::Floor { .. } => return ALL,
     };
     let to_cam = camera.inverse();
@@ -347,6 +362,9 @@ struct Prepared<'a> {
     tex: Option<(&'a Texture, TexFrame)>,
     camera: UnitDualQuaternion,
     gamma: Gamma,
+    light: Lighting,
+    /// Whether any solid is translucent (else the second look is skipped).
+    translucent: bool,
 }
 
 /// [`render`] on `threads` threads.
@@ -357,6 +375,19 @@ pub fn render_with(
     k: &Intrinsics,
     frame: &mut Frame,
     threads: usize,
+) {
+    render_lit(solids, tex, camera, k, frame, threads, &Lighting::ENDOSCOPE);
+}
+
+/// [`render_with`] under other `light` (e.g. [`Lighting::room`]).
+pub fn render_lit(
+    solids: &[Solid],
+    tex: Option<&Texture>,
+    camera: &UnitDualQuaternion,
+    k: &Intrinsics,
+    frame: &mut Frame,
+    threads: usize,
+    light: &Lighting,
 ) {
     let (w, h) = (k.width as usize, k.height as usize);
     frame.width = k.width;
@@ -380,6 +411,10 @@ pub fn render_with(
         tex: tex.map(|t| (t, t.seen_from(&inv))),
         camera: *camera,
         gamma: Gamma::new(),
+        light: *light,
+        translucent: solids
+            .iter()
+            .any(|s| matches!(s.material(), Material::Paint { alpha, .. } if alpha < 255)),
     };
     let threads = threads.clamp(1, 16).min(h.max(1));
     let band = h.div_ceil(threads);
@@ -398,6 +433,70 @@ pub fn render_with(
             scope.spawn(move || rows(p, k, i * band, rgb, ids));
         }
     });
+}
+
+/// The nearest solid the unit ray `d` (from the lens) enters beyond
+/// `near`, other than `skip`, at the image point (`fu`, `fv`).
+fn nearest(
+    p: &Prepared<'_>,
+    d: [f64; 3],
+    fu: f64,
+    fv: f64,
+    near: f64,
+    skip: usize,
+) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for (i, s) in p.local.iter().enumerate() {
+        let b = p.boxes[i];
+        if i == skip || fu < b[0] || fu > b[2] || fv < b[1] || fv > b[3] {
+            continue;
+        }
+        let t = match *s {
+            Solid::Sphere { center, .. } => {
+                // |t d − c|² = r²: t² − 2 t (c·d) + q = 0.
+                let cd = dot(center, d);
+                let disc = cd * cd - p.sphere_q[i];
+                if disc < 0.0 {
+                    continue;
+                }
+                let r = disc.sqrt();
+                if cd - r > near {
+                    cd - r
+                } else if cd + r > near {
+                    cd + r
+                } else {
+                    continue;
+                }
+            }
+            _ => match s.hit([0.0; 3], d, near) {
+                Some(t) => t,
+                None => continue,
+            },
+        };
+        if best.is_none_or(|(b, _)| t < b) {
+            best = Some((t, i));
+        }
+    }
+    best
+}
+
+/// The linear colour of solid `i` where the ray `d` enters it at `t`.
+fn shade(p: &Prepared<'_>, i: usize, t: f64, d: [f64; 3]) -> [f64; 3] {
+    let s = &p.local[i];
+    let hit = [t * d[0], t * d[1], t * d[2]];
+    let nrm = s.normal(hit);
+    let (c, ks, shine) = match (s.material(), &p.tex) {
+        (Material::Tissue, Some((tx, f))) => (tx.at(hit, f), 0.35, 40),
+        // Without a texture, tissue is computed in the room's frame.
+        (m, _) => albedo(m, p.camera.transform_point(hit)),
+    };
+    // The light is at the lens: l = v = −d, so n·l = n·h (a surface seen
+    // from inside, e.g. a cylinder's far wall, is lit as seen).
+    let cos = dot(nrm, d).abs();
+    let fall = (p.light.distance / t.max(0.02)).powi(2).min(2.5);
+    let spec = ks * cos.powi(shine) * fall;
+    let a = p.light.ambient;
+    [0, 1, 2].map(|k| a * c[k] + c[k] * cos * fall + spec)
 }
 
 /// Renders the rows from `v0` into `rgb` and `ids` (as many rows as they
@@ -421,58 +520,26 @@ fn rows(p: &Prepared<'_>, k: &Intrinsics, v0: usize, rgb: &mut [u8], ids: &mut [
         let d = unit(k.ray(u as u32, v as u32));
         #[allow(clippy::cast_precision_loss, reason = "image sides are small")]
         let (fu, fv) = (u as f64 + 0.5, v as f64 + 0.5);
-        let mut best: Option<(f64, usize)> = None;
-        for (i, s) in p.local.iter().enumerate() {
-            let b = p.boxes[i];
-            if fu < b[0] || fu > b[2] || fv < b[1] || fv > b[3] {
-                continue;
-            }
-            let t = match *s {
-                Solid::Sphere { center, .. } => {
-                    // |t d − c|² = r²: t² − 2 t (c·d) + q = 0.
-                    let cd = dot(center, d);
-                    let disc = cd * cd - p.sphere_q[i];
-                    if disc < 0.0 {
-                        continue;
-                    }
-                    let r = disc.sqrt();
-                    if cd - r > near {
-                        cd - r
-                    } else if cd + r > near {
-                        cd + r
-                    } else {
-                        continue;
-                    }
-                }
-                _ => match s.hit([0.0; 3], d, near) {
-                    Some(t) => t,
-                    None => continue,
-                },
-            };
-            if best.is_none_or(|(b, _)| t < b) {
-                best = Some((t, i));
-            }
-        }
         let px = &mut rgb[n * 3..n * 3 + 3];
-        let Some((t, i)) = best else {
-            px.copy_from_slice(&[0, 0, 0]);
+        let Some((t, i)) = nearest(p, d, fu, fv, near, usize::MAX) else {
+            px.copy_from_slice(&p.light.background);
             *id_out = u16::MAX;
             continue;
         };
-        let s = &p.local[i];
-        let hit = [t * d[0], t * d[1], t * d[2]];
-        let nrm = s.normal(hit);
-        let (c, ks, shine) = match (s.material(), &p.tex) {
-            (Material::Tissue, Some((tx, f))) => (tx.at(hit, f), 0.35, 40),
-            // Without a texture, tissue is computed in the room's frame.
-            (m, _) => albedo(m, p.camera.transform_point(hit)),
-        };
-        // The light is at the lens: l = v = −d, so n·l = n·h.
-        let cos = (-dot(nrm, d)).max(0.0);
-        let fall = (LIGHT_DISTANCE / t.max(0.02)).powi(2).min(2.5);
-        let spec = ks * cos.powi(shine) * fall;
-        let lit = |a: f64| p.gamma.byte(0.02 * a + a * cos * fall + spec);
-        px.copy_from_slice(&[lit(c[0]), lit(c[1]), lit(c[2])]);
+        let mut c = shade(p, i, t, d);
+        if p.translucent
+            && let Material::Paint { alpha, .. } = p.local[i].material()
+            && alpha < 255
+        {
+            // One look through: the nearest other solid behind it.
+            let a = f64::from(alpha) / 255.0;
+            let behind = nearest(p, d, fu, fv, t + 1e-6, i).map_or_else(
+                || p.light.background.map(|b| (f64::from(b) / 255.0).powf(2.2)),
+                |(t2, j)| shade(p, j, t2, d),
+            );
+            c = [0, 1, 2].map(|k| a * c[k] + (1.0 - a) * behind[k]);
+        }
+        px.copy_from_slice(&c.map(|x| p.gamma.byte(x)));
         *id_out = u16::try_from(i).unwrap_or(u16::MAX - 1);
     }
 }
