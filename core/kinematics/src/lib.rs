@@ -23,7 +23,7 @@ pub use manipulability::Manipulability;
 pub use model_file::{MAX_MODEL_BYTES, read_model};
 pub use robot_file::{frame_from_table, load_robot_file, parse_robot_file};
 pub use tool::{Tool, ToolKind, load_tool};
-pub use urdf::{load_urdf, parse_urdf};
+pub use urdf::{UrdfSource, load_urdf, origin as urdf_origin, parse_urdf, urdf_source};
 
 /// [`load_robot`], then places the robot in the room: `room_base` (a frame
 /// table, see [`frame_from_table`]) goes before the model's own base.

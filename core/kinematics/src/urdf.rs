@@ -7,14 +7,16 @@
 //! the base link's frame and its effector frame is the tip link's frame.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 
 use crate::chain::{DEFAULT_RESOLUTION, Joint, JointKind, JointLimits, SerialChain};
 use crate::{Error, Result};
 
-fn origin(o: &urdf_rs::Pose) -> UnitDualQuaternion {
+/// A URDF `<origin>` (xyz, then rpy about fixed x, y, z) as a pose.
+#[must_use]
+pub fn origin(o: &urdf_rs::Pose) -> UnitDualQuaternion {
     let r = Quaternion::from_rpy(o.rpy[0], o.rpy[1], o.rpy[2]);
     UnitDualQuaternion::from_rotation_translation(r, *o.xyz)
 }
@@ -23,6 +25,65 @@ fn list(names: &[&str]) -> String {
     let mut v: Vec<&str> = names.to_vec();
     v.sort_unstable();
     v.join(", ")
+}
+
+/// Where a model's URDF is, and the links its chain runs between.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UrdfSource {
+    /// The URDF file.
+    pub path: PathBuf,
+    /// The base link (`None`: the URDF's root).
+    pub base_link: Option<String>,
+    /// The tip link (`None`: the one leaf).
+    pub tip_link: Option<String>,
+}
+
+/// The URDF behind a model: the model itself when it is a `.urdf`/`.xml`
+/// (with `base`/`tip` as given), a robot file's `urdf` with its own links
+/// when it is a `convention = "urdf"` robot file, else `None` (a DH or MDH
+/// robot has no URDF).
+///
+/// # Errors
+/// [`Error::Io`] when a robot file cannot be read, [`Error::RobotFile`]
+/// when it is not TOML.
+pub fn urdf_source(
+    model: &Path,
+    base: Option<&str>,
+    tip: Option<&str>,
+) -> Result<Option<UrdfSource>> {
+    let ext = model
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if matches!(ext.as_deref(), Some("urdf" | "xml")) {
+        return Ok(Some(UrdfSource {
+            path: model.to_path_buf(),
+            base_link: base.map(str::to_string),
+            tip_link: tip.map(str::to_string),
+        }));
+    }
+    #[derive(serde::Deserialize)]
+    struct Head {
+        convention: Option<String>,
+        urdf: Option<String>,
+        base_link: Option<String>,
+        tip_link: Option<String>,
+    }
+    let src = crate::read_model(model)?;
+    let h: Head = toml::from_str(&src).map_err(|e| Error::RobotFile {
+        path: model.to_path_buf(),
+        line: 1,
+        column: 1,
+        message: e.message().to_string(),
+    })?;
+    Ok(match (h.convention.as_deref(), h.urdf) {
+        (Some("urdf"), Some(u)) => Some(UrdfSource {
+            path: model.parent().unwrap_or(Path::new(".")).join(u),
+            base_link: h.base_link,
+            tip_link: h.tip_link,
+        }),
+        _ => None,
+    })
 }
 
 /// Reads the URDF at `path` and builds the chain from `base` to `tip`.
