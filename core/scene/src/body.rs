@@ -59,6 +59,23 @@ pub enum Shape {
         /// Diameter, m.
         diameter: f64,
     },
+    /// A box: `pose` places its centre and turns its axes into place.
+    Cuboid {
+        /// Centre and orientation.
+        pose: UnitDualQuaternion,
+        /// Side lengths along its x, y, z, m.
+        size: [f64; 3],
+    },
+    /// A mesh of the model (a URDF visual's, see
+    /// [`crate::urdf_body::Mesh`]): `pose` places its origin.
+    Mesh {
+        /// Origin and orientation.
+        pose: UnitDualQuaternion,
+        /// Scale along its x, y, z.
+        scale: [f64; 3],
+        /// Which of the body's meshes.
+        mesh: usize,
+    },
 }
 
 /// What a part is (colours, and what the renderer shows).
@@ -78,6 +95,12 @@ pub enum Role {
     Wall,
     /// The trocar port in the wall.
     Port,
+    /// A visual of the model's own (a URDF `<visual>`), in its colour
+    /// (sRGB and opacity).
+    Visual {
+        /// Red, green, blue, alpha.
+        rgba: [u8; 4],
+    },
 }
 
 impl Role {
@@ -92,6 +115,7 @@ impl Role {
             Self::Tip => [0.10, 0.10, 0.12, 1.0],
             Self::Wall => [0.93, 0.62, 0.60, 0.45],
             Self::Port => [0.15, 0.15, 0.15, 1.0],
+            Self::Visual { rgba } => rgba.map(|c| f64::from(c) / 255.0),
         }
     }
 }
@@ -325,6 +349,15 @@ pub fn in_room(
         Shape::Sphere { center, diameter } => Shape::Sphere {
             center: frame.transform_point(center),
             diameter,
+        },
+        Shape::Cuboid { pose, size } => Shape::Cuboid {
+            pose: frame * pose,
+            size,
+        },
+        Shape::Mesh { pose, scale, mesh } => Shape::Mesh {
+            pose: frame * pose,
+            scale,
+            mesh,
         },
     }
 }

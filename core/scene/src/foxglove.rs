@@ -8,7 +8,11 @@
 use serde::Serialize;
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
+
 use crate::body::{Frame, Part, Role, Shape};
+use crate::urdf_body::Mesh;
 
 /// A time as Foxglove writes it.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
@@ -117,6 +121,25 @@ struct Sphere {
 }
 
 #[derive(Debug, Serialize)]
+struct Cube {
+    pose: Pose,
+    size: Vector3,
+    color: Color,
+}
+
+#[derive(Debug, Serialize)]
+struct Model {
+    pose: Pose,
+    scale: Vector3,
+    color: Color,
+    override_color: bool,
+    url: String,
+    media_type: String,
+    /// The file's bytes, base64 (JSON's form of `bytes`).
+    data: String,
+}
+
+#[derive(Debug, Serialize)]
 struct Line {
     #[serde(rename = "type")]
     kind: u8,
@@ -157,13 +180,13 @@ struct Entity {
     frame_locked: bool,
     metadata: Vec<KeyValue>,
     arrows: None_,
-    cubes: None_,
+    cubes: Vec<Cube>,
     spheres: Vec<Sphere>,
     cylinders: Vec<Cylinder>,
     lines: Vec<Line>,
     triangles: None_,
     texts: Vec<Text>,
-    models: None_,
+    models: Vec<Model>,
 }
 
 impl Entity {
@@ -201,9 +224,10 @@ pub const JOINT_STATES: &str = "foxglove.JointStates";
 
 /// A `foxglove.SceneUpdate` with the body of `robot`: one entity per frame
 /// that has parts (id `<robot>/<frame>`, fixed in that frame, so Foxglove
-/// moves it with `/tf`; lifetime 0: it stays until replaced).
+/// moves it with `/tf`; lifetime 0: it stays until replaced). `meshes` are
+/// those the parts' [`Shape::Mesh`] index (embedded, base64).
 #[must_use]
-pub fn body_update(robot: &str, parts: &[Part], time_ns: u64) -> String {
+pub fn body_update(robot: &str, parts: &[Part], meshes: &[Mesh], time_ns: u64) -> String {
     let time = Time::from_ns(time_ns);
     let mut entities: Vec<(Frame, Entity)> = Vec::new();
     for p in parts {
@@ -239,6 +263,26 @@ pub fn body_update(robot: &str, parts: &[Part], time_ns: u64) -> String {
                 size: [diameter; 3].into(),
                 color,
             }),
+            Shape::Cuboid { pose, size } => e.cubes.push(Cube {
+                pose: (&pose).into(),
+                size: size.into(),
+                color,
+            }),
+            Shape::Mesh { pose, scale, mesh } => {
+                if let Some(m) = meshes.get(mesh) {
+                    e.models.push(Model {
+                        pose: (&pose).into(),
+                        scale: scale.into(),
+                        color,
+                        // The mesh's own materials win; one without any
+                        // (an STL) takes `color`.
+                        override_color: false,
+                        url: String::new(),
+                        media_type: m.media_type.to_string(),
+                        data: BASE64.encode(&m.data),
+                    });
+                }
+            }
         }
         if matches!(p.role, Role::Wall) {
             e.metadata.push(KeyValue {

@@ -10,6 +10,7 @@ pub mod render;
 pub mod room;
 pub mod schemas;
 mod texture;
+pub mod urdf_body;
 mod urdf_export;
 
 pub use urdf_export::{rpy, to_urdf};

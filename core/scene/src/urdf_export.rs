@@ -46,7 +46,7 @@ fn pose(x: &UnitDualQuaternion) -> urdf_rs::Pose {
     }
 }
 
-fn visual(part: &Part, to_link: &UnitDualQuaternion) -> urdf_rs::Visual {
+fn visual(part: &Part, to_link: &UnitDualQuaternion) -> Option<urdf_rs::Visual> {
     let (origin, geometry) = match part.shape {
         Shape::Cylinder {
             pose,
@@ -65,9 +65,17 @@ fn visual(part: &Part, to_link: &UnitDualQuaternion) -> urdf_rs::Visual {
                 radius: diameter / 2.0,
             },
         ),
+        Shape::Cuboid { pose, size } => (
+            *to_link * pose,
+            urdf_rs::Geometry::Box {
+                size: urdf_rs::Vec3(size),
+            },
+        ),
+        // The generated body has no meshes.
+        Shape::Mesh { .. } => return None,
     };
     let c = part.role.color();
-    urdf_rs::Visual {
+    Some(urdf_rs::Visual {
         name: None,
         origin: pose(&origin),
         geometry,
@@ -78,7 +86,7 @@ fn visual(part: &Part, to_link: &UnitDualQuaternion) -> urdf_rs::Visual {
             }),
             texture: None,
         }),
-    }
+    })
 }
 
 fn link(name: String, visual: Vec<urdf_rs::Visual>) -> urdf_rs::Link {
@@ -105,7 +113,7 @@ pub fn to_urdf(chain: &SerialChain, tool: Option<&Tool>) -> Result<String, Error
         parts
             .iter()
             .filter(|p| p.frame == frame)
-            .map(|p| visual(p, to_link))
+            .filter_map(|p| visual(p, to_link))
             .collect()
     };
     let link_name = |i: usize| format!("{name}_link{i}");
