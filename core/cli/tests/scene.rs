@@ -10,7 +10,7 @@
 )]
 
 mod common;
-use common::{mcap_check, run_main_quietly, run_quietly};
+use common::{mcap_check, repo, run_main_quietly, run_quietly};
 
 /// The parent of every frame in a `tf_parents` map: a chain from `world`
 /// through `<robot>/base`, `link1`…`link<n>` to `effector`, and the RCM in
@@ -274,4 +274,65 @@ fn on_the_wall_clock_the_camera_drops_frames_instead_of_slowing_the_loop() {
         "{logged} logged, {frames} drawn"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_urdf_robot_is_drawn_with_its_own_visuals_and_its_meshes_embedded() {
+    let root = repo();
+    let ws = root.join("tests/fixtures/workspaces/urdf-visuals.toml");
+    let packages = root.join("tests/fixtures/robots/visuals/packages");
+    let stl = std::fs::read(packages.join("trocar_fixture/meshes/tetra.stl")).unwrap();
+    let run = |tag: &str, package_path: Option<&std::path::Path>| {
+        let runs = std::env::temp_dir().join(format!("trocar-urdf-{tag}-{}", std::process::id()));
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_trocar"));
+        cmd.args([
+            "run",
+            ws.to_str().unwrap(),
+            "-q",
+            "--runs-dir",
+            runs.to_str().unwrap(),
+        ]);
+        cmd.env_remove("TROCAR_PACKAGE_PATH")
+            .env_remove("ROS_PACKAGE_PATH");
+        if let Some(p) = package_path {
+            cmd.env("TROCAR_PACKAGE_PATH", p);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v = mcap_check(&common::only_run_dir(&runs).join("run.mcap"), "foxglove");
+        let _ = std::fs::remove_dir_all(&runs);
+        (v, String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    // With the meshes' package found: the URDF's box, cylinder, sphere,
+    // mesh and the fixed link's box, each in its link's entity; the mesh
+    // embedded whole (base64 of the file); every message valid against
+    // Foxglove's published schemas.
+    let (v, _) = run("found", Some(&packages));
+    let e = &v["entities"];
+    assert_eq!(e["arm/base/body"]["cubes"], 1, "{e}");
+    assert_eq!(e["arm/link1/body"]["cylinders"], 1, "{e}");
+    let link2 = &e["arm/link2/body"];
+    assert_eq!(link2["spheres"], 1, "{link2}");
+    assert_eq!(link2["cubes"], 1, "{link2}");
+    assert_eq!(link2["models"], serde_json::json!(["model/stl"]));
+    assert_eq!(link2["model_bytes"][0], stl.len().div_ceil(3) * 4);
+    assert!(v["checked"]["foxglove.SceneUpdate"].as_u64().unwrap() >= 1);
+    // Without: the generated body, and the reason on stderr.
+    let (v, stderr) = run("missing", None);
+    let e = &v["entities"];
+    assert!(
+        e["arm/link1/body"]["cylinders"].as_u64().unwrap() >= 2,
+        "{e}"
+    );
+    assert_eq!(e["arm/link2/body"]["models"], serde_json::json!([]));
+    assert!(
+        stderr.contains(
+            "arm: 1 of the URDF's meshes cannot be drawn (package://trocar_fixture/meshes/tetra.stl: not found); drawing the generated body instead"
+        ),
+        "{stderr}"
+    );
 }

@@ -133,7 +133,8 @@ mod tests {
             "/scene".into(),
             vec![(
                 0.0,
-                serde_json::from_str(&trocar_scene::foxglove::body_update("r", &parts, 0)).unwrap(),
+                serde_json::from_str(&trocar_scene::foxglove::body_update("r", &parts, &[], 0))
+                    .unwrap(),
             )],
         );
         log.topics.insert(

@@ -21,7 +21,8 @@ use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::RobotConfig;
 use trocar_plugin_api::msg::{JointState, Message};
-use trocar_scene::body::{Dims, Part, robot_body};
+use trocar_scene::body::{Dims, Part, Role, robot_body};
+use trocar_scene::urdf_body::{Mesh, urdf_body};
 use trocar_scene::{foxglove, schemas};
 
 /// One derived message: its topic name, schema and JSON.
@@ -51,6 +52,51 @@ pub enum Topic {
 /// How often the body is sent again, ns of run time.
 const BODY_EVERY_NS: u64 = 1_000_000_000;
 
+/// The body drawn for `robot`: a URDF robot's own visuals when it has
+/// some and every mesh of them is found (else, with a warning naming the
+/// first missing mesh, the generated body), a DH robot's generated body;
+/// and either way the tool's shaft and tip and the wall at the trocar.
+fn body(
+    robot: &RobotConfig,
+    chain: &SerialChain,
+    tool: Option<&trocar_kinematics::Tool>,
+) -> Result<(Vec<Part>, Vec<Mesh>), String> {
+    let generated = robot_body(chain, tool, &Dims::default());
+    let source = trocar_kinematics::urdf_source(
+        &robot.model,
+        robot.base_link.as_deref(),
+        robot.tip_link.as_deref(),
+    )
+    .map_err(|e| e.to_string())?;
+    let Some(source) = source else {
+        return Ok((generated, Vec::new()));
+    };
+    let visuals = urdf_body(&source, chain).map_err(|e| e.to_string())?;
+    if visuals.parts.is_empty() && visuals.missing.is_empty() {
+        return Ok((generated, Vec::new()));
+    }
+    if let Some(first) = visuals.missing.first() {
+        eprintln!(
+            "sink-logger: {}: {} of the URDF's meshes cannot be drawn ({first}{}); drawing the generated body instead — set TROCAR_PACKAGE_PATH to the directory that holds the meshes' package",
+            robot.name,
+            visuals.missing.len(),
+            if visuals.missing.len() > 1 {
+                ", …"
+            } else {
+                ""
+            }
+        );
+        return Ok((generated, Vec::new()));
+    }
+    let mut parts = visuals.parts;
+    parts.extend(
+        generated
+            .into_iter()
+            .filter(|p| matches!(p.role, Role::Shaft | Role::Tip | Role::Wall | Role::Port)),
+    );
+    Ok((parts, visuals.meshes))
+}
+
 /// One drawn robot.
 #[derive(Debug)]
 pub struct Frames {
@@ -63,6 +109,10 @@ pub struct Frames {
     pub name: String,
     names: Vec<String>,
     parts: Vec<Part>,
+    /// The meshes of a URDF robot's visuals.
+    meshes: Vec<Mesh>,
+    /// How often the body is sent again, ns.
+    body_every_ns: u64,
     rcm: Option<UnitDualQuaternion>,
     /// Whether the RCM error line is drawn (a robot holding a tool: its
     /// trocar is the effector's place at the start, the shaft along z).
@@ -81,8 +131,15 @@ impl Frames {
     pub fn new(robot: &RobotConfig, source: u32, index: u32) -> Result<Self, String> {
         let chain = trocar_plugin_support::load_chain(robot)?;
         let tool = trocar_kinematics::load_tool(&robot.model).map_err(|e| e.to_string())?;
-        let parts = robot_body(&chain, tool.as_ref(), &Dims::default());
+        let (parts, meshes) = body(robot, &chain, tool.as_ref())?;
         Ok(Self {
+            // Meshes weigh: the body goes again every 10 s instead of 1 s.
+            body_every_ns: if meshes.is_empty() {
+                BODY_EVERY_NS
+            } else {
+                10 * BODY_EVERY_NS
+            },
+            meshes,
             source,
             index,
             names: chain.joints().iter().map(|j| j.name.clone()).collect(),
@@ -121,14 +178,14 @@ impl Frames {
         }];
         let due = self
             .body_sent_ns
-            .is_none_or(|t| s.time_ns >= t.saturating_add(BODY_EVERY_NS));
+            .is_none_or(|t| s.time_ns >= t.saturating_add(self.body_every_ns));
         if due {
             self.body_sent_ns = Some(s.time_ns);
             out.push(Derived {
                 topic: Topic::Scene,
                 schema: foxglove::SCENE_UPDATE,
                 schema_json: schemas::SCENE_UPDATE,
-                text: foxglove::body_update(&self.name, &self.parts, s.time_ns),
+                text: foxglove::body_update(&self.name, &self.parts, &self.meshes, s.time_ns),
             });
         }
         if self.rcm_line {
