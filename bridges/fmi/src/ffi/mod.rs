@@ -14,6 +14,7 @@ use std::path::Path;
 
 use crate::Error;
 
+pub mod fmu;
 pub mod instance;
 
 // ---------------------------------------------------------------- FMI 2.0
