@@ -9,6 +9,7 @@ mod bench_zenoh;
 mod error;
 mod experiment;
 mod fmu;
+mod info;
 mod inspect;
 mod kinematics;
 mod msgref;
@@ -81,6 +82,9 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// PNG plots of a logged run (RCM error, tracking error, joints, tip path).
     Report(runtime::ReportArgs),
+    /// What a log holds: workspace, clock, duration, channels with their
+    /// message counts and rates (like `ros2 bag info`).
+    Info(info::InfoArgs),
     /// Measure trocar's figures (table, or JSON with --json).
     Bench(bench::BenchArgs),
     /// A relay process of `trocar bench --zenoh` (started by it).
@@ -145,6 +149,7 @@ fn main() -> ExitCode {
         Command::Plugin(c) => validate::run(&c),
         Command::Sdk(c) => scaffold::run_sdk(&c),
         Command::Report(a) => runtime::run_report(&a),
+        Command::Info(a) => info::run_info(&a),
         Command::Replay(a) => replay::run_replay(&a),
         Command::Bench(a) => bench::run_bench(&a),
         Command::BenchRelay(a) => bench_zenoh::run_relay(&a),

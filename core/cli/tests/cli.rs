@@ -529,3 +529,59 @@ fn rcm_qp_experiment_json() {
         }
     }
 }
+
+#[test]
+fn the_help_the_readme_and_docs_cli_name_the_same_commands() {
+    let out = trocar(&["--help"]);
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout).to_string();
+    // The commands `trocar --help` lists, between "Commands:" and the
+    // next blank line.
+    let commands: Vec<&str> = help
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .collect();
+    assert!(commands.len() >= 15, "{help}");
+    assert!(
+        !help.contains("later"),
+        "the help promises what exists: {help}"
+    );
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let cli = std::fs::read_to_string(repo().join("docs/cli.md")).unwrap();
+    for c in &commands {
+        assert!(mentions(&readme, c), "README.md does not show `trocar {c}`");
+        assert!(mentions(&cli, c), "docs/cli.md does not show `trocar {c}`");
+    }
+    // And the other way round: every command the README's list shows exists.
+    let list: String = readme
+        .split("## Commands")
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .unwrap()
+        .to_string();
+    for line in list.lines() {
+        if let Some(c) = line.trim_start().strip_prefix("trocar ") {
+            let c = c.split_whitespace().next().unwrap();
+            assert!(
+                commands.contains(&c),
+                "README lists `trocar {c}`, which is not a command"
+            );
+        }
+    }
+}
+
+/// Whether `text` shows `trocar COMMAND` as a whole word (`trocar plugin`
+/// is not shown by `trocar plugins`).
+fn mentions(text: &str, command: &str) -> bool {
+    let used = format!("trocar {command}");
+    text.match_indices(&used).any(|(at, _)| {
+        text[at + used.len()..]
+            .chars()
+            .next()
+            .is_none_or(|c| !c.is_alphanumeric() && c != '-')
+    })
+}

@@ -476,3 +476,90 @@ fn the_compressed_log_is_4x_smaller_with_the_same_messages() {
     assert!(ratio >= 4.0, "{ratio}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn info_tells_what_a_log_holds_as_the_reference_reader_reads_it() {
+    let (runs, mcap) = run_main_quietly("info");
+    let json = |file: &std::path::Path| -> serde_json::Value {
+        let out = trocar(&["info", file.to_str().unwrap(), "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("JSON")
+    };
+    // A closed log: from its summary, every channel counted as the PyPI
+    // reader counts it; 100 cycles of the 1 Hz loop span 99 s.
+    let i = json(&mcap);
+    let reference = mcap_check(&mcap, "valid");
+    assert_eq!(i["summary"], true);
+    assert_eq!(i["profile"], "trocar");
+    assert_eq!(i["metadata"]["trocar.run"]["workspace"], "lwa3-camera");
+    assert_eq!(i["metadata"]["trocar.clock"]["clock"], "simulated");
+    assert!(
+        (i["duration_s"].as_f64().unwrap() - 99.0).abs() < 1e-9,
+        "{i}"
+    );
+    assert!(
+        i["compression"]
+            .as_array()
+            .unwrap()
+            .contains(&"zstd".into())
+    );
+    assert!(i["compression_ratio"].as_f64().unwrap() > 2.0, "{i}");
+    let channels = i["channels"].as_array().unwrap();
+    let expected = reference["channels"].as_object().unwrap();
+    assert_eq!(channels.len(), expected.len());
+    let mut total = 0;
+    for c in channels {
+        let topic = c["topic"].as_str().unwrap();
+        assert_eq!(c["messages"], expected[topic], "{topic}");
+        total += c["messages"].as_u64().unwrap();
+    }
+    assert_eq!(i["messages"], total);
+    let joints = channels
+        .iter()
+        .find(|c| c["topic"] == "/camera_arm/joint_states")
+        .unwrap();
+    assert_eq!(joints["schema"], "foxglove.JointStates");
+    assert!((joints["rate_hz"].as_f64().unwrap() - 100.0 / 99.0).abs() < 1e-9);
+    assert_eq!(
+        i["attachments"].as_array().unwrap().len(),
+        reference["attachments"].as_array().unwrap().len()
+    );
+    // The table names the workspace and every channel.
+    let out = trocar(&["info", mcap.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("lwa3-camera") && text.contains("zstd"),
+        "{text}"
+    );
+    for topic in expected.keys() {
+        assert!(text.contains(topic.as_str()), "{topic} missing:\n{text}");
+    }
+    // A log cut short (a killed run): read through, as many messages as the
+    // docs' reader recipe finds, and said so.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = runs.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let i = json(&cut);
+    let r = Command::new(python())
+        .arg(repo().join("examples/python/read_log.py"))
+        .arg(&cut)
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(i["summary"], false);
+    assert_eq!(i["messages"], v["messages"], "{i}");
+    assert!(i["messages"].as_u64().unwrap() < total);
+    let out = trocar(&["info", cut.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("summary:      none"));
+    // Not an MCAP: one error line, nothing printed.
+    let e = error_line(&["info", "Cargo.toml"]);
+    assert!(
+        e.contains("Cargo.toml") && e.contains("not a readable MCAP"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&runs);
+}

@@ -45,6 +45,24 @@ pub enum ReportError {
     Plot(#[from] crate::Error),
 }
 
+impl ReportError {
+    /// [`ReportError::NotMcap`] of `path`, with the reader's `message`.
+    pub(crate) fn not_mcap(path: &Path, message: String) -> Self {
+        Self::NotMcap {
+            path: path.to_path_buf(),
+            message,
+        }
+    }
+}
+
+/// The bytes of the log at `path`.
+pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>, ReportError> {
+    std::fs::read(path).map_err(|source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// The major version of the log format this build reads.
 pub const LOG_FORMAT_MAJOR: &str = "0";
 
@@ -68,14 +86,8 @@ pub struct Log {
 /// [`ReportError`]: unreadable, not MCAP or truncated, not trocar's, or of
 /// an incompatible version.
 pub fn read_log(path: &Path) -> Result<Log, ReportError> {
-    let bytes = std::fs::read(path).map_err(|source| ReportError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let not_mcap = |m: String| ReportError::NotMcap {
-        path: path.to_path_buf(),
-        message: m,
-    };
+    let bytes = read_bytes(path)?;
+    let not_mcap = |m: String| ReportError::not_mcap(path, m);
     let mut log = Log::default();
     let mut profile = None;
     for r in mcap::read::LinearReader::new(&bytes).map_err(|e| not_mcap(e.to_string()))? {
