@@ -151,3 +151,101 @@ fn exported_follows_native(f: &Path, dir: &Path, version: u8) {
     let e = inst.do_step(100.0, 0.5).expect_err("wrong step refused");
     assert!(e.to_string().contains("period"), "{e}");
 }
+
+/// Names that break hand-built XML: quotes, ampersands, angle brackets.
+const HOSTILE: [&str; 3] = [
+    r#"shoulder "pan" & <lift>"#,
+    "elbow's ]]> &amp;",
+    "wrist ≥ 3° <",
+];
+
+#[test]
+fn hostile_joint_names_export_a_valid_description_with_units() {
+    let dir = temp_dir("fmi-export-hostile");
+    // The LWA3 with its first three joints and the robot renamed.
+    let mut robot =
+        std::fs::read_to_string(robot_file("schunk-lwa3-endoscope.toml")).expect("robot file");
+    for (k, name) in HOSTILE.iter().enumerate() {
+        robot = robot.replace(
+            &format!("name = \"lwa3_joint{}\"", k + 1),
+            &format!("name = {}", toml_string(name)),
+        );
+    }
+    robot = robot.replace(
+        "name = \"schunk-lwa3-endoscope\"",
+        "name = \"lwa3 <\\\"&'>\"",
+    );
+    let file = dir.join("hostile.toml");
+    std::fs::write(&file, robot).expect("write");
+    for version in [2u8, 3] {
+        let out = dir.join(format!("hostile-{version}.fmu"));
+        let o = run(Command::new(trocar())
+            .args(["fmu", "export", "--controller", "camera-rcm", "--robot"])
+            .arg(&file)
+            .args(["--fmi-version", &version.to_string(), "-o"])
+            .arg(&out));
+        assert!(o.status.success(), "export: {}", text(&o));
+        let o = run(Command::new(python())
+            .args(["-m", "fmpy.cli", "validate"])
+            .arg(&out));
+        assert!(
+            o.status.success() && text(&o).contains("No problems found"),
+            "fmpy validate fmi{version}: {}",
+            text(&o)
+        );
+        // FMPy reads back the names as written, and a unit on every real.
+        let o = run(Command::new(python()).arg("-c").arg(READ_BACK).arg(&out));
+        assert!(o.status.success(), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+        for (k, name) in HOSTILE.iter().enumerate() {
+            let d = v["descriptions"][format!("q_{}", k + 1)]
+                .as_str()
+                .unwrap_or("");
+            assert!(d.ends_with(name), "fmi{version} q_{}: {d:?}", k + 1);
+        }
+        assert!(
+            v["description"]
+                .as_str()
+                .unwrap_or("")
+                .contains("lwa3 <\"&'>"),
+            "{v}"
+        );
+        let units = v["units"].as_object().expect("units");
+        for (name, unit) in units {
+            assert!(!unit.is_null(), "fmi{version}: {name} has no unit");
+        }
+        assert_eq!(units["q_1"], "rad");
+        assert_eq!(units["u_z"], "m");
+        assert_eq!(units["rcm_error"], "m");
+        assert_eq!(units["gain"], "1/s");
+        assert_eq!(units["period"], "s");
+        let declared = v["declared_units"].as_array().expect("declared");
+        for unit in units.values() {
+            assert!(declared.contains(unit), "{unit} not in UnitDefinitions");
+        }
+        println!(
+            "hostile_export fmi{version}: fmpy validate: no problems; {} real variables with units",
+            units.len()
+        );
+    }
+}
+
+/// A TOML basic string of `s` (a JSON string is one: the same escapes).
+fn toml_string(s: &str) -> String {
+    serde_json::Value::String(s.into()).to_string()
+}
+
+/// Prints an FMU's model description as FMPy reads it: the description,
+/// each variable's description, each real's unit, the declared units.
+const READ_BACK: &str = r#"
+import json, sys
+import fmpy
+md = fmpy.read_model_description(sys.argv[1], validate=True)
+reals = ("Real", "Float64")
+print(json.dumps({
+    "description": md.description,
+    "descriptions": {v.name: v.description for v in md.modelVariables},
+    "units": {v.name: v.unit for v in md.modelVariables if v.type in reals},
+    "declared_units": [u.name for u in md.unitDefinitions],
+}))
+"#;

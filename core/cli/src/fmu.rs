@@ -449,6 +449,11 @@ fn write_export(a: &ExportArgs) -> CliResult<String> {
         step_tolerance: a.step_tolerance,
         singularity_threshold: a.singularity_threshold,
         robot_name: chain.name().to_string(),
+        prismatic: chain
+            .joints()
+            .iter()
+            .map(|j| j.kind == trocar_kinematics::JointKind::Prismatic)
+            .collect(),
     };
     // The guid is a digest of everything in the FMU but itself.
     let version = if a.fmi_version == 3 {
