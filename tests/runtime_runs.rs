@@ -278,7 +278,7 @@ fn the_tracker_publishes_at_its_rate_and_times_the_wall_clock_loop() {
         "{}",
         get("loop_period_mean_s")
     );
-    assert!(get("loop_overruns") <= 30.0 && get("loop_jitter_rms_s") >= 0.0);
+    assert!(get("loop_late_periods") <= 30.0 && get("loop_jitter_rms_s") >= 0.0);
 }
 
 #[test]

@@ -285,7 +285,7 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         },
         report.wall_s,
         if wall {
-            format!(", {} overruns", report.overruns)
+            format!(", {} cycles over their period", report.overruns)
         } else {
             String::new()
         }

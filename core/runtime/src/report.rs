@@ -70,7 +70,8 @@ pub struct RunReport {
     /// Writes refused by the host (no such port, wrong type, malformed),
     /// per instance that had any.
     pub refused: Vec<RefusedWrites>,
-    /// Wall clock only: cycles that started late.
+    /// Wall clock only: cycles whose work ended past their deadline (the
+    /// next one then starts late).
     pub overruns: u64,
     /// The run was ended early by [`RunOptions::stop`].
     pub stopped: bool,

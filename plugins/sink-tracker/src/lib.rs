@@ -10,7 +10,7 @@
 //! Jacobian N toward the commanded pose; and the controlled shaft point
 //! ("tip") in the RCM frame, for path plots. On the wall clock it also
 //! times the loop from its own steps (period mean/max, jitter RMS/max,
-//! overruns: periods over 1.5× the nominal). `rate_hz` sets how often it
+//! late periods: periods over 1.5× the nominal). `rate_hz` sets how often it
 //! publishes (default: every cycle); the statistics take every cycle.
 
 use serde::Deserialize;
@@ -223,7 +223,7 @@ impl Plugin for Tracker {
                 ("loop_period_max_s".to_string(), t.period.max),
                 ("loop_jitter_rms_s".to_string(), t.jitter.rms()),
                 ("loop_jitter_max_s".to_string(), t.jitter.max),
-                ("loop_overruns".to_string(), t.overruns as f64),
+                ("loop_late_periods".to_string(), t.overruns as f64),
             ]);
         }
         if !self.cycle.is_multiple_of(self.every) {
