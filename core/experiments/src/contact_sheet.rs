@@ -95,32 +95,38 @@ pub fn write_sheet(frames: &[(f64, Value)], title: &str, file: &Path) -> Result<
             }
         }
     }
+    let mut captions = vec![(title.to_string(), (8, 6), 16)];
+    for (i, (t, _)) in picked.iter().enumerate() {
+        let (x0, y0) = (
+            (i as u32 % COLUMNS as u32) * TILE,
+            28 + (i as u32 / COLUMNS as u32) * (tile_h + 22),
+        );
+        captions.push((format!("t = {t:.2} s"), (x0 as i32 + 6, y0 as i32 + 3), 14));
+    }
+    save_captioned(file, &mut buf, (w, h), &captions)?;
+    Ok(true)
+}
+
+/// Writes the RGB image `buf` of `size` to `file` as a PNG, with each
+/// caption `(text, top-left, font size px)` drawn on it.
+pub(crate) fn save_captioned(
+    file: &Path,
+    buf: &mut [u8],
+    size: (u32, u32),
+    captions: &[(String, (i32, i32), u32)],
+) -> std::result::Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError {
+        path: file.display().to_string(),
+        message: e.to_string(),
+    };
     {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
         register_font();
-        let err = |e: &dyn std::fmt::Display| PlotError {
-            path: file.display().to_string(),
-            message: e.to_string(),
-        };
-        root.draw(&Text::new(title.to_string(), (8, 6), ("sans-serif", 16)))
-            .map_err(|e| err(&e))?;
-        for (i, (t, _)) in picked.iter().enumerate() {
-            let (x0, y0) = (
-                (i as u32 % COLUMNS as u32) * TILE,
-                28 + (i as u32 / COLUMNS as u32) * (tile_h + 22),
-            );
-            root.draw(&Text::new(
-                format!("t = {t:.2} s"),
-                (x0 as i32 + 6, y0 as i32 + 3),
-                ("sans-serif", 14),
-            ))
-            .map_err(|e| err(&e))?;
+        for (text, at, px) in captions {
+            root.draw(&Text::new(text.clone(), *at, ("sans-serif", *px)))
+                .map_err(|e| err(&e))?;
         }
         root.present().map_err(|e| err(&e))?;
     }
-    image::save_buffer(file, &buf, w, h, image::ColorType::Rgb8).map_err(|e| PlotError {
-        path: file.display().to_string(),
-        message: e.to_string(),
-    })?;
-    Ok(true)
+    image::save_buffer(file, buf, size.0, size.1, image::ColorType::Rgb8).map_err(|e| err(&e))
 }

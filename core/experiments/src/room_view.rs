@@ -5,13 +5,12 @@
 
 use std::path::Path;
 
-use plotters::prelude::*;
 use serde_json::Value;
 use trocar_scene::render::Solid;
 use trocar_scene::room::{Room, View, picture};
 
 use crate::Result;
-use crate::plot::{PlotError, register_font};
+use crate::contact_sheet::save_captioned;
 use crate::report::Log;
 
 /// The room at time `t` (s): every `/tf` and `/scene` message up to it.
@@ -63,28 +62,19 @@ pub fn write_room(log: &Log, file: &Path) -> Result<bool> {
             buf[d..d + (tw * 3) as usize].copy_from_slice(&f.rgb[s..s + (tw * 3) as usize]);
         }
     }
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        register_font();
-        let err = |e: &dyn std::fmt::Display| PlotError {
-            path: file.display().to_string(),
-            message: e.to_string(),
-        };
-        for (i, (t, _, n)) in frames.iter().enumerate() {
+    let captions: Vec<(String, (i32, i32), u32)> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, (t, _, n))| {
             let what = if i == 0 { "first scene" } else { "end" };
-            root.draw(&Text::new(
+            (
                 format!("/scene + /tf at t = {t:.2} s ({what}): {n} entities"),
                 (i as i32 * tw as i32 + 8, 8),
-                ("sans-serif", 16),
-            ))
-            .map_err(|e| err(&e))?;
-        }
-        root.present().map_err(|e| err(&e))?;
-    }
-    image::save_buffer(file, &buf, w, h, image::ColorType::Rgb8).map_err(|e| PlotError {
-        path: file.display().to_string(),
-        message: e.to_string(),
-    })?;
+                16,
+            )
+        })
+        .collect();
+    save_captioned(file, &mut buf, (w, h), &captions)?;
     Ok(true)
 }
 

@@ -35,6 +35,8 @@ pub(crate) fn hit_sphere(o: [f64; 3], d: [f64; 3], c: [f64; 3], r: f64, near: f6
     [-b - s, -b + s].into_iter().find(|t| *t > near)
 }
 
+/// The nearest entry t > `near` into the capsule of radius `r` about the
+/// segment from `a` to `b`.
 pub(crate) fn hit_capsule(
     o: [f64; 3],
     d: [f64; 3],
@@ -43,40 +45,21 @@ pub(crate) fn hit_capsule(
     r: f64,
     near: f64,
 ) -> Option<f64> {
-    // The infinite cylinder, clipped to the segment, then the end spheres.
-    let ba = sub(b, a);
-    let len2 = dot(ba, ba);
-    let mut best: Option<f64> = None;
-    let mut keep = |t: f64| {
-        if t > near && best.is_none_or(|b| t < b) {
-            best = Some(t);
-        }
-    };
-    if len2 > 0.0 {
-        let oa = sub(o, a);
-        let dd = dot(d, ba) / len2;
-        let od = dot(oa, ba) / len2;
-        // Components perpendicular to the axis.
-        let dp = sub(d, [ba[0] * dd, ba[1] * dd, ba[2] * dd]);
-        let op = sub(oa, [ba[0] * od, ba[1] * od, ba[2] * od]);
-        let qa = dot(dp, dp);
-        let qb = dot(op, dp);
-        let qc = dot(op, op) - r * r;
-        let disc = qb * qb - qa * qc;
-        if qa > 0.0 && disc >= 0.0 {
-            let t = (-qb - disc.sqrt()) / qa;
-            let s = od + t * dd;
-            if (0.0..=1.0).contains(&s) {
-                keep(t);
+    // The side, clipped to the segment, then the end spheres.
+    let mut best = Nearest { near, best: None };
+    if let Some((w, len)) = axis(a, b) {
+        for (t, h) in side_roots(sub(o, a), d, w, r).into_iter().flatten() {
+            if (0.0..=len).contains(&h) {
+                best.keep(t);
             }
         }
     }
     for c in [a, b] {
         if let Some(t) = hit_sphere(o, d, c, r, near) {
-            keep(t);
+            best.keep(t);
         }
     }
-    best
+    best.best
 }
 
 /// The nearest entry t > `near` into the solid cylinder of radius `r`
@@ -90,37 +73,16 @@ pub(crate) fn hit_cylinder(
     r: f64,
     near: f64,
 ) -> Option<f64> {
-    let ba = sub(b, a);
-    let len2 = dot(ba, ba);
-    if len2 <= 0.0 {
-        return None;
-    }
-    let len = len2.sqrt();
-    let w = [ba[0] / len, ba[1] / len, ba[2] / len];
+    let (w, len) = axis(a, b)?;
     let oa = sub(o, a);
-    let (od, dd) = (dot(oa, w), dot(d, w));
-    let mut best: Option<f64> = None;
-    let mut keep = |t: f64| {
-        if t > near && best.is_none_or(|b| t < b) {
-            best = Some(t);
-        }
-    };
-    // The side: the perpendicular parts of o − a and d.
-    let dp = sub(d, [w[0] * dd, w[1] * dd, w[2] * dd]);
-    let op = sub(oa, [w[0] * od, w[1] * od, w[2] * od]);
-    let qa = dot(dp, dp);
-    let qb = dot(op, dp);
-    let qc = dot(op, op) - r * r;
-    let disc = qb * qb - qa * qc;
-    if qa > 0.0 && disc >= 0.0 {
-        let s = disc.sqrt();
-        for t in [(-qb - s) / qa, (-qb + s) / qa] {
-            if (0.0..=len).contains(&(od + t * dd)) {
-                keep(t);
-            }
+    let mut best = Nearest { near, best: None };
+    for (t, h) in side_roots(oa, d, w, r).into_iter().flatten() {
+        if (0.0..=len).contains(&h) {
+            best.keep(t);
         }
     }
     // The end discs.
+    let (od, dd) = (dot(oa, w), dot(d, w));
     if dd.abs() > 1e-12 {
         for h in [0.0, len] {
             let t = (h - od) / dd;
@@ -128,11 +90,51 @@ pub(crate) fn hit_cylinder(
             let along = dot(p, w);
             let q = sub(p, [w[0] * along, w[1] * along, w[2] * along]);
             if dot(q, q) <= r * r {
-                keep(t);
+                best.keep(t);
             }
         }
     }
-    best
+    best.best
+}
+
+/// The smallest distance offered beyond `near`.
+struct Nearest {
+    near: f64,
+    best: Option<f64>,
+}
+
+impl Nearest {
+    fn keep(&mut self, t: f64) {
+        if t > self.near && self.best.is_none_or(|b| t < b) {
+            self.best = Some(t);
+        }
+    }
+}
+
+/// The unit axis from `a` to `b` and its length (none for a point).
+fn axis(a: [f64; 3], b: [f64; 3]) -> Option<([f64; 3], f64)> {
+    let ba = sub(b, a);
+    let len = dot(ba, ba).sqrt();
+    (len > 0.0).then(|| ([ba[0] / len, ba[1] / len, ba[2] / len], len))
+}
+
+/// Where the ray `a + oa + t d` meets the side of the infinite cylinder of
+/// radius `r` about the line through `a` along the unit `w`: each root's
+/// `t` and its height along the axis, for the caller to clip.
+fn side_roots(oa: [f64; 3], d: [f64; 3], w: [f64; 3], r: f64) -> [Option<(f64, f64)>; 2] {
+    let (od, dd) = (dot(oa, w), dot(d, w));
+    // The perpendicular parts of o − a and d.
+    let dp = sub(d, [w[0] * dd, w[1] * dd, w[2] * dd]);
+    let op = sub(oa, [w[0] * od, w[1] * od, w[2] * od]);
+    let qa = dot(dp, dp);
+    let qb = dot(op, dp);
+    let qc = dot(op, op) - r * r;
+    let disc = qb * qb - qa * qc;
+    if qa <= 0.0 || disc < 0.0 {
+        return [None, None];
+    }
+    let s = disc.sqrt();
+    [(-qb - s) / qa, (-qb + s) / qa].map(|t| Some((t, od + t * dd)))
 }
 
 #[cfg(test)]
