@@ -191,6 +191,11 @@ fn trocar_and_fmpy_simulate_every_test_fmu_alike() {
             ],
         ),
         ("resource", vec![]),
+        // No DefaultExperiment (FMPy: stop 1 s, 2 ms steps), none with a
+        // stepSize (stop 3 s, 5 ms), and one with an input.
+        ("lag_no_experiment", vec![]),
+        ("lag_no_step", vec![]),
+        ("lag_no_step", vec!["--input", &inp, "--stop", "2.0"]),
         (
             "joint_servo",
             vec![
@@ -246,6 +251,37 @@ fn trocar_and_fmpy_simulate_every_test_fmu_alike() {
 }
 
 #[test]
+fn the_default_step_is_fmpys_auto_interval_to_the_bit() {
+    let spans = [
+        1.0, 3.0, 10.0, 0.45, 2.0, 100.0, 7.5, 1e-3, 12_345.0, 0.07, 250.0,
+    ];
+    let list = spans.map(|t| format!("{t:?}")).join(",");
+    let o = run(Command::new(python()).arg("-c").arg(format!(
+        "from fmpy.util import auto_interval\nfor t in [{list}]: print(repr(float(auto_interval(t))))"
+    )));
+    assert!(o.status.success(), "{}", text(&o));
+    let theirs: Vec<f64> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.parse().expect("a float"))
+        .collect();
+    assert_eq!(theirs.len(), spans.len());
+    for (t, h) in spans.iter().zip(theirs) {
+        let ours = trocar_fmi::simulate::auto_interval(*t);
+        assert_eq!(
+            ours.to_bits(),
+            h.to_bits(),
+            "span {t}: ours {ours}, FMPy {h}"
+        );
+    }
+    // And the rows: a 1 s run without DefaultExperiment steps 2 ms.
+    let dir = temp_dir("fmi-auto-interval");
+    let out = dir.join("bare.csv");
+    let o = simulate(&fmu(2, "lag_no_experiment"), &[], &out);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(read_csv(&out).1.len(), 501);
+}
+
+#[test]
 fn the_lag_follows_its_analytic_solution() {
     let dir = temp_dir("fmi-lag");
     for version in [2u8, 3] {
@@ -290,6 +326,8 @@ fn fmpy_validates_the_test_fmus_and_the_export() {
         "feedthrough",
         "resource",
         "joint_servo",
+        "lag_no_experiment",
+        "lag_no_step",
     ]
     .iter()
     .flat_map(|m| [fmu(2, m), fmu(3, m)])

@@ -101,6 +101,30 @@ MODELS = {
         + [par("omega", R, 28, 40.0, "natural frequency [rad/s]"), par("zeta", R, 29, 1.0, "damping ratio"),
            par("fail_at", R, 30, 0.0, "if > 0, doStep returns Error from this time on (fault tests)")],
     ),
+    # The lag as published test models often come: no DefaultExperiment at
+    # all (FMPy: stop 1 s, an automatic interval), or one without stepSize.
+    "lag_no_experiment": dict(
+        source="lag",
+        description="first-order lag, no DefaultExperiment",
+        experiment=None,
+        variables=[
+            inp("u", R, 0, 1.0, "input"),
+            out("x", R, 1, "state"),
+            par("T", R, 2, 0.5, "time constant [s]"),
+            par("x0", R, 3, 0.0, "initial state"),
+        ],
+    ),
+    "lag_no_step": dict(
+        source="lag",
+        description="first-order lag, a DefaultExperiment without stepSize",
+        experiment=(0.0, 3.0, None),
+        variables=[
+            inp("u", R, 0, 1.0, "input"),
+            out("x", R, 1, "state"),
+            par("T", R, 2, 0.5, "time constant [s]"),
+            par("x0", R, 3, 0.0, "initial state"),
+        ],
+    ),
 }
 
 
@@ -117,7 +141,6 @@ def esc(s):
 
 
 def description(name, spec, version, guid):
-    start, stop, step = spec["experiment"]
     variables = spec["variables"]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>']
     if version == 2:
@@ -141,7 +164,11 @@ def description(name, spec, version, guid):
             f'canGetAndSetFMUState="false" canSerializeFMUState="false" providesIntermediateUpdate="false" '
             f'hasEventMode="false"/>'
         )
-    lines.append(f'  <DefaultExperiment startTime="{start!r}" stopTime="{stop!r}" stepSize="{step!r}"/>')
+    # Published FMUs often give no step size, or no DefaultExperiment at all.
+    if spec.get("experiment") is not None:
+        start, stop, step = spec["experiment"]
+        step_attr = "" if step is None else f' stepSize="{step!r}"'
+        lines.append(f'  <DefaultExperiment startTime="{start!r}" stopTime="{stop!r}"{step_attr}/>')
     lines.append("  <ModelVariables>")
     if version == 3:
         lines.append('    <Float64 name="time" valueReference="999" causality="independent" variability="continuous"/>')
@@ -189,10 +216,11 @@ def platform(version):
     return "linux64" if version == 2 else "x86_64-linux"
 
 
-def compile_model(name, version, guid, out_so, extra=()):
+def compile_model(name, version, guid, out_so, extra=(), source=None):
     cc = os.environ.get("CC", "cc")
     cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f"-DFMI_VERSION={version}",
-           f'-DMODEL_GUID="{guid}"', "-I", HERE, os.path.join(HERE, f"{name}.c"), "-o", out_so, "-lm", *extra]
+           f'-DMODEL_GUID="{guid}"', "-I", HERE, os.path.join(HERE, f"{source or name}.c"), "-o", out_so,
+           "-lm", *extra]
     subprocess.run(cmd, check=True)
 
 
@@ -217,7 +245,7 @@ def main():
             for version in (2, 3):
                 guid = f"{{trocar-test-{name}-fmi{version}}}"
                 so = os.path.join(tmp, f"{name}{version}.so")
-                compile_model(name, version, guid, so)
+                compile_model(name, version, guid, so, source=spec.get("source"))
                 package(os.path.join(outdir, f"fmi{version}", f"{name}.fmu"),
                         description(name, spec, version, guid), so, platform(version), name,
                         spec.get("resources"))

@@ -36,3 +36,16 @@ fn inputs_interpolate_like_fmpy() {
     assert_eq!(t.value(0, 0.5, true), 0.0);
     assert_eq!(t.value(0, 1.0, true), 5.0);
 }
+
+#[test]
+fn a_given_step_doubles_to_at_most_1000_steps_as_fmpy_does() {
+    // 10 s at 1 ms: 10 000 steps → 2, 4, 8, 16 ms (625 steps).
+    assert_eq!(default_interval(Some(0.001), 10.0), 0.016);
+    // Few enough steps: kept.
+    assert_eq!(default_interval(Some(0.01), 2.0), 0.01);
+    // None given: FMPy's automatic interval (1 s → 2 ms, 3 s → 5 ms).
+    assert_eq!(default_interval(None, 1.0), 0.002);
+    assert_eq!(default_interval(None, 3.0), 0.005);
+    // A zero-length run records one row whatever the step.
+    assert!(default_interval(None, 0.0) > 0.0);
+}
