@@ -32,6 +32,10 @@ pub(crate) enum Command {
 pub(crate) struct InfoArgs {
     /// The `.fmu` file.
     file: PathBuf,
+    /// One JSON object: version, interfaces, platforms, default
+    /// experiment and every variable (docs/cli.md).
+    #[arg(long)]
+    json: bool,
 }
 
 /// `trocar fmu simulate`.
@@ -45,7 +49,8 @@ pub(crate) struct SimulateArgs {
     /// Stop time [s] (default: the default experiment, else start + 1).
     #[arg(long)]
     stop: Option<f64>,
-    /// Communication step [s] (default: the default experiment's step, as FMPy).
+    /// Communication step [s] (default as FMPy: the FMU's fixed internal or
+    /// default experiment step, else a round step of the run's length).
     #[arg(long)]
     step: Option<f64>,
     /// A start value, `NAME=VALUE` (repeatable).
@@ -152,6 +157,10 @@ fn describe(md: &ModelDescription) -> String {
 
 fn info(a: &InfoArgs) -> CliResult {
     let mut fmu = Fmu::open(&a.file)?;
+    if a.json {
+        let loaded = fmu.load();
+        return info_json(&fmu, loaded.err().map(|e| e.to_string()));
+    }
     let md = fmu.model.clone();
     let cs = md.co_simulation.clone();
     println!(
@@ -211,6 +220,56 @@ fn info(a: &InfoArgs) -> CliResult {
     );
     println!("  {} variables:", md.variables.len());
     print!("{}", describe(&md));
+    Ok(())
+}
+
+/// `trocar fmu info --json`; `load_error` is why the binary does not load
+/// here, if it does not.
+fn info_json(fmu: &Fmu, load_error: Option<String>) -> CliResult {
+    use serde_json::json;
+    let md = &fmu.model;
+    let e = md.default_experiment;
+    let variables: Vec<_> = md
+        .variables
+        .iter()
+        .map(|v| {
+            json!({
+                "name": v.name,
+                "type": v.ty.name(md.fmi_version),
+                "causality": format!("{:?}", v.causality).to_lowercase(),
+                "variability": format!("{:?}", v.variability).to_lowercase(),
+                "initial": v.initial.map(|i| format!("{i:?}").to_lowercase()),
+                "value_reference": v.value_reference,
+                "start": v.start.as_ref().map(ToString::to_string),
+                "description": v.description,
+            })
+        })
+        .collect();
+    let out = json!({
+        "fmi_version": md.fmi_version.as_str(),
+        "model_name": md.model_name,
+        "description": md.description,
+        "guid": md.guid,
+        "generation_tool": md.generation_tool,
+        "co_simulation": md.co_simulation.as_ref().map(|c| json!({
+            "model_identifier": c.model_identifier,
+            "variable_step": c.can_handle_variable_step,
+            "fixed_internal_step_size": c.fixed_internal_step_size,
+        })),
+        "model_exchange": md.model_exchange,
+        "scheduled_execution": md.scheduled_execution,
+        "platforms": fmu.platforms,
+        "loads": load_error.is_none(),
+        "load_error": load_error,
+        "binary_version": fmu.binary_version(),
+        "default_experiment": {
+            "start_time": e.start_time, "stop_time": e.stop_time,
+            "step_size": e.step_size, "tolerance": e.tolerance,
+        },
+        "variables": variables,
+    });
+    let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
+    println!("{text}");
     Ok(())
 }
 

@@ -17,6 +17,10 @@ pub(crate) struct CheckArgs {
     /// each with the line of the key at fault.
     #[arg(long)]
     create: bool,
+    /// One JSON object: valid or not, every problem with file, line,
+    /// column and message (docs/cli.md).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `trocar graph`.
@@ -42,6 +46,10 @@ pub(crate) struct PluginsArgs {
     /// default, unit, description) instead of the list.
     #[arg(long, value_name = "NAME")]
     config: Option<String>,
+    /// One JSON object: the search path, each plugin with its version,
+    /// kind, ABI, ports and declared keys, and what was refused.
+    #[arg(long)]
+    json: bool,
 }
 
 pub(crate) fn load_checked(file: &Path) -> CliResult<trocar_runtime::Checked> {
@@ -124,6 +132,9 @@ pub(crate) fn check_fmus(ws: &Workspace, local: &[bool]) -> CliResult<Vec<String
 }
 
 pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
+    if a.json {
+        return check_json(a);
+    }
     let c = load_checked(&a.file)?;
     let ws = &c.workspace;
     let fmu_lines = check_fmus(ws, &[])?;
@@ -187,8 +198,81 @@ pub(crate) fn run_check(a: &CheckArgs) -> CliResult {
     Ok(())
 }
 
+/// `trocar check --json`: the workspace's summary, or every problem; the
+/// exit status says which, as without `--json`.
+fn check_json(a: &CheckArgs) -> CliResult {
+    use serde_json::{Value, json};
+    let file = a.file.display().to_string();
+    let problems = |e: trocar_runtime::Error| -> Vec<Value> {
+        match e {
+            trocar_runtime::Error::Workspace(p) => p.0.iter().map(problem_json).collect(),
+            other => vec![json!({"file": file, "line": null, "column": null,
+                                 "message": other.to_string()})],
+        }
+    };
+    let checked = Workspace::load(&a.file)
+        .map_err(|p| p.0.iter().map(problem_json).collect::<Vec<_>>())
+        .and_then(|ws| check(ws).map_err(problems));
+    let result = checked.and_then(|c| {
+        let ws = &c.workspace;
+        check_fmus(ws, &[]).map_err(|e| {
+            vec![json!({"file": file, "line": null, "column": null, "message": e.0})]
+        })?;
+        let summary = json!({
+            "file": file,
+            "valid": true,
+            "workspace": ws.name,
+            "clock": format!("{:?}", ws.clock).to_lowercase(),
+            "rate_hz": ws.rate_hz,
+            "robots": c.robots,
+            "instances": ws.instances.iter().zip(&c.libraries).map(|(i, l)| {
+                let info = l.info();
+                json!({"name": i.name, "plugin": i.plugin, "version": info.version,
+                       "library": info.path.display().to_string()})
+            }).collect::<Vec<_>>(),
+            "bindings": ws.bindings.len(),
+            "graph": {"nodes": c.graph.nodes.len(), "edges": c.graph.edges.len(),
+                      "schedule": c.graph.order_names()},
+            "created": a.create,
+            "problems": [],
+        });
+        if a.create {
+            create_each(c).map_err(problems)?;
+        }
+        Ok(summary)
+    });
+    let (out, bad) = match result {
+        Ok(summary) => (summary, 0),
+        Err(p) => {
+            let n = p.len();
+            (json!({"file": file, "valid": false, "problems": p}), n)
+        }
+    };
+    let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
+    println!("{text}");
+    if bad > 0 {
+        return Err(CliError(format!(
+            "{file}: {bad} problem(s), listed as JSON on stdout"
+        )));
+    }
+    Ok(())
+}
+
+/// One problem as `check --json` lists it.
+fn problem_json(p: &trocar_runtime::Problem) -> serde_json::Value {
+    serde_json::json!({
+        "file": p.file.display().to_string(),
+        "line": p.at.map(|l| l.line),
+        "column": p.at.map(|l| l.column),
+        "message": p.message,
+    })
+}
+
 pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
     let dirs = plugin_search_path(&a.dir);
+    if a.json {
+        return plugins_json(a, &dirs);
+    }
     println!(
         "search path: {}",
         dirs.iter()
@@ -256,6 +340,61 @@ pub(crate) fn run_plugins(a: &PluginsArgs) -> CliResult {
     Ok(())
 }
 
+/// `trocar plugins --json` (with `--config NAME`: that plugin only).
+fn plugins_json(a: &PluginsArgs, dirs: &[PathBuf]) -> CliResult {
+    use serde_json::json;
+    let plugin = |info: &trocar_runtime::PluginInfo| {
+        let kind =
+            trocar_plugin_api::Kind::from_raw(info.kind).map_or("?", trocar_plugin_api::Kind::name);
+        let ports: Vec<_> = info
+            .ports
+            .iter()
+            .map(|p| {
+                let ty = if p.msg_type == trocar_plugin_api::raw::MSG_ANY {
+                    "any"
+                } else {
+                    trocar_msg::type_name(p.msg_type)
+                };
+                json!({"name": p.name, "direction": if p.input { "input" } else { "output" }, "type": ty})
+            })
+            .collect();
+        let config = info.config.as_ref().map(|keys| {
+            keys.iter()
+                .map(|k| {
+                    json!({"name": k.name, "type": k.value_type.name(),
+                           "required": k.required, "default": k.default, "unit": k.unit, "doc": k.doc})
+                })
+                .collect::<Vec<_>>()
+        });
+        json!({"name": info.name, "version": info.version, "kind": kind,
+               "abi": [info.abi.0, info.abi.1], "path": info.path.display().to_string(),
+               "ports": ports, "config": config})
+    };
+    let (mut plugins, mut refused) = (Vec::new(), Vec::new());
+    if let Some(name) = &a.config {
+        let path = trocar_runtime::find_plugin(name, dirs)
+            .ok_or_else(|| CliError(trocar_runtime::not_found_message(name, dirs)))?;
+        let lib =
+            trocar_runtime::PluginLibrary::load(&path).map_err(|e| CliError(e.to_string()))?;
+        plugins.push(plugin(lib.info()));
+    } else {
+        for f in discover(dirs) {
+            match f {
+                Ok(info) => plugins.push(plugin(&info)),
+                Err(e) => refused.push(e.to_string()),
+            }
+        }
+    }
+    let out = json!({
+        "search_path": dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+        "plugins": plugins,
+        "refused": refused,
+    });
+    let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
+    println!("{text}");
+    Ok(())
+}
+
 /// `trocar plugins --config NAME`: the declared keys of one plugin.
 fn print_config(name: &str, dirs: &[PathBuf]) -> CliResult {
     let path = trocar_runtime::find_plugin(name, dirs)
@@ -277,18 +416,24 @@ fn print_config(name: &str, dirs: &[PathBuf]) -> CliResult {
 /// Creates every instance of `c` in a scratch run directory and destroys
 /// them again.
 fn create_all(c: trocar_runtime::Checked) -> CliResult {
-    let scratch = std::env::temp_dir().join(format!("trocar-check-create-{}", std::process::id()));
     let file = c.workspace.path.clone();
-    let n = c.workspace.instances.len();
-    let result = trocar_runtime::prepare(c, &scratch);
-    let _ = std::fs::remove_dir_all(&scratch);
-    // Destroyed here: every plugin's destroy ran once.
-    drop(result.map_err(|e| CliError(e.to_string()))?);
+    let n = create_each(c).map_err(|e| CliError(e.to_string()))?;
     println!(
         "{}: every instance created and destroyed ({n})",
         file.display()
     );
     Ok(())
+}
+
+/// Creates every instance of `c` in a scratch run directory, then
+/// destroys them (each plugin's destroy runs once); how many.
+fn create_each(c: trocar_runtime::Checked) -> Result<usize, trocar_runtime::Error> {
+    let scratch = std::env::temp_dir().join(format!("trocar-check-create-{}", std::process::id()));
+    let n = c.workspace.instances.len();
+    let result = trocar_runtime::prepare(c, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    drop(result?);
+    Ok(n)
 }
 
 pub(crate) fn run_graph(a: &GraphArgs) -> CliResult {

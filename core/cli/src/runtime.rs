@@ -44,6 +44,10 @@ pub(crate) struct RunArgs {
     /// Open connection → Foxglove WebSocket → ws://ADDR.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     foxglove: Option<String>,
+    /// Print the summary as one JSON object on stdout (docs/cli.md); the
+    /// notes before it go to stderr.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Which bus a run uses.
@@ -166,9 +170,12 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     }
     if zenoh && checked.workspace.clock != trocar_runtime::ClockMode::Wall {
         // Other processes cannot follow a simulated clock.
-        println!(
-            "{name}: on Zenoh the run uses the wall clock at {} Hz",
-            checked.workspace.rate_hz
+        note(
+            a.json,
+            &format!(
+                "{name}: on Zenoh the run uses the wall clock at {} Hz",
+                checked.workspace.rate_hz
+            ),
         );
         checked.workspace.clock = trocar_runtime::ClockMode::Wall;
     }
@@ -207,10 +214,13 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
             } else {
                 format!("nodes {}", a.node.join(", "))
             };
-            println!(
-                "{name}: {nodes} waiting up to {:.0} s for {}",
-                a.wait,
-                plan.others.join(", ")
+            note(
+                a.json,
+                &format!(
+                    "{name}: {nodes} waiting up to {:.0} s for {}",
+                    a.wait,
+                    plan.others.join(", ")
+                ),
             );
             bus.wait_for_nodes(
                 &name,
@@ -225,7 +235,7 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
                 },
             )
             .map_err(|e| CliError(e.to_string()))?;
-            println!("{name}: every node is up");
+            note(a.json, &format!("{name}: every node is up"));
         }
         Some(bus)
     } else {
@@ -268,6 +278,77 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
     if live {
         eprintln!();
     }
+    if a.json {
+        let text = serde_json::to_string_pretty(&summary_json(&name, wall, zenoh, &report))
+            .map_err(|e| CliError(e.to_string()))?;
+        println!("{text}");
+    } else {
+        print_summary(&name, wall, zenoh, &report);
+    }
+    let failures = report.failures();
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError(format!(
+            "the run failed ({}): {} (an instance the workspace marks tolerate_faults = true does not fail it)",
+            failures.len(),
+            failures.join("; ")
+        )))
+    }
+}
+
+/// Arguments of `trocar report`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ReportArgs {
+    /// The run's MCAP log (runs/<name>-<timestamp>/run.mcap).
+    file: PathBuf,
+    /// Where the PNGs go.
+    #[arg(short, long, value_name = "DIR")]
+    out: PathBuf,
+    /// Print what was read and written as one JSON object (docs/cli.md).
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn run_report(a: &ReportArgs) -> CliResult {
+    let log = trocar_experiments::report::read_log(&a.file).map_err(|e| CliError(e.to_string()))?;
+    let files = trocar_experiments::report::write_report(&log, &a.out)?;
+    if a.json {
+        let out = serde_json::json!({
+            "file": a.file.display().to_string(),
+            "workspace": log.metadata.get("workspace"),
+            "topics": log.topics.len(),
+            "messages": log.topics.values().map(Vec::len).sum::<usize>(),
+            "wrote": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        });
+        let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
+        println!("{text}");
+        return Ok(());
+    }
+    println!(
+        "{}: workspace `{}`, {} topics, {} messages",
+        a.file.display(),
+        log.metadata.get("workspace").map_or("?", String::as_str),
+        log.topics.len(),
+        log.topics.values().map(Vec::len).sum::<usize>()
+    );
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// A line before the summary: on stdout, or on stderr under `--json`.
+fn note(json: bool, line: &str) {
+    if json {
+        eprintln!("{line}");
+    } else {
+        println!("{line}");
+    }
+}
+
+/// The end of a run, for people.
+fn print_summary(name: &str, wall: bool, zenoh: bool, report: &trocar_runtime::RunReport) {
     if report.stopped {
         println!(
             "{name}: stopped by a signal after {} cycles; robots held, logs closed",
@@ -346,40 +427,62 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         println!("{key}: {n} messages from the network dropped (last: {why})");
     }
     println!("logs: {}", report.run_dir.display());
-    let failures = report.failures();
-    if failures.is_empty() {
-        Ok(())
-    } else {
-        Err(CliError(format!(
-            "the run failed ({}): {} (an instance the workspace marks tolerate_faults = true does not fail it)",
-            failures.len(),
-            failures.join("; ")
-        )))
-    }
 }
 
-/// Arguments of `trocar report`.
-#[derive(Debug, clap::Args)]
-pub(crate) struct ReportArgs {
-    /// The run's MCAP log (runs/<name>-<timestamp>/run.mcap).
-    file: PathBuf,
-    /// Where the PNGs go.
-    #[arg(short, long, value_name = "DIR")]
-    out: PathBuf,
-}
-
-pub(crate) fn run_report(a: &ReportArgs) -> CliResult {
-    let log = trocar_experiments::report::read_log(&a.file).map_err(|e| CliError(e.to_string()))?;
-    let files = trocar_experiments::report::write_report(&log, &a.out)?;
-    println!(
-        "{}: workspace `{}`, {} topics, {} messages",
-        a.file.display(),
-        log.metadata.get("workspace").map_or("?", String::as_str),
-        log.topics.len(),
-        log.topics.values().map(Vec::len).sum::<usize>()
-    );
-    for f in files {
-        println!("wrote {}", f.display());
-    }
-    Ok(())
+/// The end of a run, for scripts: the same facts as [`print_summary`].
+fn summary_json(
+    name: &str,
+    wall: bool,
+    zenoh: bool,
+    report: &trocar_runtime::RunReport,
+) -> serde_json::Value {
+    use serde_json::json;
+    let metrics: serde_json::Map<String, serde_json::Value> = report
+        .metrics
+        .iter()
+        .map(|(key, values)| {
+            let m: serde_json::Map<String, serde_json::Value> =
+                values.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
+            (key.clone(), serde_json::Value::Object(m))
+        })
+        .collect();
+    json!({
+        "workspace": name,
+        "clock": if wall { "wall" } else { "simulated" },
+        "cycles": report.cycles,
+        "time_s": report.time_s,
+        "wall_s": report.wall_s,
+        "cycles_over_period": wall.then_some(report.overruns),
+        "stopped_by_signal": report.stopped,
+        "metrics": metrics,
+        "safety": report.safety.iter().map(|s| json!({
+            "robot": s.robot,
+            "state": s.state.name(),
+            "forwarded": s.counts.forwarded,
+            "scaled": s.counts.scaled,
+            "refused": s.counts.refused,
+            "dropped": s.counts.dropped,
+            "transitions": s.transitions.iter().map(|t| json!({
+                "time_s": t.time_ns as f64 * 1e-9,
+                "from": t.from.name(),
+                "to": t.to.name(),
+                "reason": t.reason,
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "refused_writes": report.refused.iter().map(|r| json!({
+            "instance": r.instance, "count": r.count, "ports": r.ports,
+        })).collect::<Vec<_>>(),
+        "faults": report.faults.iter().map(|f| json!({
+            "instance": f.instance, "time_s": f.time_s, "reason": f.reason,
+        })).collect::<Vec<_>>(),
+        "zenoh": zenoh.then(|| json!({
+            "received": report.received,
+            "superseded": report.superseded,
+            "dropped": report.dropped.iter().map(|(k, (n, why))| json!({
+                "key": k, "count": n, "last_reason": why,
+            })).collect::<Vec<_>>(),
+        })),
+        "failures": report.failures(),
+        "logs": report.run_dir.display().to_string(),
+    })
 }
