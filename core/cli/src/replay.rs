@@ -29,6 +29,9 @@ pub(crate) struct ReplayArgs {
     /// Exit non-zero when any output differs from the log.
     #[arg(long)]
     strict: bool,
+    /// Print the comparison as one JSON object (docs/cli.md).
+    #[arg(long)]
+    json: bool,
     /// Trust the log's attached workspace like one of your own: load
     /// plugins from its plugin_dirs and the FMUs it names (a log from
     /// elsewhere could carry any shared library in them).
@@ -291,13 +294,29 @@ pub(crate) fn run_replay(a: &ReplayArgs) -> CliResult {
             a.file.display()
         )));
     }
-    for (topic, (n, d)) in &cmp.per_topic {
-        println!("{topic:<60} {n:>7} messages, {d:>6} mismatches");
+    if a.json {
+        let topics: Vec<Value> = cmp
+            .per_topic
+            .iter()
+            .map(|(t, (n, d))| serde_json::json!({"topic": t, "messages": n, "mismatches": d}))
+            .collect();
+        let out = serde_json::json!({
+            "file": a.file.display().to_string(),
+            "compared": cmp.compared,
+            "mismatches": cmp.mismatches,
+            "topics": topics,
+        });
+        let text = serde_json::to_string_pretty(&out).map_err(|e| fail(e.to_string()))?;
+        println!("{text}");
+    } else {
+        for (topic, (n, d)) in &cmp.per_topic {
+            println!("{topic:<60} {n:>7} messages, {d:>6} mismatches");
+        }
+        println!(
+            "replay: {} messages compared, mismatches = {}",
+            cmp.compared, cmp.mismatches
+        );
     }
-    println!(
-        "replay: {} messages compared, mismatches = {}",
-        cmp.compared, cmp.mismatches
-    );
     if a.strict && cmp.mismatches > 0 {
         return Err(fail(format!(
             "{} of {} replayed messages differ from the log",

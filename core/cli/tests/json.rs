@@ -177,5 +177,18 @@ fn run_and_report_summarise_for_scripts() {
     for f in wrote {
         assert!(std::path::Path::new(f.as_str().unwrap()).is_file(), "{f}");
     }
+    // The replay of the same run: every compared output identical.
+    let (ok, p) = json(&["replay", mcap.to_str().unwrap(), "--json", "--strict"]);
+    assert!(ok, "{p}");
+    assert!(p["compared"].as_u64().unwrap() > 100, "{p}");
+    assert_eq!(p["mismatches"], 0);
+    let topics = p["topics"].as_array().unwrap();
+    assert!(
+        topics
+            .iter()
+            .any(|t| t["topic"] == "trocar/lwa3-camera/camera_arm_driver/joint_state")
+    );
+    let sum: u64 = topics.iter().map(|t| t["messages"].as_u64().unwrap()).sum();
+    assert_eq!(sum, p["compared"].as_u64().unwrap());
     let _ = std::fs::remove_dir_all(&runs);
 }
