@@ -28,6 +28,8 @@ struct Config {
     mcap: Option<bool>,
     /// Write CSV files (default true).
     csv: Option<bool>,
+    /// Warn (once) when the CSV files pass this many MB (default 100).
+    csv_warn_mb: Option<f64>,
     /// Messages the MCAP queue holds before it drops (default 65536).
     queue: Option<usize>,
     /// MCAP chunk compression: "zstd" (default) or "none".
@@ -89,6 +91,10 @@ pub struct Logger {
     topics: BTreeMap<u32, u32>,
     /// Steps since the CSV files were last flushed.
     unflushed: u32,
+    /// Bytes written to the CSV files so far.
+    csv_bytes: u64,
+    /// The size past which the logger warns, once (`u64::MAX`: warned).
+    csv_warn_bytes: u64,
     /// Whether a write failure faults the logger.
     required: bool,
     /// Plugins' log lines written so far (`supervisor/log` repeats them).
@@ -107,6 +113,23 @@ pub struct Logger {
 const CSV_FLUSH_STEPS: u32 = 25;
 
 use csv::{Line, csv};
+
+/// `csv_warn_mb` in bytes (default 100 MB).
+fn csv_warn_bytes(mb: Option<f64>) -> Result<u64, String> {
+    match mb {
+        None => Ok(100_000_000),
+        Some(m) if m.is_finite() && m >= 0.0 =>
+        {
+            #[allow(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "checked finite and ≥ 0"
+            )]
+            Ok((m * 1e6) as u64)
+        }
+        Some(m) => Err(format!("csv_warn_mb = {m}: give a size in MB, 0 or more")),
+    }
+}
 
 /// Now, ns since the Unix epoch (0 if the system clock is before it).
 fn epoch_now_ns() -> u64 {
@@ -236,6 +259,8 @@ impl Plugin for Logger {
             mcap,
             topics,
             unflushed: 0,
+            csv_bytes: 0,
+            csv_warn_bytes: csv_warn_bytes(c.csv_warn_mb)?,
             required: c.required,
             log_lines: foxglove_log::LogLines::default(),
             wall: !c.run.simulated(),
@@ -329,9 +354,11 @@ impl Plugin for Logger {
             let mut wrote = Ok(());
             if !p.header {
                 wrote = p.file.write_all(self.header.buf.as_bytes());
+                self.csv_bytes += self.header.buf.len() as u64;
                 p.header = true;
             }
             let wrote = wrote.and_then(|()| p.file.write_all(self.row.buf.as_bytes()));
+            self.csv_bytes += self.row.buf.len() as u64;
             if let Err(e) = wrote {
                 failed = Some(format!("{key}: {e}"));
                 break;
@@ -339,6 +366,17 @@ impl Plugin for Logger {
         }
         if let Some(why) = failed {
             self.csv_failed(&why)?;
+        }
+        if self.csv_bytes > self.csv_warn_bytes {
+            ctx.warn(&format!(
+                "the CSV files in {} passed {} MB at t = {:.1} s and grow with every cycle; \
+                 set csv = false in this logger's config to write run.mcap only \
+                 (csv_warn_mb sets this threshold)",
+                self.dir.display(),
+                self.csv_warn_bytes as f64 / 1e6,
+                ctx.now_ns() as f64 * 1e-9
+            ));
+            self.csv_warn_bytes = u64::MAX;
         }
         self.unflushed += 1;
         if self.unflushed >= CSV_FLUSH_STEPS {
@@ -491,6 +529,7 @@ export_plugin! {
         dir: string, "a sub-directory of the run's directory to write in";
         mcap: bool, "write run.mcap (default true)";
         csv: bool, "write CSV files (default true)";
+        csv_warn_mb: float = 100.0, "warn once when the CSV files pass this size", unit "MB";
         queue: int, "messages the MCAP queue holds before it drops (default 65536)";
         compression: string = "zstd", "MCAP chunk compression: \"zstd\" or \"none\"";
         required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
