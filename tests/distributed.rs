@@ -320,3 +320,99 @@ fn a_missing_node_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// `trocar topics` and `trocar echo` join a running three-node workspace
+/// as a fourth process: the keys with their types and rates, and the
+/// driver's joint states decoded; neither changes the run.
+#[test]
+fn topics_and_echo_look_at_a_running_workspace() {
+    let _serial = serial();
+    let dir = temp_dir("dist-introspect");
+    let (pr, pc) = (free_port(), free_port());
+    let robot = node(&dir, "robot", &["robot"], Some(pr), &[], 8.0);
+    let ctrl = node(&dir, "controller", &["controller"], Some(pc), &[pr], 8.0);
+    let console = node(&dir, "console", &["console"], None, &[pr, pc], 8.0);
+    wait_for_line(&dir, "robot", "every node is up");
+    let look = |args: &[&str]| {
+        let out = Command::new(trocar())
+            .args(args)
+            .args([
+                "--workspace",
+                NAME,
+                "--insecure",
+                "--connect",
+                &ep(pr),
+                "--connect",
+                &ep(pc),
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let topics: serde_json::Value =
+        serde_json::from_str(&look(&["topics", "--duration", "1.5", "--json"])).unwrap();
+    let keys = topics["keys"].as_array().unwrap();
+    let key = |k: &str| {
+        keys.iter()
+            .find(|e| e["key"] == format!("trocar/{NAME}/{k}"))
+            .unwrap_or_else(|| panic!("{k} not listed: {topics}"))
+    };
+    let js = key("camera_arm_driver/joint_state");
+    assert_eq!(js["type"], "JointState");
+    let rate = js["rate_hz"].as_f64().unwrap();
+    // The workspace runs at 50 Hz on the wall clock.
+    assert!((30.0..=70.0).contains(&rate), "{rate} Hz");
+    assert_eq!(key("surgeon/camera_command")["type"], "CameraCommand");
+    let lines = look(&[
+        "echo",
+        "camera_arm_driver/joint_state",
+        "--count",
+        "3",
+        "--duration",
+        "10",
+        "--json",
+    ]);
+    let msgs: Vec<serde_json::Value> = lines
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(msgs.len(), 3, "{lines}");
+    for m in &msgs {
+        assert_eq!(m["type"], "JointState");
+        assert_eq!(m["message"]["position"].as_array().unwrap().len(), 7, "{m}");
+    }
+    let t: Vec<u64> = msgs
+        .iter()
+        .map(|m| m["message"]["time_ns"].as_u64().unwrap())
+        .collect();
+    assert!(t[0] < t[1] && t[1] < t[2], "in order: {t:?}");
+    println!(
+        "introspect keys={} joint_state_rate_hz={rate:.1} echoed={}",
+        keys.len(),
+        msgs.len()
+    );
+    // Looking changed nothing: the run ends as it does unobserved.
+    finish(robot, &dir, "robot");
+    finish(ctrl, &dir, "controller");
+    finish(console, &dir, "console");
+    // A key of no workspace: nothing arrives, said so, exit 1.
+    let out = Command::new(trocar())
+        .args([
+            "echo",
+            "trocar/no-such-ws/x/y",
+            "--duration",
+            "0.5",
+            "--insecure",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("nothing decodable on trocar/no-such-ws/x/y")
+    );
+}

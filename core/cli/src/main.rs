@@ -11,6 +11,7 @@ mod experiment;
 mod fmu;
 mod info;
 mod inspect;
+mod introspect;
 mod kinematics;
 mod msgref;
 mod network;
@@ -56,6 +57,12 @@ enum Command {
     /// Send an order to the safety supervisors of a running workspace over
     /// Zenoh: engage, hold, reset or estop.
     Safety(network::SafetyArgs),
+    /// The keys of a running workspace on Zenoh, with their message types
+    /// and rates (like `ros2 topic list`).
+    Topics(introspect::TopicsArgs),
+    /// Print the messages on a key of a running workspace, decoded, as
+    /// they arrive (like `ros2 topic echo`).
+    Echo(introspect::EchoArgs),
     /// Run a Zenoh router in this process (for labs that route through one).
     Router(network::RouterArgs),
     /// Credentials and access control for distributed runs.
@@ -150,6 +157,8 @@ fn main() -> ExitCode {
         Command::Sdk(c) => scaffold::run_sdk(&c),
         Command::Report(a) => runtime::run_report(&a),
         Command::Info(a) => info::run_info(&a),
+        Command::Topics(a) => introspect::run_topics(&a),
+        Command::Echo(a) => introspect::run_echo(&a),
         Command::Replay(a) => replay::run_replay(&a),
         Command::Bench(a) => bench::run_bench(&a),
         Command::BenchRelay(a) => bench_zenoh::run_relay(&a),
