@@ -541,3 +541,48 @@ fn a_zenoh_run_without_credentials_is_refused() {
         "nothing was run, no run directory made"
     );
 }
+
+/// `trocar echo` on a secure run: the operator's credential reads the
+/// driver's joint states; the same-named credential of another CA (another
+/// `trocar secure init`) reads nothing, and the command says so.
+#[test]
+fn only_the_workspace_credentials_read_it_from_the_terminal() {
+    let _serial = serial();
+    let dir = temp_dir("auth-echo");
+    let creds = init(&dir);
+    let other = dir.join("other-ca");
+    assert!(secure_init(&other).status.success());
+    let (robot, ctrl, console, pr) = three(&dir, Some(&creds), 6.0);
+    wait_for_line(&dir, "robot", "every node is up");
+    let echo = |c: &Path| {
+        Command::new(trocar())
+            .args(["echo", "camera_arm_driver/joint_state", "--workspace", NAME])
+            .args(["--count", "2", "--duration", "3", "--json", "--secure"])
+            .arg(c)
+            .args(["--connect", &quic(pr)])
+            .output()
+            .unwrap()
+    };
+    let ours = echo(&creds);
+    let theirs = echo(&other);
+    finish(robot, &dir, "robot");
+    finish(ctrl, &dir, "controller");
+    finish(console, &dir, "console");
+    assert!(
+        ours.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ours.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&ours.stdout).lines().count(), 2);
+    assert_eq!(theirs.status.code(), Some(1));
+    assert!(
+        theirs.stdout.is_empty(),
+        "another CA's credential read the run"
+    );
+    assert!(
+        String::from_utf8_lossy(&theirs.stderr).contains("nothing decodable"),
+        "{}",
+        String::from_utf8_lossy(&theirs.stderr)
+    );
+    println!("secure_echo operator=2 messages other_ca=0 messages");
+}
