@@ -427,6 +427,24 @@ fn print_summary(name: &str, wall: bool, zenoh: bool, report: &trocar_runtime::R
         println!("{key}: {n} messages from the network dropped (last: {why})");
     }
     println!("logs: {}", report.run_dir.display());
+    // What the closed files hold (the loggers' metrics are those of their
+    // last cycle, before their writers finished).
+    for (file, info) in closed_logs(&report.run_dir) {
+        println!(
+            "  {}: {} messages in {} channels, {:.1} MB, closed{}",
+            file.strip_prefix(&report.run_dir)
+                .unwrap_or(&file)
+                .display(),
+            info.messages,
+            info.channels.len(),
+            info.bytes as f64 / 1e6,
+            if info.summary {
+                ""
+            } else {
+                " without its summary"
+            }
+        );
+    }
 }
 
 /// The end of a run, for scripts: the same facts as [`print_summary`].
@@ -484,5 +502,34 @@ fn summary_json(
         })),
         "failures": report.failures(),
         "logs": report.run_dir.display().to_string(),
+        "mcap": closed_logs(&report.run_dir).iter().map(|(f, i)| json!({
+            "file": f.display().to_string(),
+            "messages": i.messages,
+            "channels": i.channels.len(),
+            "bytes": i.bytes,
+            "summary": i.summary,
+        })).collect::<Vec<_>>(),
     })
+}
+
+/// Every `run.mcap` in the run directory (and a logger's sub-directory),
+/// read back after the run: what the files really hold.
+fn closed_logs(run_dir: &std::path::Path) -> Vec<(PathBuf, trocar_experiments::log_info::LogInfo)> {
+    let mut files = vec![run_dir.join("run.mcap")];
+    if let Ok(entries) = std::fs::read_dir(run_dir) {
+        let mut subs: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path().join("run.mcap")))
+            .collect();
+        subs.sort();
+        files.extend(subs);
+    }
+    files
+        .into_iter()
+        .filter(|f| f.is_file())
+        .filter_map(|f| {
+            trocar_experiments::log_info::log_info(&f)
+                .ok()
+                .map(|i| (f, i))
+        })
+        .collect()
 }

@@ -157,6 +157,13 @@ fn run_and_report_summarise_for_scripts() {
     assert_eq!(v["failures"].as_array().unwrap().len(), 0);
     let logs = std::path::PathBuf::from(v["logs"].as_str().unwrap());
     let mcap = logs.join("run.mcap");
+    // The summary's file figures are the closed file's, as `trocar info`
+    // reads them.
+    let (ok, info) = json(&["info", mcap.to_str().unwrap(), "--json"]);
+    assert!(ok);
+    assert_eq!(v["mcap"][0]["messages"], info["messages"], "{v}");
+    assert_eq!(v["mcap"][0]["bytes"], info["bytes"]);
+    assert_eq!(v["mcap"][0]["summary"], true);
     let plots = runs.join("plots");
     let (ok, r) = json(&[
         "report",
