@@ -35,16 +35,18 @@ def out(name, ty, vr, desc="", variability=None):
     return (name, ty, "output", variability or ("continuous" if ty == R else "discrete"), "calculated", None, vr, desc)
 
 
+LAG_VARIABLES = [
+    inp("u", R, 0, 1.0, "input"),
+    out("x", R, 1, "state"),
+    par("T", R, 2, 0.5, "time constant [s]"),
+    par("x0", R, 3, 0.0, "initial state"),
+]
+
 MODELS = {
     "lag": dict(
         description="first-order lag T x' = u - x (exact discretisation)",
         experiment=(0.0, 2.0, 0.01),
-        variables=[
-            inp("u", R, 0, 1.0, "input"),
-            out("x", R, 1, "state"),
-            par("T", R, 2, 0.5, "time constant [s]"),
-            par("x0", R, 3, 0.0, "initial state"),
-        ],
+        variables=LAG_VARIABLES,
     ),
     "vanderpol": dict(
         description="Van der Pol oscillator, RK4 with 10 sub-steps",
@@ -107,23 +109,13 @@ MODELS = {
         source="lag",
         description="first-order lag, no DefaultExperiment",
         experiment=None,
-        variables=[
-            inp("u", R, 0, 1.0, "input"),
-            out("x", R, 1, "state"),
-            par("T", R, 2, 0.5, "time constant [s]"),
-            par("x0", R, 3, 0.0, "initial state"),
-        ],
+        variables=LAG_VARIABLES,
     ),
     "lag_no_step": dict(
         source="lag",
         description="first-order lag, a DefaultExperiment without stepSize",
         experiment=(0.0, 3.0, None),
-        variables=[
-            inp("u", R, 0, 1.0, "input"),
-            out("x", R, 1, "state"),
-            par("T", R, 2, 0.5, "time constant [s]"),
-            par("x0", R, 3, 0.0, "initial state"),
-        ],
+        variables=LAG_VARIABLES,
     ),
 }
 
