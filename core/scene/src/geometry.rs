@@ -48,11 +48,7 @@ pub(crate) fn hit_capsule(
     // The side, clipped to the segment, then the end spheres.
     let mut best = Nearest { near, best: None };
     if let Some((w, len)) = axis(a, b) {
-        for (t, h) in side_roots(sub(o, a), d, w, r).into_iter().flatten() {
-            if (0.0..=len).contains(&h) {
-                best.keep(t);
-            }
-        }
+        side_hits(sub(o, a), d, (w, len), r).for_each(|t| best.keep(t));
     }
     for c in [a, b] {
         if let Some(t) = hit_sphere(o, d, c, r, near) {
@@ -76,11 +72,7 @@ pub(crate) fn hit_cylinder(
     let (w, len) = axis(a, b)?;
     let oa = sub(o, a);
     let mut best = Nearest { near, best: None };
-    for (t, h) in side_roots(oa, d, w, r).into_iter().flatten() {
-        if (0.0..=len).contains(&h) {
-            best.keep(t);
-        }
-    }
+    side_hits(oa, d, (w, len), r).for_each(|t| best.keep(t));
     // The end discs.
     let (od, dd) = (dot(oa, w), dot(d, w));
     if dd.abs() > 1e-12 {
@@ -118,9 +110,25 @@ fn axis(a: [f64; 3], b: [f64; 3]) -> Option<([f64; 3], f64)> {
     (len > 0.0).then(|| ([ba[0] / len, ba[1] / len, ba[2] / len], len))
 }
 
+/// Where the ray `a + oa + t d` meets the side of the cylinder of radius
+/// `r` about the segment from `a` along the unit `w` for `len`: the `t` of
+/// each crossing within the segment.
+fn side_hits(
+    oa: [f64; 3],
+    d: [f64; 3],
+    (w, len): ([f64; 3], f64),
+    r: f64,
+) -> impl Iterator<Item = f64> {
+    side_roots(oa, d, w, r)
+        .into_iter()
+        .flatten()
+        .filter(move |(_, h)| (0.0..=len).contains(h))
+        .map(|(t, _)| t)
+}
+
 /// Where the ray `a + oa + t d` meets the side of the infinite cylinder of
 /// radius `r` about the line through `a` along the unit `w`: each root's
-/// `t` and its height along the axis, for the caller to clip.
+/// `t` and its height along the axis.
 fn side_roots(oa: [f64; 3], d: [f64; 3], w: [f64; 3], r: f64) -> [Option<(f64, f64)>; 2] {
     let (od, dd) = (dot(oa, w), dot(d, w));
     // The perpendicular parts of o − a and d.
