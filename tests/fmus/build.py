@@ -3,7 +3,8 @@
 
     python3 tests/fmus/build.py OUTDIR
 
-For every model, an FMI 2.0 and an FMI 3.0 co-simulation FMU:
+For every model, an FMI 2.0 and an FMI 3.0 FMU, co-simulation (and model
+exchange for the models with an `me` entry):
 OUTDIR/fmi2/<model>.fmu and OUTDIR/fmi3/<model>.fmu, compiled with the
 system C compiler (`cc`, or $CC). Also the deliberately broken FMUs of the
 error tests in OUTDIR/bad/. Nothing here is downloaded; the model
@@ -33,6 +34,15 @@ def inp(name, ty, vr, start, desc="", variability=None):
 
 def out(name, ty, vr, desc="", variability=None):
     return (name, ty, "output", variability or ("continuous" if ty == R else "discrete"), "calculated", None, vr, desc)
+
+
+def loc(name, ty, vr, desc=""):
+    return (name, ty, "local", "continuous", "calculated", None, vr, desc)
+
+
+def state(name, vr, desc=""):
+    """A continuous state, an output; its start is computed at initialisation."""
+    return (name, R, "output", "continuous", "calculated", None, vr, desc)
 
 
 LAG_VARIABLES = [
@@ -111,6 +121,50 @@ MODELS = {
         experiment=None,
         variables=LAG_VARIABLES,
     ),
+    # Model exchange (and co-simulation through tests/fmus/exchange.h's
+    # Euler): `states` pairs each state's name with its derivative's,
+    # `events` names the event indicators' variables (FMI 3.0 lists them).
+    "bouncing_ball": dict(
+        description="bouncing ball: state events, an integer and a Boolean output",
+        experiment=(0.0, 3.0, 0.01),
+        variables=[
+            state("h", 0, "height [m]"), state("v", 1, "velocity [m/s]"),
+            loc("der_h", R, 2), loc("der_v", R, 3),
+            par("g", R, 4, 9.81, "gravity [m/s2]"), par("e", R, 5, 0.7, "coefficient of restitution"),
+            par("h0", R, 6, 1.0, "initial height [m]"), par("v_min", R, 7, 0.1, "below this the ball rests [m/s]"),
+            loc("z", R, 8, "event indicator: the height"),
+            out("bounces", I, 100), out("resting", B, 200),
+        ],
+        me=dict(states=[("h", "der_h"), ("v", "der_v")], events=["z"], completed_step=False),
+    ),
+    "timer": dict(
+        description="time events: the rate flips every period",
+        experiment=(0.0, 1.0, 0.01),
+        variables=[
+            state("x", 0), loc("der_x", R, 1), par("period", R, 2, 0.37, "[s]"),
+            out("flips", I, 100), out("rising", B, 200),
+        ],
+        me=dict(states=[("x", "der_x")], events=[], completed_step=False),
+    ),
+    "quantizer": dict(
+        description="step events: an integer level kept by completedIntegratorStep",
+        experiment=(0.0, 2.0, 0.01),
+        variables=[
+            state("x", 0), loc("der_x", R, 1), par("q", R, 2, 0.1, "quantum"), par("x0", R, 3, 0.0),
+            out("level", I, 100),
+        ],
+        me=dict(states=[("x", "der_x")], events=[], completed_step=True),
+    ),
+    # Stiff, and no DefaultExperiment (FMPy: stop 1 s).
+    "stiff": dict(
+        description="stiff: x' = -lambda (x - cos t) - sin t, y' = x - y",
+        experiment=None,
+        variables=[
+            state("x", 0), state("y", 1), loc("der_x", R, 2), loc("der_y", R, 3),
+            par("lambda", R, 4, 1000.0, "[1/s]"), par("x0", R, 5, 2.0), par("y0", R, 6, 0.0),
+        ],
+        me=dict(states=[("x", "der_x"), ("y", "der_y")], events=[], completed_step=False),
+    ),
     "lag_no_step": dict(
         source="lag",
         description="first-order lag, a DefaultExperiment without stepSize",
@@ -134,13 +188,24 @@ def esc(s):
 
 def description(name, spec, version, guid):
     variables = spec["variables"]
+    me = spec.get("me")
+    index = {v[0]: k for k, v in enumerate(variables)}  # 0-based, FMI 2.0 adds 1
+    vr_of = {v[0]: v[6] for v in variables}
+    derivative = {d: s for s, d in me["states"]} if me else {}
+    n_events = len(me["events"]) if me else 0
     lines = ['<?xml version="1.0" encoding="UTF-8"?>']
     if version == 2:
         lines.append(
             f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{guid}" '
             f'description="{esc(spec["description"])}" generationTool="trocar tests/fmus/build.py" '
-            f'variableNamingConvention="flat" numberOfEventIndicators="0">'
+            f'variableNamingConvention="flat" numberOfEventIndicators="{n_events}">'
         )
+        if me:
+            not_needed = "false" if me["completed_step"] else "true"
+            lines.append(
+                f'  <ModelExchange modelIdentifier="{name}" completedIntegratorStepNotNeeded="{not_needed}" '
+                f'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>'
+            )
         lines.append(
             f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
             f'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false" canSerializeFMUstate="false"/>'
@@ -151,6 +216,12 @@ def description(name, spec, version, guid):
             f'description="{esc(spec["description"])}" generationTool="trocar tests/fmus/build.py" '
             f'variableNamingConvention="flat">'
         )
+        if me:
+            needed = "true" if me["completed_step"] else "false"
+            lines.append(
+                f'  <ModelExchange modelIdentifier="{name}" needsCompletedIntegratorStep="{needed}" '
+                f'canGetAndSetFMUState="false" canSerializeFMUState="false"/>'
+            )
         lines.append(
             f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
             f'canGetAndSetFMUState="false" canSerializeFMUState="false" providesIntermediateUpdate="false" '
@@ -172,6 +243,8 @@ def description(name, spec, version, guid):
             attrs += f' description="{esc(desc)}"'
         if version == 2:
             startattr = f' start="{esc(fmt(ty, st))}"' if st is not None else ""
+            if vname in derivative:
+                startattr += f' derivative="{index[derivative[vname]] + 1}"'
             lines.append(f"    <ScalarVariable {attrs}><{ty}{startattr}/></ScalarVariable>")
         else:
             t3 = {R: "Float64", I: "Int32", B: "Boolean", S: "String"}[ty]
@@ -180,25 +253,40 @@ def description(name, spec, version, guid):
                 lines.append(f"    <String {attrs}>{inner}</String>")
             else:
                 startattr = f' start="{esc(fmt(ty, st))}"' if st is not None else ""
+                if vname in derivative:
+                    startattr += f' derivative="{vr_of[derivative[vname]]}"'
                 lines.append(f"    <{t3} {attrs}{startattr}/>")
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
     outs = [(k, v) for k, v in enumerate(variables) if v[2] == "output"]
+    ders = [index[d] for _, d in me["states"]] if me else []
+    # Outputs, continuous states and derivatives computed at
+    # initialisation, in variable order.
+    initial = sorted({k for k, _ in outs} | set(ders) | {index[s] for s, _ in (me or {}).get("states", [])})
     if version == 2:
         # 1-based indices into ModelVariables.
         lines.append("    <Outputs>")
         for k, _ in outs:
             lines.append(f'      <Unknown index="{k + 1}"/>')
         lines.append("    </Outputs>")
+        if ders:
+            lines.append("    <Derivatives>")
+            for k in ders:
+                lines.append(f'      <Unknown index="{k + 1}"/>')
+            lines.append("    </Derivatives>")
         lines.append("    <InitialUnknowns>")
-        for k, _ in outs:
+        for k in initial:
             lines.append(f'      <Unknown index="{k + 1}"/>')
         lines.append("    </InitialUnknowns>")
     else:
         for _, v in outs:
             lines.append(f'    <Output valueReference="{v[6]}"/>')
-        for _, v in outs:
-            lines.append(f'    <InitialUnknown valueReference="{v[6]}"/>')
+        for k in ders:
+            lines.append(f'    <ContinuousStateDerivative valueReference="{variables[k][6]}"/>')
+        for k in initial:
+            lines.append(f'    <InitialUnknown valueReference="{variables[k][6]}"/>')
+        for e in (me or {}).get("events", []):
+            lines.append(f'    <EventIndicator valueReference="{vr_of[e]}"/>')
     lines.append("  </ModelStructure>")
     lines.append("</fmiModelDescription>")
     return "\n".join(lines) + "\n"

@@ -15,7 +15,12 @@
  *   static void model_calc(Model *m);           outputs from inputs and states
  *   static int  model_step(Model *m, double t, double h);
  *       0 OK (m->time = t + h), 2 end of run (set m->time to the last
- *       successful time), 3 Error (log why) */
+ *       successful time), 3 Error (log why)
+ *
+ * A model-exchange model defines N_STATES (and N_EVENTS, its event
+ * indicators) before including this file and provides, instead of
+ * model_step, the hooks of exchange.h; it then offers both interfaces
+ * (co-simulation integrates it with exchange.h's fixed-step Euler). */
 #include <math.h>
 #include <stdarg.h>
 #include <stdbool.h>
@@ -67,6 +72,8 @@ typedef struct Model {
     log2_fn log2;
     log3_fn log3;
     double user[64]; /* model scratch (states, read resources) */
+    int next_defined; /* model exchange: a time event is pending */
+    double next_time; /* ... at this time */
 } Model;
 
 static void logf_(Model *m, int status, const char *cat, const char *fmt, ...) {
@@ -145,7 +152,11 @@ EXPORT void *fmi2Instantiate(const char *name, int type, const char *guid, const
     (void)visible;
     (void)logging;
     if (!cb || !cb->logger) return NULL;
+#ifdef N_STATES
+    if (type != 0 && type != 1) {
+#else
     if (type != 1) {
+#endif
         cb->logger(cb->env, name, 3, "logStatusError", "only co-simulation is supported");
         return NULL;
     }
@@ -449,10 +460,9 @@ EXPORT int fmi3DoStep(void *c, double t, double h, bool noSet, bool *event, bool
 }
 /* Not supported by these test FMUs. */
 #define NOT3(f) EXPORT int f() { return 3; }
-NOT3(fmi3InstantiateModelExchange) NOT3(fmi3InstantiateScheduledExecution)
-NOT3(fmi3EnterConfigurationMode) NOT3(fmi3ExitConfigurationMode) NOT3(fmi3EnterEventMode)
-NOT3(fmi3EnterStepMode) NOT3(fmi3EnterContinuousTimeMode) NOT3(fmi3CompletedIntegratorStep)
-NOT3(fmi3UpdateDiscreteStates) NOT3(fmi3EvaluateDiscreteStates) NOT3(fmi3ActivateModelPartition)
+NOT3(fmi3InstantiateScheduledExecution)
+NOT3(fmi3EnterConfigurationMode) NOT3(fmi3ExitConfigurationMode)
+NOT3(fmi3EnterStepMode) NOT3(fmi3EvaluateDiscreteStates) NOT3(fmi3ActivateModelPartition)
 NOT3(fmi3GetFloat32) NOT3(fmi3SetFloat32) NOT3(fmi3GetInt8) NOT3(fmi3SetInt8) NOT3(fmi3GetUInt8)
 NOT3(fmi3SetUInt8) NOT3(fmi3GetInt16) NOT3(fmi3SetInt16) NOT3(fmi3GetUInt16) NOT3(fmi3SetUInt16)
 NOT3(fmi3GetUInt32) NOT3(fmi3SetUInt32) NOT3(fmi3GetInt64) NOT3(fmi3SetInt64) NOT3(fmi3GetUInt64)
@@ -463,7 +473,16 @@ NOT3(fmi3SetShiftDecimal) NOT3(fmi3SetShiftFraction) NOT3(fmi3GetFMUState) NOT3(
 NOT3(fmi3FreeFMUState) NOT3(fmi3SerializedFMUStateSize) NOT3(fmi3SerializeFMUState)
 NOT3(fmi3DeserializeFMUState) NOT3(fmi3GetDirectionalDerivative) NOT3(fmi3GetAdjointDerivative)
 NOT3(fmi3GetOutputDerivatives) NOT3(fmi3GetNumberOfVariableDependencies) NOT3(fmi3GetVariableDependencies)
+#ifndef N_STATES
+NOT3(fmi3InstantiateModelExchange) NOT3(fmi3EnterEventMode) NOT3(fmi3EnterContinuousTimeMode)
+NOT3(fmi3CompletedIntegratorStep) NOT3(fmi3UpdateDiscreteStates)
 NOT3(fmi3SetTime) NOT3(fmi3SetContinuousStates) NOT3(fmi3GetContinuousStates)
 NOT3(fmi3GetContinuousStateDerivatives) NOT3(fmi3GetEventIndicators) NOT3(fmi3GetNominalsOfContinuousStates)
 NOT3(fmi3GetNumberOfContinuousStates) NOT3(fmi3GetNumberOfEventIndicators)
 #endif
+#endif
+
+#ifdef N_STATES
+#include "exchange.h"
+#endif
+
