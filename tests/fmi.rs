@@ -191,6 +191,12 @@ fn trocar_and_fmpy_simulate_every_test_fmu_alike() {
             ],
         ),
         ("resource", vec![]),
+        // The model-exchange models through their co-simulation interface
+        // (the FMU's own Euler with events).
+        ("bouncing_ball", vec![]),
+        ("timer", vec![]),
+        ("quantizer", vec!["--input", &inp, "--step", "0.02"]),
+        ("stiff", vec![]),
         // No DefaultExperiment (FMPy: stop 1 s, 2 ms steps), none with a
         // stepSize (stop 3 s, 5 ms), and one with an input.
         ("lag_no_experiment", vec![]),
@@ -444,6 +450,8 @@ fn broken_fmus_are_refused_with_a_clear_error() {
     );
 }
 
+#[path = "fmi/exchange.rs"]
+mod exchange;
 #[path = "fmi/export.rs"]
 mod export;
 use export::export_camera;

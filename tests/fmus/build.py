@@ -147,11 +147,11 @@ MODELS = {
         me=dict(states=[("x", "der_x")], events=[], completed_step=False),
     ),
     "quantizer": dict(
-        description="step events: an integer level kept by completedIntegratorStep",
+        description="step events: x' = u - x, an integer level kept by completedIntegratorStep",
         experiment=(0.0, 2.0, 0.01),
         variables=[
             state("x", 0), loc("der_x", R, 1), par("q", R, 2, 0.1, "quantum"), par("x0", R, 3, 0.0),
-            out("level", I, 100),
+            inp("u", R, 4, 1.0, "the value x follows"), out("level", I, 100),
         ],
         me=dict(states=[("x", "der_x")], events=[], completed_step=True),
     ),

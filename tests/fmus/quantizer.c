@@ -1,7 +1,7 @@
-/* Step events (model exchange): x' = 1 - x, and an integer output
+/* Step events (model exchange): x' = u - x (u an input, default 1), and an integer output
  * level = floor(x / q) kept up to date by asking for event mode from
  * completedIntegratorStep whenever x has left its quantum. */
-#define N_REAL 4 /* 0 x (output, state), 1 der_x, 2 q, 3 x0 */
+#define N_REAL 5 /* 0 x (output, state), 1 der_x, 2 q, 3 x0, 4 u (input) */
 #define N_INT 1  /* 100 level */
 #define N_STATES 1
 #define STATE_VRS {0}
@@ -11,6 +11,7 @@
 static void model_start(Model *m) {
     m->r[2] = 0.1;
     m->r[3] = 0.0;
+    m->r[4] = 1.0;
 }
 static int model_init(Model *m) {
     if (!(m->r[2] > 0.0)) {
@@ -23,7 +24,7 @@ static int model_init(Model *m) {
     return 0;
 }
 static void model_calc(Model *m) { (void)m; }
-static void model_derivatives(Model *m) { m->r[1] = 1.0 - m->r[0]; }
+static void model_derivatives(Model *m) { m->r[1] = m->r[4] - m->r[0]; }
 static void model_indicators(Model *m, double z[]) { (void)m; (void)z; }
 static int model_event(Model *m, int *terminate) {
     *terminate = 0;

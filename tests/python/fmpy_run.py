@@ -3,10 +3,13 @@
 cross-check tests: same options, FMPy's own CSV writer.
 
     fmpy_run.py FMU OUT.csv [--start T] [--stop T] [--step H]
-                [--set NAME=VALUE]... [--input CSV]
+                [--set NAME=VALUE]... [--input CSV] [--tolerance R]
+                [--interface cs|me] [--solver adaptive|euler]
 
 `--step` is FMPy's output interval (its communication step for
-co-simulation). Start values are converted by the variable's type. If the
+co-simulation). trocar's `--interface me` is FMPy's
+fmi_type="ModelExchange"; `--solver euler` its solver="Euler", `adaptive`
+its CVode (the solver trocar's adaptive one is compared with). Start values are converted by the variable's type. If the
 FMU fails mid-run, the rows recorded until then are written and the exit
 status is 3, with FMPy's message on stderr.
 """
@@ -36,6 +39,9 @@ def main():
     p.add_argument("--step", type=float)
     p.add_argument("--set", action="append", default=[])
     p.add_argument("--input")
+    p.add_argument("--tolerance", type=float)
+    p.add_argument("--interface", choices=["cs", "me"])
+    p.add_argument("--solver", choices=["adaptive", "euler"], default="adaptive")
     a = p.parse_args()
     md = fmpy.read_model_description(a.fmu)
     by_name = {v.name: v for v in md.modelVariables}
@@ -58,6 +64,11 @@ def main():
         kwargs["output_interval"] = a.step
     if a.input:
         kwargs["input"] = read_csv(a.input)
+    if a.tolerance is not None:
+        kwargs["relative_tolerance"] = a.tolerance
+    if a.interface:
+        kwargs["fmi_type"] = {"cs": "CoSimulation", "me": "ModelExchange"}[a.interface]
+    kwargs["solver"] = {"adaptive": "CVode", "euler": "Euler"}[a.solver]
     try:
         result = fmpy.simulate_fmu(a.fmu, **kwargs)
     except Exception as e:  # the FMU failed: keep what was recorded

@@ -12,8 +12,9 @@ pub mod simulate;
 
 use std::path::PathBuf;
 
+pub use ffi::exchange::EventUpdate;
 pub use ffi::instance::{Fmu, Instance, StepOutcome};
-pub use model::{Causality, FmiVersion, ModelDescription, Value, VarType, Variable};
+pub use model::{Causality, FmiVersion, Interface, ModelDescription, Value, VarType, Variable};
 
 /// Why an FMU could not be opened, loaded or run.
 #[derive(Debug, thiserror::Error)]
@@ -46,13 +47,23 @@ pub enum Error {
     /// `modelDescription.xml` does not parse or is not FMI 2.0/3.0.
     #[error("modelDescription.xml: {0}")]
     ModelDescription(String),
-    /// The FMU has no co-simulation interface.
-    #[error("{model}: the FMU has no co-simulation interface (<CoSimulation>); trocar runs co-simulation FMUs only{}", if *me { " (this one is model exchange)" } else { "" })]
-    NoCoSimulation {
+    /// The FMU has neither a co-simulation nor a model-exchange interface.
+    #[error("{model}: the FMU has neither <CoSimulation> nor <ModelExchange>; trocar runs those two interfaces{}", if *scheduled { " (this one is scheduled execution only)" } else { "" })]
+    NoInterface {
         /// The model name.
         model: String,
-        /// Whether it has model exchange instead.
-        me: bool,
+        /// Whether it has scheduled execution instead.
+        scheduled: bool,
+    },
+    /// The FMU lacks the interface asked for.
+    #[error(
+        "{model}: the FMU has no {interface} interface; run it with the one it has (trocar fmu info lists them)"
+    )]
+    NoSuchInterface {
+        /// The model name.
+        model: String,
+        /// "co-simulation" or "model exchange".
+        interface: &'static str,
     },
     /// No binary for this platform.
     #[error("{model}: no binary for this platform: expected {expected}{}", if found.is_empty() { " (the FMU has no binaries/ at all: a source-only FMU must be compiled first)".to_string() } else { format!(" (the FMU has binaries for: {found})") })]
@@ -81,7 +92,7 @@ pub enum Error {
         message: String,
     },
     /// The binary lacks a function of the interface.
-    #[error("{}: the FMU's binary does not export {symbol}, which the FMI co-simulation interface requires", library.display())]
+    #[error("{}: the FMU's binary does not export {symbol}, which the FMI interface it is run with requires", library.display())]
     MissingSymbol {
         /// The binary.
         library: PathBuf,

@@ -6,13 +6,17 @@
 //! Booleans; strings are not recorded).
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use crate::model::{Causality, FmiVersion, Value, VarType, Variability, Variable};
 use crate::{Error, Fmu, Result, StepOutcome};
 
 mod defaults;
-pub use defaults::{auto_interval, default_interval};
+mod exchange;
+mod input;
+mod solver;
+pub use defaults::{auto_interval, default_interval, exchange_interval};
+pub use input::InputTable;
+pub use solver::Solver;
 
 /// What to simulate.
 #[derive(Debug, Clone, Default)]
@@ -28,141 +32,20 @@ pub struct Options {
     pub set: Vec<(String, String)>,
     /// Input signals.
     pub input: Option<InputTable>,
-    /// Relative tolerance passed to the FMU (default: none).
+    /// Relative tolerance passed to the FMU (default: none); for model
+    /// exchange also the adaptive solver's (default: the default
+    /// experiment's, else 1e-5, as FMPy).
     pub tolerance: Option<f64>,
+    /// The integrator of a model-exchange run (co-simulation FMUs
+    /// integrate themselves).
+    pub solver: Solver,
 }
 
-/// A table of input signals: a time column and one column per input, as
-/// read from a CSV.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InputTable {
-    /// Column names (without `time`).
-    pub names: Vec<String>,
-    /// Times, non-decreasing.
-    pub time: Vec<f64>,
-    /// `columns[j][i]`: column j at `time[i]`.
-    pub columns: Vec<Vec<f64>>,
-}
-
-impl InputTable {
-    /// Reads a CSV with a header (names may be quoted) whose first column is
-    /// `time`; values are numbers (`true`/`false` are read as 1/0).
-    ///
-    /// # Errors
-    /// An unreadable file, no `time` column first, a row of the wrong length
-    /// or a value that is not a number (with its line), time going back.
-    pub fn read_csv(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        let bad = |line: usize, m: String| Error::Io {
-            path: path.to_path_buf(),
-            message: format!("line {line}: {m}"),
-        };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        let (_, header) = lines
-            .next()
-            .ok_or_else(|| bad(1, "the file is empty".into()))?;
-        let names: Vec<String> = header
-            .split(',')
-            .map(|s| s.trim().trim_matches('"').to_string())
-            .collect();
-        if names.first().map(String::as_str) != Some("time") {
-            return Err(bad(
-                1,
-                format!("the first column must be \"time\", not {:?}", names.first()),
-            ));
-        }
-        let mut time = Vec::new();
-        let mut columns = vec![Vec::new(); names.len() - 1];
-        for (i, line) in lines {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if cells.len() != names.len() {
-                return Err(bad(
-                    i + 1,
-                    format!("{} values for {} columns", cells.len(), names.len()),
-                ));
-            }
-            for (j, c) in cells.iter().enumerate() {
-                let v = match *c {
-                    "true" | "True" => 1.0,
-                    "false" | "False" => 0.0,
-                    c => c.parse::<f64>().map_err(|_| {
-                        bad(
-                            i + 1,
-                            format!("column \"{}\": {c:?} is not a number", names[j]),
-                        )
-                    })?,
-                };
-                if j == 0 {
-                    if let Some(&prev) = time.last()
-                        && v < prev
-                    {
-                        return Err(bad(i + 1, format!("time goes back from {prev} to {v}")));
-                    }
-                    time.push(v);
-                } else {
-                    columns[j - 1].push(v);
-                }
-            }
-        }
-        if time.is_empty() {
-            return Err(bad(2, "no rows".into()));
-        }
-        Ok(Self {
-            names: names[1..].to_vec(),
-            time,
-            columns,
-        })
-    }
-
-    /// Column `j` at `t`: FMPy's rule. Before the first row the first
-    /// value, after the last the last; continuous signals linearly
-    /// interpolated (`w0·v0 + w1·v1`, the value after an event where a time
-    /// repeats); discrete ones hold the row at or before `t`.
-    #[must_use]
-    pub fn value(&self, j: usize, t: f64, discrete: bool) -> f64 {
-        let (ts, col) = (&self.time, &self.columns[j]);
-        if ts.len() < 2 {
-            return col[0];
-        }
-        // First index with ts[i] >= t (numpy's searchsorted, side left).
-        let i0 = ts.partition_point(|&x| x < t);
-        if i0 == 0 {
-            return col[0];
-        }
-        if i0 == ts.len() {
-            return col[ts.len() - 1];
-        }
-        if discrete {
-            let mut i = i0 - 1;
-            while i + 1 < ts.len() && (ts[i + 1] < t || isclose(t, ts[i + 1])) {
-                i += 1;
-            }
-            return col[i];
-        }
-        if isclose(t, ts[i0]) && i0 < ts.len() - 1 && isclose(ts[i0], ts[i0 + 1]) {
-            let mut i = i0;
-            while i < ts.len() - 1 && isclose(ts[i], ts[i + 1]) {
-                i += 1;
-            }
-            return col[i];
-        }
-        let (a, b) = (i0 - 1, i0);
-        let w0 = (ts[b] - t) / (ts[b] - ts[a]);
-        let w1 = 1.0 - w0;
-        w0 * col[a] + w1 * col[b]
-    }
-}
-
-/// Python's `math.isclose` with its defaults (relative 1e-9, absolute 0).
+/// Python's `math.isclose` with its defaults (relative 1e-9, absolute 0);
+/// an infinity is close only to itself.
 #[must_use]
 pub fn isclose(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+    a == b || (a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-9 * a.abs().max(b.abs()))
 }
 
 /// A simulation's recorded result.
@@ -179,8 +62,12 @@ pub struct SimResult {
     pub terminated_at: Option<f64>,
     /// The FMU's failure, if it failed mid-run (the rows are those before).
     pub error: Option<String>,
-    /// Steps done.
+    /// Steps done (co-simulation: communication steps; model exchange:
+    /// solver calls, one per output interval or event).
     pub steps: u64,
+    /// Model exchange with the adaptive solver: the steps it took inside
+    /// those, and how many of them it rejected and retried.
+    pub solver_steps: Option<(u64, u64)>,
 }
 
 /// The outputs FMPy records, in its column order for `version`.
@@ -210,23 +97,41 @@ fn recorded(fmu: &Fmu) -> Vec<Variable> {
         .collect()
 }
 
-/// Runs `fmu` (loaded) with `opts`. `progress` is called about every 10 %
-/// with the fraction done.
-///
-/// # Errors
-/// A bad option (unknown `--set` name, a value of the wrong type, a step
-/// that is not positive), or a failure before the first step. A failure
-/// during the run is returned inside the result (`error`) with the rows
-/// recorded until then.
-pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
+/// What [`prepare`] resolved before anything of the FMU runs.
+pub(crate) struct Prepared {
+    pub(crate) start: f64,
+    pub(crate) stop: f64,
+    /// The output interval (co-simulation: the communication step).
+    pub(crate) step: f64,
+    pub(crate) starts: Vec<(Variable, Value)>,
+    /// (column, variable, discrete) of each input the table drives.
+    pub(crate) inputs: Vec<(usize, Variable, bool)>,
+    pub(crate) record: Vec<Variable>,
+    /// FMPy's input events: repeated times, and where a discrete input's
+    /// value changes.
+    pub(crate) events: Vec<f64>,
+}
+
+impl Prepared {
+    /// The first input event after `t` (not within `isclose` of it).
+    pub(crate) fn next_event(&self, t: f64) -> f64 {
+        self.events
+            .iter()
+            .copied()
+            .find(|&e| e > t && !isclose(e, t))
+            .unwrap_or(f64::INFINITY)
+    }
+}
+
+/// Resolves the run's times, start values and inputs; `default_step`
+/// gives the interval from the run's length when `opts.step` is `None`.
+/// A bad name or value is an error before anything runs.
+pub(crate) fn prepare(
+    fmu: &Fmu,
+    opts: &Options,
+    default_step: impl FnOnce(f64) -> f64,
+) -> Result<Prepared> {
     let md = &fmu.model;
-    let cs = md
-        .co_simulation
-        .as_ref()
-        .ok_or_else(|| Error::NoCoSimulation {
-            model: md.model_name.clone(),
-            me: md.model_exchange.is_some(),
-        })?;
     let exp = md.default_experiment;
     let start = opts.start.or(exp.start_time).unwrap_or(0.0);
     let stop = opts.stop.or(exp.stop_time).unwrap_or(start + 1.0);
@@ -237,7 +142,7 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
     }
     let step = match opts.step {
         Some(h) => h,
-        None => default_interval(cs.fixed_internal_step_size.or(exp.step_size), stop - start),
+        None => default_step(stop - start),
     };
     if !(step.is_finite() && step > 0.0) {
         return Err(Error::Value(format!(
@@ -308,61 +213,6 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
         }
     }
     let record = recorded(fmu);
-    let version = md.fmi_version;
-    let mut inst = fmu.instantiate(&md.model_name)?;
-    let apply_inputs = |inst: &mut crate::Instance, t: f64| -> Result<()> {
-        if let Some(table) = &opts.input {
-            for (j, var, discrete) in &inputs {
-                let x = table.value(*j, t, *discrete);
-                #[allow(
-                    clippy::cast_possible_truncation,
-                    reason = "FMPy casts the same way (C conversion)"
-                )]
-                let value = match var.ty {
-                    VarType::Real => Value::Real(x),
-                    // FMI 2.0 Booleans are C ints (FMPy truncates first),
-                    // FMI 3.0 ones C bools.
-                    VarType::Boolean if version == FmiVersion::V2 => Value::Boolean(x as i64 != 0),
-                    VarType::Boolean => Value::Boolean(x != 0.0),
-                    _ => Value::Integer(x as i64),
-                };
-                inst.set(var, &value)?;
-            }
-        }
-        Ok(())
-    };
-    let mut pending = Vec::new();
-    for (var, value) in starts {
-        if var.settable_in_instantiated() {
-            inst.set(&var, &value)?;
-        } else {
-            pending.push((var, value));
-        }
-    }
-    inst.enter_initialization(opts.tolerance, start, Some(stop))?;
-    for (var, value) in &pending {
-        inst.set(var, value)?;
-    }
-    apply_inputs(&mut inst, start)?;
-    inst.exit_initialization()?;
-
-    let sample = |inst: &mut crate::Instance, t: f64| -> Result<(f64, Vec<Value>)> {
-        let mut row = Vec::with_capacity(record.len());
-        for v in &record {
-            row.push(inst.get(v)?);
-        }
-        Ok((t, row))
-    };
-    let mut out = SimResult {
-        names: record.iter().map(|v| v.name.clone()).collect(),
-        types: record.iter().map(|v| v.ty).collect(),
-        rows: vec![sample(&mut inst, start)?],
-        terminated_at: None,
-        error: None,
-        steps: 0,
-    };
-    // FMPy's input events: repeated times, and where a discrete input's
-    // value changes; a variable-step FMU is stepped to them.
     let mut events: Vec<f64> = Vec::new();
     if let Some(table) = &opts.input {
         for w in table.time.windows(2) {
@@ -386,13 +236,129 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
         events.sort_by(f64::total_cmp);
         events.dedup();
     }
-    let next_event = |t: f64| {
-        events
-            .iter()
-            .copied()
-            .find(|&e| e > t && !isclose(e, t))
-            .unwrap_or(f64::INFINITY)
+    Ok(Prepared {
+        start,
+        stop,
+        step,
+        starts,
+        inputs,
+        record,
+        events,
+    })
+}
+
+/// Sets the inputs at `t` (`continuous`/`discrete` choose which, as
+/// FMPy's `Input.apply`).
+pub(crate) fn apply_inputs(
+    inst: &mut crate::Instance,
+    opts: &Options,
+    p: &Prepared,
+    t: f64,
+    (continuous, discrete, after_event): (bool, bool, bool),
+) -> Result<()> {
+    let Some(table) = &opts.input else {
+        return Ok(());
     };
+    let version = inst.version();
+    for (j, var, is_discrete) in &p.inputs {
+        if (*is_discrete && !discrete) || (!*is_discrete && !continuous) {
+            continue;
+        }
+        let x = table.value_at(*j, t, *is_discrete, after_event);
+        #[allow(
+            clippy::cast_possible_truncation,
+            reason = "FMPy casts the same way (C conversion)"
+        )]
+        let value = match var.ty {
+            VarType::Real => Value::Real(x),
+            // FMI 2.0 Booleans are C ints (FMPy truncates first),
+            // FMI 3.0 ones C bools.
+            VarType::Boolean if version == FmiVersion::V2 => Value::Boolean(x as i64 != 0),
+            VarType::Boolean => Value::Boolean(x != 0.0),
+            _ => Value::Integer(x as i64),
+        };
+        inst.set(var, &value)?;
+    }
+    Ok(())
+}
+
+/// Start values, initialisation mode with the inputs at the start, and
+/// out of it again: FMPy's order (values settable after instantiation
+/// first, the others in initialisation mode).
+pub(crate) fn initialise(
+    inst: &mut crate::Instance,
+    opts: &Options,
+    p: &Prepared,
+    after_event: bool,
+) -> Result<()> {
+    let mut pending = Vec::new();
+    for (var, value) in &p.starts {
+        if var.settable_in_instantiated() {
+            inst.set(var, value)?;
+        } else {
+            pending.push((var, value));
+        }
+    }
+    inst.enter_initialization(opts.tolerance, p.start, Some(p.stop))?;
+    for (var, value) in pending {
+        inst.set(var, value)?;
+    }
+    apply_inputs(inst, opts, p, p.start, (true, true, after_event))?;
+    inst.exit_initialization()
+}
+
+/// One recorded row: `t` and every recorded variable.
+pub(crate) fn sample(
+    inst: &mut crate::Instance,
+    record: &[Variable],
+    t: f64,
+) -> Result<(f64, Vec<Value>)> {
+    let mut row = Vec::with_capacity(record.len());
+    for v in record {
+        row.push(inst.get(v)?);
+    }
+    Ok((t, row))
+}
+
+/// Runs `fmu` (loaded) with `opts`, through the interface it was loaded
+/// for ([`Fmu::load_interface`]; [`Fmu::load`] picks co-simulation if the
+/// FMU has it). `progress` is called about every 10 % with the fraction
+/// done.
+///
+/// # Errors
+/// A bad option (unknown `--set` name, a value of the wrong type, a step
+/// that is not positive), or a failure before the first step. A failure
+/// during the run is returned inside the result (`error`) with the rows
+/// recorded until then.
+pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Result<SimResult> {
+    if fmu.interface() == Some(crate::Interface::ModelExchange) {
+        return exchange::simulate(fmu, opts, progress);
+    }
+    let md = &fmu.model;
+    let cs = md
+        .co_simulation
+        .as_ref()
+        .ok_or_else(|| Error::NoSuchInterface {
+            model: md.model_name.clone(),
+            interface: "co-simulation",
+        })?;
+    let exp = md.default_experiment;
+    let p = prepare(fmu, opts, |span| {
+        default_interval(cs.fixed_internal_step_size.or(exp.step_size), span)
+    })?;
+    let (start, stop, step) = (p.start, p.stop, p.step);
+    let mut inst = fmu.instantiate(&md.model_name)?;
+    initialise(&mut inst, opts, &p, true)?;
+    let mut out = SimResult {
+        names: p.record.iter().map(|v| v.name.clone()).collect(),
+        types: p.record.iter().map(|v| v.ty).collect(),
+        rows: vec![sample(&mut inst, &p.record, start)?],
+        terminated_at: None,
+        error: None,
+        steps: 0,
+        solver_steps: None,
+    };
+    let next_event = |t: f64| p.next_event(t);
     let mut time = start;
     let mut n: u64 = 0;
     let mut next_report = 0.1;
@@ -418,7 +384,7 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
             }
         }
         let h = next - time;
-        if let Err(e) = apply_inputs(&mut inst, time) {
+        if let Err(e) = apply_inputs(&mut inst, opts, &p, time, (true, true, true)) {
             out.error = Some(e.to_string());
             break;
         }
@@ -430,7 +396,7 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
                 time = last_successful_time;
                 out.terminated_at = Some(time);
                 out.steps += 1;
-                match sample(&mut inst, time) {
+                match sample(&mut inst, &p.record, time) {
                     Ok(r) => out.rows.push(r),
                     Err(e) => out.error = Some(e.to_string()),
                 }
@@ -442,7 +408,7 @@ pub fn simulate(fmu: &Fmu, opts: &Options, progress: &mut dyn FnMut(f64)) -> Res
             }
         }
         out.steps += 1;
-        match sample(&mut inst, time) {
+        match sample(&mut inst, &p.record, time) {
             Ok(r) => out.rows.push(r),
             Err(e) => {
                 out.error = Some(e.to_string());

@@ -1,14 +1,18 @@
 //! `trocar fmu info | simulate | export`: FMUs on their own.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use trocar_fmi::package::camera_rcm;
-use trocar_fmi::simulate::{InputTable, Options};
-use trocar_fmi::{Fmu, ModelDescription};
+use trocar_fmi::simulate::{InputTable, Options, Solver};
+use trocar_fmi::{Fmu, Interface};
 
 use crate::error::{CliError, CliResult};
+
+mod info;
+mod plot;
+use info::info;
+use plot::plot_result;
 
 impl From<trocar_fmi::Error> for CliError {
     fn from(e: trocar_fmi::Error) -> Self {
@@ -59,15 +63,43 @@ pub(crate) struct SimulateArgs {
     /// Input signals: a CSV with a `time` column and one column per input.
     #[arg(long)]
     input: Option<PathBuf>,
-    /// Relative tolerance passed to the FMU.
+    /// Relative tolerance passed to the FMU; for model exchange also the
+    /// adaptive solver's (default: the default experiment's, else 1e-5).
     #[arg(long)]
     tolerance: Option<f64>,
+    /// The interface to run (default: co-simulation if the FMU has it,
+    /// else model exchange, as FMPy).
+    #[arg(long, value_enum)]
+    interface: Option<InterfaceArg>,
+    /// The integrator of a model-exchange run: `adaptive` (Dormand–Prince
+    /// 5(4), error-controlled, located state events; compared with FMPy's
+    /// CVode) or `euler` (FMPy's fixed-step Euler, bit for bit).
+    #[arg(long, value_enum, default_value_t = SolverArg::Adaptive)]
+    solver: SolverArg,
     /// The CSV to write.
     #[arg(short = 'o', long = "output")]
     output: PathBuf,
     /// Also draw every output against time into this PNG.
     #[arg(long, value_name = "PNG")]
     plot: Option<PathBuf>,
+}
+
+/// `--interface`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum InterfaceArg {
+    /// Co-simulation: the FMU integrates itself.
+    Cs,
+    /// Model exchange: trocar integrates the FMU (`--solver`).
+    Me,
+}
+
+/// `--solver`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SolverArg {
+    /// Dormand–Prince 5(4) with error control.
+    Adaptive,
+    /// Fixed-step explicit Euler, one step per output interval.
+    Euler,
 }
 
 /// `trocar fmu export`.
@@ -124,155 +156,6 @@ pub(crate) fn run(cmd: &Command) -> CliResult {
     }
 }
 
-fn or_dash(v: Option<f64>) -> String {
-    v.map_or_else(|| "-".into(), |v| v.to_string())
-}
-
-fn describe(md: &ModelDescription) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "  {:<26} {:<8} {:<20} {:<11} {:<11} {:>5} {:<12} description",
-        "variable", "type", "causality", "variability", "initial", "vr", "start"
-    );
-    for v in &md.variables {
-        let _ = writeln!(
-            s,
-            "  {:<26} {:<8} {:<20} {:<11} {:<11} {:>5} {:<12} {}",
-            v.name,
-            v.ty.name(md.fmi_version),
-            format!("{:?}", v.causality).to_lowercase(),
-            format!("{:?}", v.variability).to_lowercase(),
-            v.initial
-                .map_or_else(|| "-".into(), |i| format!("{i:?}").to_lowercase()),
-            v.value_reference,
-            v.start
-                .as_ref()
-                .map_or_else(|| "-".into(), ToString::to_string),
-            v.description
-        );
-    }
-    s
-}
-
-fn info(a: &InfoArgs) -> CliResult {
-    let mut fmu = Fmu::open(&a.file)?;
-    if a.json {
-        let loaded = fmu.load();
-        return info_json(&fmu, loaded.err().map(|e| e.to_string()));
-    }
-    let md = fmu.model.clone();
-    let cs = md.co_simulation.clone();
-    println!(
-        "{}: FMI {} FMU \"{}\"",
-        a.file.display(),
-        md.fmi_version.as_str(),
-        md.model_name
-    );
-    if !md.description.is_empty() {
-        println!("  description       {}", md.description);
-    }
-    println!("  guid              {}", md.guid);
-    if !md.generation_tool.is_empty() {
-        println!("  generation tool   {}", md.generation_tool);
-    }
-    let mut interfaces = Vec::new();
-    if let Some(c) = &cs {
-        interfaces.push(format!(
-            "co-simulation ({}{})",
-            c.model_identifier,
-            if c.can_handle_variable_step {
-                ", variable step"
-            } else {
-                ", fixed step"
-            }
-        ));
-    }
-    if let Some(m) = &md.model_exchange {
-        interfaces.push(format!("model exchange ({m}; not run by trocar)"));
-    }
-    if let Some(m) = &md.scheduled_execution {
-        interfaces.push(format!("scheduled execution ({m}; not run by trocar)"));
-    }
-    println!("  interfaces        {}", interfaces.join(", "));
-    let load = match fmu.load() {
-        Ok(()) => format!(
-            "loads here (the binary reports FMI {})",
-            fmu.binary_version().unwrap_or_default()
-        ),
-        Err(e) => format!("does not load here: {e}"),
-    };
-    println!(
-        "  platforms         {} — {load}",
-        if fmu.platforms.is_empty() {
-            "none".to_string()
-        } else {
-            fmu.platforms.join(", ")
-        }
-    );
-    let e = md.default_experiment;
-    println!(
-        "  default experiment  start {}, stop {}, step {}, tolerance {}",
-        or_dash(e.start_time),
-        or_dash(e.stop_time),
-        or_dash(e.step_size),
-        or_dash(e.tolerance)
-    );
-    println!("  {} variables:", md.variables.len());
-    print!("{}", describe(&md));
-    Ok(())
-}
-
-/// `trocar fmu info --json`; `load_error` is why the binary does not load
-/// here, if it does not.
-fn info_json(fmu: &Fmu, load_error: Option<String>) -> CliResult {
-    use serde_json::json;
-    let md = &fmu.model;
-    let e = md.default_experiment;
-    let variables: Vec<_> = md
-        .variables
-        .iter()
-        .map(|v| {
-            json!({
-                "name": v.name,
-                "type": v.ty.name(md.fmi_version),
-                "causality": format!("{:?}", v.causality).to_lowercase(),
-                "variability": format!("{:?}", v.variability).to_lowercase(),
-                "initial": v.initial.map(|i| format!("{i:?}").to_lowercase()),
-                "value_reference": v.value_reference,
-                "start": v.start.as_ref().map(ToString::to_string),
-                "description": v.description,
-            })
-        })
-        .collect();
-    let out = json!({
-        "fmi_version": md.fmi_version.as_str(),
-        "model_name": md.model_name,
-        "description": md.description,
-        "guid": md.guid,
-        "generation_tool": md.generation_tool,
-        "co_simulation": md.co_simulation.as_ref().map(|c| json!({
-            "model_identifier": c.model_identifier,
-            "variable_step": c.can_handle_variable_step,
-            "fixed_internal_step_size": c.fixed_internal_step_size,
-        })),
-        "model_exchange": md.model_exchange,
-        "scheduled_execution": md.scheduled_execution,
-        "platforms": fmu.platforms,
-        "loads": load_error.is_none(),
-        "load_error": load_error,
-        "binary_version": fmu.binary_version(),
-        "default_experiment": {
-            "start_time": e.start_time, "stop_time": e.stop_time,
-            "step_size": e.step_size, "tolerance": e.tolerance,
-        },
-        "variables": variables,
-    });
-    let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
-    println!("{text}");
-    Ok(())
-}
-
 fn simulate(a: &SimulateArgs) -> CliResult {
     let mut set = Vec::new();
     for s in &a.set {
@@ -282,7 +165,19 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         set.push((n.trim().to_string(), v.to_string()));
     }
     let input = a.input.as_deref().map(InputTable::read_csv).transpose()?;
-    let fmu = Fmu::open_and_load(&a.file)?;
+    let mut fmu = Fmu::open(&a.file)?;
+    match a.interface {
+        Some(InterfaceArg::Cs) => fmu.load_interface(Interface::CoSimulation)?,
+        Some(InterfaceArg::Me) => fmu.load_interface(Interface::ModelExchange)?,
+        None => fmu.load()?,
+    }
+    let me = fmu.interface() == Some(Interface::ModelExchange);
+    if !me && a.solver != SolverArg::Adaptive {
+        eprintln!(
+            "--solver: ignored, {} runs as co-simulation (its own integrator); --interface me runs it as model exchange",
+            fmu.model.model_name
+        );
+    }
     let opts = Options {
         start: a.start,
         stop: a.stop,
@@ -290,6 +185,10 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         set,
         input,
         tolerance: a.tolerance,
+        solver: match a.solver {
+            SolverArg::Adaptive => Solver::Adaptive,
+            SolverArg::Euler => Solver::Euler,
+        },
     };
     let name = fmu.model.model_name.clone();
     let started = std::time::Instant::now();
@@ -306,11 +205,22 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         r.rows.first().map_or(0.0, |r| r.0),
         r.rows.last().map_or(0.0, |r| r.0),
     );
+    let steps = if me {
+        format!(
+            "{} intervals, model exchange with the {} solver{}",
+            r.steps,
+            opts.solver.as_str(),
+            r.solver_steps
+                .map(|(a, j)| format!(" in {a} steps ({j} rejected)"))
+                .unwrap_or_default()
+        )
+    } else {
+        format!("{} steps", r.steps)
+    };
     println!(
-        "{}: {} rows, t = {t0} … {t1}, {} steps, {} outputs ({}), {:.3} s",
+        "{}: {} rows, t = {t0} … {t1}, {steps}, {} outputs ({}), {:.3} s",
         a.output.display(),
         r.rows.len(),
-        r.steps,
         r.names.len(),
         r.names.join(", "),
         started.elapsed().as_secs_f64()
@@ -330,59 +240,6 @@ fn simulate(a: &SimulateArgs) -> CliResult {
         )));
     }
     Ok(())
-}
-
-/// One panel per output (the first 12), against time.
-fn plot_result(r: &trocar_fmi::simulate::SimResult, model: &str, png: &Path) -> CliResult {
-    use trocar_experiments::plot::{Panel, Series, write_panels};
-    const MAX: usize = 12;
-    let value = |v: &trocar_fmi::Value| match v {
-        trocar_fmi::Value::Real(x) => Some(*x),
-        #[allow(clippy::cast_precision_loss, reason = "plotted integers are small")]
-        trocar_fmi::Value::Integer(i) => Some(*i as f64),
-        trocar_fmi::Value::Boolean(b) => Some(if *b { 1.0 } else { 0.0 }),
-        trocar_fmi::Value::String(_) => None,
-    };
-    let panels: Vec<Panel> = r
-        .names
-        .iter()
-        .enumerate()
-        .take(MAX)
-        .map(|(k, name)| Panel {
-            title: name.clone(),
-            x_label: "t [s]".into(),
-            y_label: name.clone(),
-            series: vec![Series {
-                label: name.clone(),
-                points: r
-                    .rows
-                    .iter()
-                    .filter_map(|(t, row)| row.get(k).and_then(value).map(|y| (*t, y)))
-                    .collect(),
-            }],
-            ..Panel::default()
-        })
-        .collect();
-    if panels.is_empty() {
-        return Err(CliError(format!(
-            "--plot: {model} has no numeric outputs to draw"
-        )));
-    }
-    if r.names.len() > MAX {
-        eprintln!(
-            "--plot: drawing the first {MAX} of {} outputs (all are in the CSV)",
-            r.names.len()
-        );
-    }
-    let cols = panels.len().min(3);
-    write_panels(
-        png,
-        &format!("{model}: trocar fmu simulate"),
-        &panels,
-        cols,
-        (520, 300),
-    )
-    .map_err(|e| CliError(e.to_string()))
 }
 
 /// The exporter binary: next to `trocar`, or on `$TROCAR_PLUGIN_PATH`.

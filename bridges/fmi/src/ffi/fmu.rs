@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::instance::Instance;
 use crate::ffi::{self, Api, Binary, LogSink};
-use crate::model::{FmiVersion, ModelDescription};
+use crate::model::{FmiVersion, Interface, ModelDescription};
 use crate::{Error, Result};
 
 /// A directory removed (with everything in it) when dropped.
@@ -96,6 +96,7 @@ pub struct Fmu {
     pub platforms: Vec<String>,
     dir: Arc<TempDir>,
     binary: Option<Arc<Binary>>,
+    interface: Option<Interface>,
 }
 
 static UNPACKED: AtomicU64 = AtomicU64::new(0);
@@ -106,7 +107,7 @@ impl Fmu {
     ///
     /// # Errors
     /// Not a zip, no `modelDescription.xml`, a description that does not
-    /// parse, no co-simulation interface.
+    /// parse, neither co-simulation nor model exchange.
     pub fn open(path: &Path) -> Result<Self> {
         let io = |e: std::io::Error| Error::Io {
             path: path.to_path_buf(),
@@ -191,10 +192,10 @@ impl Fmu {
             }
             e => e,
         })?;
-        if model.co_simulation.is_none() {
-            return Err(Error::NoCoSimulation {
+        if model.default_interface().is_none() {
+            return Err(Error::NoInterface {
                 model: model.model_name.clone(),
-                me: model.model_exchange.is_some(),
+                scheduled: model.scheduled_execution.is_some(),
             });
         }
         let mut platforms: Vec<String> = std::fs::read_dir(dir.0.join("binaries"))
@@ -212,6 +213,7 @@ impl Fmu {
             platforms,
             dir: Arc::new(dir),
             binary: None,
+            interface: None,
         })
     }
 
@@ -225,14 +227,27 @@ impl Fmu {
         Ok(f)
     }
 
-    /// The binary's path for this platform, inside the unpacked FMU.
+    /// The binary's path for this platform and the loaded (else the
+    /// default) interface, inside the unpacked FMU.
     #[must_use]
     pub fn binary_path(&self) -> PathBuf {
-        let id = self
-            .model
-            .co_simulation
-            .as_ref()
-            .map_or("", |c| c.model_identifier.as_str());
+        self.binary_path_for(self.interface.or(self.model.default_interface()))
+    }
+
+    fn binary_path_for(&self, interface: Option<Interface>) -> PathBuf {
+        let id = match interface {
+            Some(Interface::CoSimulation) => self
+                .model
+                .co_simulation
+                .as_ref()
+                .map_or("", |c| c.model_identifier.as_str()),
+            Some(Interface::ModelExchange) => self
+                .model
+                .model_exchange
+                .as_ref()
+                .map_or("", |m| m.model_identifier.as_str()),
+            None => "",
+        };
         self.dir
             .0
             .join("binaries")
@@ -257,7 +272,41 @@ impl Fmu {
         if self.binary.is_some() {
             return Ok(());
         }
-        let bin = self.binary_path();
+        match self.model.default_interface() {
+            Some(i) => self.load_interface(i),
+            None => Err(Error::NoInterface {
+                model: self.model.model_name.clone(),
+                scheduled: self.model.scheduled_execution.is_some(),
+            }),
+        }
+    }
+
+    /// The interface the binary was loaded for, if it is loaded.
+    #[must_use]
+    pub fn interface(&self) -> Option<Interface> {
+        self.binary.as_ref().and(self.interface)
+    }
+
+    /// Loads the binary for `interface` (replacing one loaded for the
+    /// other; instances made before keep theirs).
+    ///
+    /// # Errors
+    /// The FMU lacks that interface, or those of [`Fmu::load`].
+    pub fn load_interface(&mut self, interface: Interface) -> Result<()> {
+        if self.binary.is_some() && self.interface == Some(interface) {
+            return Ok(());
+        }
+        let has = match interface {
+            Interface::CoSimulation => self.model.co_simulation.is_some(),
+            Interface::ModelExchange => self.model.model_exchange.is_some(),
+        };
+        if !has {
+            return Err(Error::NoSuchInterface {
+                model: self.model.model_name.clone(),
+                interface: interface.as_str(),
+            });
+        }
+        let bin = self.binary_path_for(Some(interface));
         if !bin.is_file() {
             let inside = bin
                 .strip_prefix(&self.dir.0)
@@ -275,7 +324,8 @@ impl Fmu {
             FmiVersion::V2 => 2,
             FmiVersion::V3 => 3,
         };
-        self.binary = Some(Arc::new(Binary::load(&bin, version)?));
+        self.binary = Some(Arc::new(Binary::load(&bin, version, interface)?));
+        self.interface = Some(interface);
         Ok(())
     }
 
@@ -286,7 +336,7 @@ impl Fmu {
         self.binary.as_ref().map(|b| b.version_string())
     }
 
-    /// Instantiates the co-simulation interface with trocar's logger.
+    /// Instantiates the loaded interface with trocar's logger.
     ///
     /// # Errors
     /// Not loaded yet, or the FMU returned null (its messages included).
@@ -304,6 +354,7 @@ impl Fmu {
             ..LogSink::default()
         });
         let resources = self.resources();
+        let interface = self.interface.unwrap_or(Interface::CoSimulation);
         let mut inst = Instance {
             binary,
             raw: std::ptr::null_mut(),
@@ -311,6 +362,7 @@ impl Fmu {
             log,
             env2: None,
             callbacks2: None,
+            interface,
             failed: None,
             fatal: false,
             _dir: Arc::clone(&self.dir),
@@ -334,7 +386,11 @@ impl Fmu {
                 inst.raw = unsafe {
                     (a.instantiate)(
                         cname.as_ptr(),
-                        ffi::FMI2_COSIMULATION,
+                        if interface == Interface::CoSimulation {
+                            ffi::FMI2_COSIMULATION
+                        } else {
+                            ffi::exchange::FMI2_MODEL_EXCHANGE
+                        },
                         guid.as_ptr(),
                         uri.as_ptr(),
                         std::ptr::from_ref(callbacks.as_ref()),
@@ -352,23 +408,40 @@ impl Fmu {
                 }
                 let dir = CString::new(dir)
                     .map_err(|_| Error::Value("the resource path contains NUL".into()))?;
-                // SAFETY: valid strings for the call; the environment is
-                // the boxed LogSink the instance keeps until after free.
-                inst.raw = unsafe {
-                    (a.instantiate)(
-                        cname.as_ptr(),
-                        guid.as_ptr(),
-                        dir.as_ptr(),
-                        false,
-                        true,
-                        false,
-                        false,
-                        std::ptr::null(),
-                        0,
-                        std::ptr::from_ref(inst.log.as_ref()).cast_mut().cast(),
-                        Some(ffi::fmi3_logger),
-                        None,
-                    )
+                let env = std::ptr::from_ref(inst.log.as_ref()).cast_mut().cast();
+                inst.raw = match (a.cs, a.me) {
+                    // SAFETY: valid strings for the call; the environment
+                    // is the boxed LogSink the instance keeps until after
+                    // free.
+                    (Some(cs), _) => unsafe {
+                        (cs.instantiate)(
+                            cname.as_ptr(),
+                            guid.as_ptr(),
+                            dir.as_ptr(),
+                            false,
+                            true,
+                            false,
+                            false,
+                            std::ptr::null(),
+                            0,
+                            env,
+                            Some(ffi::fmi3_logger),
+                            None,
+                        )
+                    },
+                    // SAFETY: as above.
+                    (None, Some(me)) => unsafe {
+                        (me.instantiate)(
+                            cname.as_ptr(),
+                            guid.as_ptr(),
+                            dir.as_ptr(),
+                            false,
+                            true,
+                            env,
+                            Some(ffi::fmi3_logger),
+                        )
+                    },
+                    (None, None) => std::ptr::null_mut(),
                 };
             }
         }

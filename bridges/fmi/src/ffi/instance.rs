@@ -35,6 +35,7 @@ pub struct Instance {
     pub(super) log: Box<LogSink>,
     pub(super) env2: Option<Box<ffi::Fmi2LogEnv>>,
     pub(super) callbacks2: Option<Box<ffi::Fmi2CallbackFunctions>>,
+    pub(super) interface: crate::model::Interface,
     pub(super) failed: Option<String>,
     pub(super) fatal: bool,
     pub(super) _dir: Arc<TempDir>,
@@ -64,7 +65,13 @@ impl Instance {
         &self.name
     }
 
-    fn alive(&self) -> Result<()> {
+    /// The interface it was instantiated for.
+    #[must_use]
+    pub fn interface(&self) -> crate::model::Interface {
+        self.interface
+    }
+
+    pub(crate) fn alive(&self) -> Result<()> {
         match &self.failed {
             Some(cause) => Err(Error::Failed {
                 instance: self.name.clone(),
@@ -76,7 +83,12 @@ impl Instance {
 
     /// Turns a status into a result: Warning is logged, Discard/Error/Fatal
     /// fail the instance (Fatal also stops any further call, even free).
-    fn check(&mut self, function: &'static str, status: i32, at: Option<f64>) -> Result<()> {
+    pub(crate) fn check(
+        &mut self,
+        function: &'static str,
+        status: i32,
+        at: Option<f64>,
+    ) -> Result<()> {
         match status {
             0 => Ok(()),
             1 => {
@@ -188,8 +200,15 @@ impl Instance {
     /// is failed and not called again.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<StepOutcome> {
         self.alive()?;
+        let not_cs = || {
+            Error::Value(format!(
+                "{}: doStep needs a co-simulation instance; this one is model exchange",
+                self.name
+            ))
+        };
         match self.binary.api {
             Api::V2(a) => {
+                let a = a.cs.ok_or_else(not_cs)?;
                 // SAFETY: a live instance of this binary.
                 let s = unsafe { (a.do_step)(self.raw, t, h, ffi::FMI2_TRUE) };
                 if s == ffi::FMI2_DISCARD {
@@ -225,6 +244,7 @@ impl Instance {
                 Ok(StepOutcome::Completed)
             }
             Api::V3(a) => {
+                let a = a.cs.ok_or_else(not_cs)?;
                 let (mut event, mut terminate, mut early) = (false, false, false);
                 let mut last = t + h;
                 // SAFETY: a live instance; valid out-pointers.
@@ -527,7 +547,8 @@ impl Instance {
         }
     }
 
-    fn version(&self) -> FmiVersion {
+    /// The FMI version of the instance's binary.
+    pub(crate) fn version(&self) -> FmiVersion {
         match self.binary.api {
             Api::V2(_) => FmiVersion::V2,
             Api::V3(_) => FmiVersion::V3,

@@ -14,8 +14,14 @@ use std::path::Path;
 
 use crate::Error;
 
+pub mod exchange;
 pub mod fmu;
 pub mod instance;
+mod log;
+
+pub(crate) use log::{
+    Fmi2LogEnv, LogSink, fmi2_calloc, fmi2_free, fmi3_logger, trocar_fmi2_logger,
+};
 
 // ---------------------------------------------------------------- FMI 2.0
 
@@ -292,6 +298,15 @@ pub(crate) struct Fmi2Api {
     pub(crate) set_integer: Fmi2SetIntFn,
     pub(crate) set_boolean: Fmi2SetIntFn,
     pub(crate) set_string: Fmi2SetStringFn,
+    /// The co-simulation functions, if this binary was loaded for them.
+    pub(crate) cs: Option<Fmi2CsApi>,
+    /// The model-exchange functions, if this binary was loaded for them.
+    pub(crate) me: Option<exchange::Fmi2MeApi>,
+}
+
+/// FMI 2.0's co-simulation functions.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Fmi2CsApi {
     pub(crate) do_step: Fmi2DoStepFn,
     pub(crate) get_real_status: Fmi2GetRealStatusFn,
     pub(crate) get_boolean_status: Fmi2GetBooleanStatusFn,
@@ -301,7 +316,6 @@ pub(crate) struct Fmi2Api {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Fmi3Api {
     pub(crate) get_version: Fmi3GetVersionFn,
-    pub(crate) instantiate: Fmi3InstantiateCoSimulationFn,
     pub(crate) free_instance: Fmi3FreeInstanceFn,
     pub(crate) enter_initialization_mode: Fmi3EnterInitializationModeFn,
     pub(crate) exit_initialization_mode: Fmi3InstanceFn,
@@ -316,6 +330,16 @@ pub(crate) struct Fmi3Api {
     pub(crate) set_int64: Fmi3SetFn<i64>,
     pub(crate) set_boolean: Fmi3SetFn<bool>,
     pub(crate) set_string: Fmi3SetFn<Fmi3String>,
+    /// The co-simulation functions, if this binary was loaded for them.
+    pub(crate) cs: Option<Fmi3CsApi>,
+    /// The model-exchange functions, if this binary was loaded for them.
+    pub(crate) me: Option<exchange::Fmi3MeApi>,
+}
+
+/// FMI 3.0's co-simulation functions.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Fmi3CsApi {
+    pub(crate) instantiate: Fmi3InstantiateCoSimulationFn,
     pub(crate) do_step: Fmi3DoStepFn,
 }
 
@@ -343,7 +367,11 @@ pub(crate) enum Api {
 /// # Safety
 /// `T` must be the function-pointer type the symbol really has (the FMI
 /// standard's signature for that name).
-unsafe fn symbol<T: Copy>(lib: &libloading::Library, path: &Path, name: &str) -> Result<T, Error> {
+pub(crate) unsafe fn symbol<T: Copy>(
+    lib: &libloading::Library,
+    path: &Path,
+    name: &str,
+) -> Result<T, Error> {
     let mut cname = name.as_bytes().to_vec();
     cname.push(0);
     // SAFETY: the caller guarantees T is the symbol's type; the pointer is
@@ -357,8 +385,14 @@ unsafe fn symbol<T: Copy>(lib: &libloading::Library, path: &Path, name: &str) ->
 
 impl Binary {
     /// Loads `path` and looks up every function trocar calls for `version`
-    /// (2 or 3). A missing one is an error naming it; nothing is called.
-    pub(crate) fn load(path: &Path, version: u8) -> Result<Self, Error> {
+    /// (2 or 3) and `interface`. A missing one is an error naming it;
+    /// nothing is called.
+    pub(crate) fn load(
+        path: &Path,
+        version: u8,
+        interface: crate::model::Interface,
+    ) -> Result<Self, Error> {
+        let cs = interface == crate::model::Interface::CoSimulation;
         // SAFETY: loading a shared library runs its initialisers; an FMU's
         // binary is code the user chose to run, like a plugin. The file's
         // platform was checked (ELF, this architecture) by the caller.
@@ -386,14 +420,24 @@ impl Binary {
                     set_integer: symbol(&lib, path, "fmi2SetInteger")?,
                     set_boolean: symbol(&lib, path, "fmi2SetBoolean")?,
                     set_string: symbol(&lib, path, "fmi2SetString")?,
-                    do_step: symbol(&lib, path, "fmi2DoStep")?,
-                    get_real_status: symbol(&lib, path, "fmi2GetRealStatus")?,
-                    get_boolean_status: symbol(&lib, path, "fmi2GetBooleanStatus")?,
+                    cs: if cs {
+                        Some(Fmi2CsApi {
+                            do_step: symbol(&lib, path, "fmi2DoStep")?,
+                            get_real_status: symbol(&lib, path, "fmi2GetRealStatus")?,
+                            get_boolean_status: symbol(&lib, path, "fmi2GetBooleanStatus")?,
+                        })
+                    } else {
+                        None
+                    },
+                    me: if cs {
+                        None
+                    } else {
+                        Some(exchange::Fmi2MeApi::load(&lib, path)?)
+                    },
                 })
             } else {
                 Api::V3(Fmi3Api {
                     get_version: symbol(&lib, path, "fmi3GetVersion")?,
-                    instantiate: symbol(&lib, path, "fmi3InstantiateCoSimulation")?,
                     free_instance: symbol(&lib, path, "fmi3FreeInstance")?,
                     enter_initialization_mode: symbol(&lib, path, "fmi3EnterInitializationMode")?,
                     exit_initialization_mode: symbol(&lib, path, "fmi3ExitInitializationMode")?,
@@ -408,7 +452,19 @@ impl Binary {
                     set_int64: symbol(&lib, path, "fmi3SetInt64")?,
                     set_boolean: symbol(&lib, path, "fmi3SetBoolean")?,
                     set_string: symbol(&lib, path, "fmi3SetString")?,
-                    do_step: symbol(&lib, path, "fmi3DoStep")?,
+                    cs: if cs {
+                        Some(Fmi3CsApi {
+                            instantiate: symbol(&lib, path, "fmi3InstantiateCoSimulation")?,
+                            do_step: symbol(&lib, path, "fmi3DoStep")?,
+                        })
+                    } else {
+                        None
+                    },
+                    me: if cs {
+                        None
+                    } else {
+                        Some(exchange::Fmi3MeApi::load(&lib, path)?)
+                    },
                 })
             }
         };
@@ -442,143 +498,4 @@ pub(crate) unsafe fn c_string(p: *const c_char) -> String {
         // SAFETY: see the function's contract.
         unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
     }
-}
-
-// ---------------------------------------------------------------- logging
-
-/// What an instance's logger callbacks need: its name for the log, and a
-/// place to keep the last messages so that a failing call's error can say
-/// what the FMU said.
-#[derive(Debug, Default)]
-pub(crate) struct LogSink {
-    pub(crate) instance: String,
-    pub(crate) recent: std::sync::Mutex<Vec<String>>,
-}
-
-impl LogSink {
-    fn record(&self, status: c_int, category: &str, message: &str) {
-        let inst = &self.instance;
-        match status {
-            FMI2_OK => tracing::info!(target: "trocar_fmi::fmu", "{inst} [{category}] {message}"),
-            FMI2_WARNING => {
-                tracing::warn!(target: "trocar_fmi::fmu", "{inst} [{category}] {message}")
-            }
-            FMI2_DISCARD => {
-                tracing::warn!(target: "trocar_fmi::fmu", "{inst} [{category}] discard: {message}")
-            }
-            _ => tracing::error!(target: "trocar_fmi::fmu", "{inst} [{category}] {message}"),
-        }
-        if status >= FMI2_WARNING
-            && let Ok(mut r) = self.recent.lock()
-        {
-            if r.len() >= 8 {
-                r.remove(0);
-            }
-            r.push(message.to_string());
-        }
-    }
-
-    /// The messages of warning level and above since the last call.
-    pub(crate) fn take_recent(&self) -> Vec<String> {
-        self.recent
-            .lock()
-            .map(|mut r| std::mem::take(&mut *r))
-            .unwrap_or_default()
-    }
-}
-
-/// The environment the FMI 2.0 logger shim gets back from the FMU
-/// (`struct trocar_fmi2_log_env` in `csrc/fmi2_logger.c`).
-#[repr(C)]
-#[derive(Debug)]
-pub(crate) struct Fmi2LogEnv {
-    sink: unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char),
-    ctx: *mut c_void,
-}
-
-impl Fmi2LogEnv {
-    /// An environment that routes to `sink`, which must outlive it.
-    pub(crate) fn new(sink: &LogSink) -> Self {
-        Self {
-            sink: fmi2_sink,
-            ctx: std::ptr::from_ref(sink).cast_mut().cast(),
-        }
-    }
-}
-
-unsafe extern "C" {
-    /// The variadic FMI 2.0 logger of `csrc/fmi2_logger.c`: formats the
-    /// message and calls the environment's sink.
-    pub(crate) fn trocar_fmi2_logger(
-        env: Fmi2ComponentEnvironment,
-        instance_name: Fmi2String,
-        status: Fmi2Status,
-        category: Fmi2String,
-        message: Fmi2String,
-        ...
-    );
-}
-
-/// The Rust end of the FMI 2.0 logger: the message is already formatted.
-unsafe extern "C" fn fmi2_sink(
-    ctx: *mut c_void,
-    _instance: *const c_char,
-    status: c_int,
-    category: *const c_char,
-    message: *const c_char,
-) {
-    if ctx.is_null() {
-        return;
-    }
-    // SAFETY: ctx is the `&LogSink` given to `Fmi2LogEnv::new`, which the
-    // instance keeps alive until after fmi2FreeInstance; the strings are
-    // NUL-terminated for the duration of the call (C shim or FMU owned).
-    let (sink, category, message) = unsafe {
-        (
-            &*ctx.cast::<LogSink>(),
-            c_string(category),
-            c_string(message),
-        )
-    };
-    sink.record(status, &category, &message);
-}
-
-/// The FMI 3.0 logger (not variadic, so plain Rust).
-pub(crate) unsafe extern "C" fn fmi3_logger(
-    env: Fmi3InstanceEnvironment,
-    status: Fmi3Status,
-    category: Fmi3String,
-    message: Fmi3String,
-) {
-    if env.is_null() {
-        return;
-    }
-    // SAFETY: env is the `&LogSink` the instance passed to
-    // fmi3InstantiateCoSimulation and keeps alive until after
-    // fmi3FreeInstance; the strings are valid for the call.
-    let (sink, category, message) = unsafe {
-        (
-            &*env.cast::<LogSink>(),
-            c_string(category),
-            c_string(message),
-        )
-    };
-    sink.record(status, &category, &message);
-}
-
-/// `calloc` for FMI 2.0 FMUs.
-pub(crate) unsafe extern "C" fn fmi2_calloc(nobj: usize, size: usize) -> *mut c_void {
-    // SAFETY: libc's calloc, which the standard's callback mirrors.
-    unsafe { calloc(nobj, size) }
-}
-
-/// `free` for FMI 2.0 FMUs.
-pub(crate) unsafe extern "C" fn fmi2_free(obj: *mut c_void) {
-    // SAFETY: obj came from fmi2_calloc (or is null).
-    unsafe { free(obj) }
-}
-
-unsafe extern "C" {
-    fn calloc(nobj: usize, size: usize) -> *mut c_void;
-    fn free(obj: *mut c_void);
 }

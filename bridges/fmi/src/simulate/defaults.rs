@@ -20,6 +20,20 @@ pub fn default_interval(given: Option<f64>, span: f64) -> f64 {
     }
 }
 
+/// FMPy's output interval of a model-exchange run when none is given
+/// (its `simulate_fmu`): the step `10^(round(log10 span) − 3)` (numpy's
+/// rounding, half to even), doubled until the run has at most 1000 output
+/// points. A model-exchange run ignores the `DefaultExperiment`'s step
+/// size, as FMPy does. A run of length 0 takes any positive step.
+#[must_use]
+pub fn exchange_interval(span: f64) -> f64 {
+    if span > 0.0 {
+        default_interval(Some(10f64.powf(span.log10().round_ties_even() - 3.0)), span)
+    } else {
+        1.0
+    }
+}
+
 /// FMPy's `auto_interval(t)`: a round interval that divides `t` into
 /// 500–1000 steps (`10^(round(log10 t) − 3)`, numpy's rounding half to
 /// even, then scaled by the same steps FMPy takes).
