@@ -7,6 +7,8 @@
 
 use std::path::Path;
 
+use std::process::Command;
+
 use super::{both, fmu, read_csv, simulate, temp_dir, text};
 
 /// Bounce times of the ball (g, e, h0, v_min as its defaults): the fall,
@@ -207,6 +209,136 @@ fn the_interface_is_chosen_and_a_missing_one_is_refused() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(
         text(&o).contains("model exchange with the adaptive solver in"),
+        "{}",
+        text(&o)
+    );
+}
+
+/// The main camera workspace with a generic `fmu` instance running the
+/// ball through model exchange (`extra` adds config keys).
+fn ball_workspace(dir: &Path, name: &str, fmu_file: &Path, extra: &str) -> std::path::PathBuf {
+    let root = trocar_integration_tests::repo_root();
+    let src = std::fs::read_to_string(root.join("workspaces/lwa3-camera.toml")).expect("workspace");
+    let robots = root.join("workspaces/robots");
+    let text = format!(
+        r#"{}
+[[instances]]
+name = "ball"
+plugin = "fmu"
+[instances.config]
+fmu = {:?}
+step = 0.01
+{extra}
+
+[[bindings]]
+from = "ball/metrics"
+to = "logger/in7"
+"#,
+        src.replace("\"robots/", &format!("\"{}/", robots.display())),
+        fmu_file.display().to_string()
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).expect("write workspace");
+    p
+}
+
+#[test]
+fn a_model_exchange_fmu_runs_in_a_workspace_with_its_events() {
+    let dir = temp_dir("fmi-me-workspace");
+    for version in [2u8, 3] {
+        let ws = ball_workspace(
+            &dir,
+            &format!("ball{version}"),
+            &fmu(version, "bouncing_ball"),
+            "interface = \"model-exchange\"\nsolver = \"adaptive\"\ntolerance = 1e-8",
+        );
+        let o = super::run(Command::new(super::trocar()).arg("check").arg(&ws));
+        assert!(o.status.success(), "{}", text(&o));
+        let runs = dir.join(format!("runs{version}"));
+        let o = super::trocar_run(&ws, &runs);
+        assert!(o.status.success(), "{}", text(&o));
+        let run_dir = std::fs::read_dir(&runs)
+            .expect("runs")
+            .next()
+            .expect("a run")
+            .expect("entry")
+            .path();
+        let (header, rows) = read_csv(&run_dir.join("ball.metrics.csv"));
+        let col = |name: &str| {
+            header
+                .split(',')
+                .position(|h| h.trim_matches('"') == name)
+                .unwrap_or_else(|| panic!("no {name} in {header}"))
+        };
+        let (h, bounces, resting) = (col("h"), col("bounces"), col("resting"));
+        // A row stamped t holds the FMU at t + 1 s (the cycle's steps done).
+        let exact = bounce_times();
+        let g = 9.81f64;
+        let mut worst = 0.0f64;
+        for r in &rows {
+            let t = r[0].parse::<f64>().expect("t") + 1.0;
+            let n = exact.iter().filter(|&&b| b <= t).count();
+            let got: f64 = r[bounces].parse().expect("bounces");
+            assert_eq!(got, n as f64, "fmi{version} bounces by t = {t}");
+            // The height: in flight since the last bounce (or the fall).
+            let expected = if n == exact.len() {
+                0.0
+            } else if n == 0 {
+                1.0 - 0.5 * g * t * t
+            } else {
+                let v = (2.0 * g).sqrt() * 0.7f64.powi(i32::try_from(n).expect("small"));
+                let s = t - exact[n - 1];
+                v * s - 0.5 * g * s * s
+            };
+            let y: f64 = r[h].parse().expect("h");
+            worst = worst.max((y - expected).abs());
+            assert_eq!(
+                r[resting].parse::<f64>().expect("resting") != 0.0,
+                n == exact.len()
+            );
+        }
+        println!(
+            "me_workspace fmi{version} rows={} bounces={} max_height_error={worst:e}",
+            rows.len(),
+            exact.len()
+        );
+        assert!(rows.len() >= 10, "{}", rows.len());
+        assert!(worst < 1e-9, "{worst}");
+    }
+    // Bad keys are refused by check, naming the key.
+    let cs_only = ball_workspace(
+        &dir,
+        "lag-me",
+        &fmu(2, "lag"),
+        "interface = \"model-exchange\"",
+    );
+    let o = super::run(Command::new(super::trocar()).arg("check").arg(&cs_only));
+    assert!(
+        !o.status.success() && text(&o).contains("has no model exchange interface"),
+        "{}",
+        text(&o)
+    );
+    let bad_solver = ball_workspace(
+        &dir,
+        "rk4",
+        &fmu(2, "bouncing_ball"),
+        "interface = \"model-exchange\"\nsolver = \"rk4\"",
+    );
+    let o = super::run(Command::new(super::trocar()).arg("check").arg(&bad_solver));
+    assert!(
+        !o.status.success() && text(&o).contains("rk4") && text(&o).contains("adaptive"),
+        "{}",
+        text(&o)
+    );
+    let cs_solver = ball_workspace(
+        &dir,
+        "cs-solver",
+        &fmu(2, "bouncing_ball"),
+        "solver = \"euler\"",
+    );
+    let o = super::run(Command::new(super::trocar()).arg("check").arg(&cs_solver));
+    assert!(
+        !o.status.success() && text(&o).contains("runs as co-simulation"),
         "{}",
         text(&o)
     );

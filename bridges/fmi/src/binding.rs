@@ -11,7 +11,14 @@
 //! velocities = ["qd_1", …]        # optional → JointState.velocity
 //! initial = ["q0_1", …]           # optional: set to the robot's initial_joints
 //! parameters = { omega = 40.0 }   # optional start values by name
+//! interface = "model-exchange"    # optional: default co-simulation if the FMU has it
+//! solver = "adaptive"             # model exchange: "adaptive" (default) or "euler"
+//! tolerance = 1e-6                # model exchange, adaptive: relative tolerance
 //! ```
+//!
+//! A model-exchange FMU is integrated by trocar from one communication
+//! point to the next, its time, state and step events handled on the way
+//! (the same solvers as `trocar fmu simulate`).
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +27,9 @@ use serde::Deserialize;
 use crate::model::{Causality, Value, VarType, Variability, Variable};
 use crate::{Error, Fmu, Instance, StepOutcome};
 
+mod integration;
 mod model;
+pub use integration::{InterfaceKey, MeSettings};
 pub use model::*;
 
 /// The `config` table of a `driver-fmu` instance.
@@ -45,6 +54,13 @@ pub struct DriverBinding {
     /// Start values by variable name.
     #[serde(default)]
     pub parameters: toml::Table,
+    /// The interface to run (default: co-simulation if the FMU has it).
+    pub interface: Option<InterfaceKey>,
+    /// Model exchange: the solver (default adaptive).
+    pub solver: Option<crate::simulate::Solver>,
+    /// Model exchange, adaptive solver: the relative tolerance (default:
+    /// the default experiment's, else 1e-5).
+    pub tolerance: Option<f64>,
 }
 
 /// An FMU loaded for a workspace instance, with its start values and its
@@ -55,6 +71,7 @@ pub struct Loaded {
     starts: Vec<(Variable, Value)>,
     h: f64,
     substeps: u64,
+    me: Option<MeSettings>,
 }
 
 impl Loaded {
@@ -70,10 +87,25 @@ impl Loaded {
         self.substeps
     }
 
-    /// Instantiates, sets the start values, initialises at t = 0.
+    /// Model exchange: how it is integrated; `None` for co-simulation.
+    #[must_use]
+    pub fn model_exchange(&self) -> Option<MeSettings> {
+        self.me
+    }
+
+    /// Instantiates, sets the start values, initialises at t = 0 (and for
+    /// model exchange runs the initial event iteration).
     fn start(&self, name: &str) -> Result<Lockstep, Error> {
+        let mut inst = start(&self.fmu, name, &self.starts)?;
+        let me = match (self.me, &self.fmu.model.model_exchange) {
+            (Some(s), Some(md)) => Some(crate::simulate::Continuous::start(
+                &mut inst, md, s.solver, s.rtol, self.h,
+            )?),
+            _ => None,
+        };
         Ok(Lockstep {
-            inst: start(&self.fmu, name, &self.starts)?,
+            inst,
+            me,
             n: 0,
             h: self.h,
             substeps: self.substeps,
@@ -166,9 +198,8 @@ impl DriverBinding {
         period: f64,
         initial: &[f64],
     ) -> Result<Driver, String> {
-        let path = base.join(&self.fmu);
-        let fmu = Fmu::open_and_load(&path)
-            .map_err(|e| format!("fmu = {:?}: {e}", self.fmu.display().to_string()))?;
+        let (fmu, me) =
+            integration::open(base, &self.fmu, self.interface, self.solver, self.tolerance)?;
         let md = &fmu.model;
         let pick =
             |key: &str, names: &[String], want: &[Causality]| -> Result<Vec<Variable>, String> {
@@ -238,6 +269,7 @@ impl DriverBinding {
                 starts,
                 h,
                 substeps,
+                me,
             },
             commands,
             positions,
@@ -270,6 +302,8 @@ fn start(fmu: &Fmu, name: &str, starts: &[(Variable, Value)]) -> Result<Instance
 #[derive(Debug)]
 pub struct Lockstep {
     inst: Instance,
+    /// Model exchange: the integrator between the steps.
+    me: Option<crate::simulate::Continuous>,
     n: u64,
     h: f64,
     substeps: u64,
@@ -293,6 +327,22 @@ impl Lockstep {
         }
         for _ in 0..self.substeps {
             let t = self.time();
+            if let Some(me) = &mut self.me {
+                #[allow(
+                    clippy::cast_precision_loss,
+                    reason = "step counts stay far below 2^52"
+                )]
+                let t_end = (self.n + 1) as f64 * self.h;
+                if let Some(te) = me
+                    .advance(&mut self.inst, t, t_end)
+                    .map_err(|e| e.to_string())?
+                {
+                    self.ended = Some(te);
+                    return Err(format!("the FMU ended its run at t = {te}"));
+                }
+                self.n += 1;
+                continue;
+            }
             match self.inst.do_step(t, self.h).map_err(|e| e.to_string())? {
                 StepOutcome::Completed => self.n += 1,
                 StepOutcome::Terminated {

@@ -15,6 +15,7 @@ mod exchange;
 mod input;
 mod solver;
 pub use defaults::{auto_interval, default_interval, exchange_interval};
+pub(crate) use exchange::Continuous;
 pub use input::InputTable;
 pub use solver::Solver;
 

@@ -1,12 +1,13 @@
 //! `driver-fmu`: a robot driver whose joint dynamics are an FMU (FMI 2.0 or
-//! 3.0 co-simulation), run in lock-step with the control loop: every cycle
+//! 3.0, co-simulation or model exchange), run in lock-step with the control loop: every cycle
 //! the latest joint command goes to the FMU's command inputs, the FMU makes
 //! `period / step` communication steps from `t_n = n·step`, and its
 //! position (and velocity) outputs go out as the JointState.
 //!
 //! Configuration (see `docs/fmi.md`): `fmu` (relative to the workspace
 //! file), `commands`, `positions`, optional `velocities`, `initial`,
-//! `step`, `parameters`; the robot comes from `[robot]`. Position commands
+//! `step`, `parameters`, `interface`, `solver`, `tolerance`; the robot
+//! comes from `[robot]`. Position commands
 //! are targets held until replaced; a velocity command is integrated over
 //! one period into a target. An FMU that fails or ends its run faults this
 //! instance (and the supervisor then faults the robot: its state is no
@@ -126,5 +127,8 @@ export_plugin! {
         velocities: strings, "one FMU output per joint for the velocities";
         initial: strings, "one parameter per joint set to the robot's initial_joints";
         parameters: table, "start values by variable name";
+        interface: string, "co-simulation or model-exchange (default: co-simulation if the FMU has it)";
+        solver: string, "model exchange: adaptive (default) or euler";
+        tolerance: float, "model exchange, adaptive solver: relative tolerance (default 1e-5)";
     ],
 }

@@ -1,4 +1,4 @@
-//! `fmu`: any co-simulation FMU (FMI 2.0 or 3.0) in a workspace — a tissue
+//! `fmu`: any FMU (FMI 2.0 or 3.0, co-simulation or model exchange) in a workspace — a tissue
 //! model at the trocar, a force sensor, a disturbance — run in lock-step
 //! with the loop. Its inputs come from fields of the messages on its ports
 //! `in0` … `in3` (a JointState's `position[i]`, a CameraCommand's
@@ -7,7 +7,9 @@
 //!
 //! Configuration (see `docs/fmi.md`): `fmu` (relative to the workspace
 //! file), `inputs = [{ port, field, variable }, …]`, `outputs` (default:
-//! every numeric output), `step` (default: the run period), `parameters`.
+//! every numeric output), `step` (default: the run period), `parameters`,
+//! `interface`, `solver`, `tolerance` (a model-exchange FMU is integrated
+//! by trocar between the communication points, events handled).
 //! Until a port's first message its inputs keep their start values. A
 //! message without the field, or an FMU that fails or ends its run, faults
 //! the instance.
@@ -126,5 +128,8 @@ export_plugin! {
         inputs: any, "the FMU inputs, each from a message field [{ port, field, variable }, …]";
         outputs: strings, "the outputs to publish (default: every numeric output)";
         parameters: table, "start values by variable name";
+        interface: string, "co-simulation or model-exchange (default: co-simulation if the FMU has it)";
+        solver: string, "model exchange: adaptive (default) or euler";
+        tolerance: float, "model exchange, adaptive solver: relative tolerance (default 1e-5)";
     ],
 }

@@ -1,4 +1,4 @@
-//! A generic `fmu` instance: any co-simulation FMU fed from message
+//! A generic `fmu` instance: any FMU (co-simulation or model exchange) fed from message
 //! fields, its outputs published as Metrics.
 
 use std::path::{Path, PathBuf};
@@ -39,6 +39,12 @@ pub struct ModelBinding {
     /// Start values by variable name.
     #[serde(default)]
     pub parameters: toml::Table,
+    /// The interface to run (default: co-simulation if the FMU has it).
+    pub interface: Option<InterfaceKey>,
+    /// Model exchange: the solver (default adaptive).
+    pub solver: Option<crate::simulate::Solver>,
+    /// Model exchange, adaptive solver: the relative tolerance.
+    pub tolerance: Option<f64>,
 }
 
 /// A message field, parsed.
@@ -112,8 +118,8 @@ impl ModelBinding {
     /// # Errors
     /// A message naming the setting and what to write instead.
     pub fn resolve(&self, base: &Path, period: f64) -> Result<Model, String> {
-        let fmu = Fmu::open_and_load(&base.join(&self.fmu))
-            .map_err(|e| format!("fmu = {:?}: {e}", self.fmu.display().to_string()))?;
+        let (fmu, me) =
+            super::integration::open(base, &self.fmu, self.interface, self.solver, self.tolerance)?;
         let md = &fmu.model;
         let mut inputs = Vec::new();
         for (k, i) in self.inputs.iter().enumerate() {
@@ -176,6 +182,7 @@ impl ModelBinding {
                 starts,
                 h,
                 substeps,
+                me,
             },
             inputs,
             outputs,

@@ -26,6 +26,124 @@ fn event_iteration(inst: &mut Instance) -> Result<Result<Option<f64>, ()>> {
     }
 }
 
+/// Event mode at the current time: enter it, run `in_event_mode` (inputs
+/// after an input event), iterate, back to continuous time, and restart
+/// the solver. The next time event, or `Err(())` if the FMU asked to end
+/// the run.
+fn handle_event(
+    inst: &mut Instance,
+    solver: &mut dyn Integrate,
+    in_event_mode: impl FnOnce(&mut Instance) -> Result<()>,
+) -> Result<Result<Option<f64>, ()>> {
+    inst.enter_event_mode()?;
+    in_event_mode(inst)?;
+    let next = event_iteration(inst)?;
+    if next.is_ok() {
+        inst.enter_continuous_time_mode()?;
+        solver.reset(inst, 0.0)?;
+    }
+    Ok(next)
+}
+
+/// A model-exchange instance integrated in continuous time between the
+/// points a caller chooses (a workspace's communication steps), with its
+/// events handled on the way: what makes an ME FMU usable where a
+/// co-simulation one is.
+pub(crate) struct Continuous {
+    solver: Box<dyn Integrate + Send>,
+    next_event: Option<f64>,
+    needs_completed_step: bool,
+    /// Events handled so far.
+    pub(crate) events: u64,
+}
+
+impl std::fmt::Debug for Continuous {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Continuous")
+            .field("next_event", &self.next_event)
+            .field("events", &self.events)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Continuous {
+    /// After initialisation: the initial event iteration, continuous-time
+    /// mode, and the solver (`max_step` bounds the adaptive one's steps).
+    ///
+    /// # Errors
+    /// The FMU's status, or a model that ends its run at once.
+    pub(crate) fn start(
+        inst: &mut Instance,
+        me: &crate::model::ModelExchange,
+        solver: Solver,
+        rtol: f64,
+        max_step: f64,
+    ) -> Result<Self> {
+        let Ok(next_event) = event_iteration(inst)? else {
+            return Err(Error::Value(format!(
+                "{}: the model asked to end the run during its initial event iteration",
+                inst.name()
+            )));
+        };
+        inst.enter_continuous_time_mode()?;
+        let (nx, nz) = (me.states.len(), me.event_indicators);
+        let solver: Box<dyn Integrate + Send> = match solver {
+            Solver::Euler => Box::new(Euler::new(inst, nx, nz)?),
+            Solver::Adaptive => Box::new(Adaptive::new(inst, nx, nz, rtol, max_step)?),
+        };
+        Ok(Self {
+            solver,
+            next_event,
+            needs_completed_step: me.needs_completed_integrator_step,
+            events: 0,
+        })
+    }
+
+    /// Integrates from `t` to `t_end`, stopping at each time and state
+    /// event to handle it. `Some(t)` if the model ended its run at `t`.
+    ///
+    /// # Errors
+    /// The FMU's status or the solver's failure.
+    pub(crate) fn advance(
+        &mut self,
+        inst: &mut Instance,
+        t: f64,
+        t_end: f64,
+    ) -> Result<Option<f64>> {
+        let mut time = t;
+        while time < t_end && !isclose(time, t_end) {
+            let mut next = t_end;
+            if let Some(te) = self.next_event
+                && next > te
+                && !isclose(next, te)
+            {
+                next = te;
+            }
+            let time_event = self.next_event.is_some_and(|te| isclose(next, te));
+            let (state_event, reached) = self.solver.step(inst, time, next)?;
+            time = reached;
+            inst.set_time(time)?;
+            let step_event = if self.needs_completed_step {
+                let (event, terminate) = inst.completed_integrator_step()?;
+                if terminate {
+                    return Ok(Some(time));
+                }
+                event
+            } else {
+                false
+            };
+            if time_event || state_event || step_event {
+                self.events += 1;
+                match handle_event(inst, self.solver.as_mut(), |_| Ok(()))? {
+                    Ok(next) => self.next_event = next,
+                    Err(()) => return Ok(Some(time)),
+                }
+            }
+        }
+        Ok(None)
+    }
+}
+
 /// Runs `fmu`, loaded for model exchange, with `opts` (see
 /// [`super::simulate`]).
 pub(super) fn simulate(
@@ -131,19 +249,21 @@ pub(super) fn simulate(
             };
             if input_event || time_event || state_event || step_event {
                 out.rows.push(sample(&mut inst, &p.record, time)?);
-                inst.enter_event_mode()?;
-                if input_event {
-                    apply_inputs(&mut inst, opts, &p, time, (true, true, true))?;
-                }
-                match event_iteration(&mut inst)? {
+                // The inputs after an input event are set in event mode.
+                let inputs = |inst: &mut Instance| {
+                    if input_event {
+                        apply_inputs(inst, opts, &p, time, (true, true, true))
+                    } else {
+                        Ok(())
+                    }
+                };
+                match handle_event(&mut inst, solver.as_mut(), inputs)? {
                     Ok(next) => next_event_time = next,
                     Err(()) => {
                         out.terminated_at = Some(time);
                         return Ok(());
                     }
                 }
-                inst.enter_continuous_time_mode()?;
-                solver.reset(&mut inst, time)?;
             }
             let done = if stop > start {
                 (time - start) / (stop - start)

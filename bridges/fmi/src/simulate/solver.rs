@@ -18,8 +18,10 @@
 
 use crate::{Error, Instance, Result};
 
-/// How a model-exchange run is integrated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How a model-exchange run is integrated (`"adaptive"` or `"euler"` in
+/// a workspace's FMU instance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Solver {
     /// Fixed-step explicit Euler, one step per output interval (or to the
     /// next event): FMPy's `solver="Euler"`, bit for bit.
