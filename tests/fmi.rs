@@ -334,6 +334,10 @@ fn fmpy_validates_the_test_fmus_and_the_export() {
         "joint_servo",
         "lag_no_experiment",
         "lag_no_step",
+        "bouncing_ball",
+        "timer",
+        "quantizer",
+        "stiff",
     ]
     .iter()
     .flat_map(|m| [fmu(2, m), fmu(3, m)])

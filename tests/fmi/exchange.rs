@@ -343,3 +343,31 @@ fn a_model_exchange_fmu_runs_in_a_workspace_with_its_events() {
         text(&o)
     );
 }
+
+#[test]
+fn fmu_info_describes_the_model_exchange_interface() {
+    for version in [2u8, 3] {
+        for (model, states, events, needs) in [
+            ("bouncing_ball", 2, 1, false),
+            ("quantizer", 1, 0, true),
+            ("stiff", 2, 0, false),
+        ] {
+            let o = super::run(
+                Command::new(super::trocar())
+                    .args(["fmu", "info", "--json"])
+                    .arg(fmu(version, model)),
+            );
+            assert!(o.status.success(), "{}", text(&o));
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+            let me = &v["model_exchange"];
+            assert_eq!(me["model_identifier"], model, "fmi{version} {model}");
+            assert_eq!(me["states"], states, "fmi{version} {model}");
+            assert_eq!(me["event_indicators"], events, "fmi{version} {model}");
+            assert_eq!(
+                me["needs_completed_integrator_step"], needs,
+                "fmi{version} {model}"
+            );
+            assert!(v["co_simulation"].is_object(), "and co-simulation");
+        }
+    }
+}

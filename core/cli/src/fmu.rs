@@ -25,7 +25,7 @@ impl From<trocar_fmi::Error> for CliError {
 pub(crate) enum Command {
     /// Version, interfaces, platforms, default experiment and every variable of an FMU.
     Info(InfoArgs),
-    /// Co-simulate an FMU on its own and write a CSV in FMPy's layout.
+    /// Simulate an FMU on its own (co-simulation or model exchange) and write a CSV in FMPy's layout.
     Simulate(SimulateArgs),
     /// Build an FMI 2.0 (or 3.0) co-simulation FMU of a trocar controller.
     Export(ExportArgs),

@@ -25,7 +25,7 @@ pub enum StepOutcome {
     },
 }
 
-/// One co-simulation instance. Freed (and then its library released) when
+/// One FMU instance (co-simulation or model exchange). Freed (and then its library released) when
 /// dropped.
 #[derive(Debug)]
 pub struct Instance {
