@@ -131,6 +131,10 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         )));
     }
     let mut checked = load_checked(&a.file)?;
+    if a.duration.is_some() {
+        // Plugins are told the run's length (a logger estimates its CSV).
+        checked.workspace.duration_s = a.duration;
+    }
     let name = checked.workspace.name.clone();
     let zenoh = a.bus == BusKind::Zenoh;
     if !zenoh && (!a.node.is_empty() || a.zenoh.given()) {

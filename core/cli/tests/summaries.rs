@@ -33,7 +33,9 @@ fn a_logger_warns_once_when_its_csv_passes_the_threshold() {
         );
         String::from_utf8_lossy(&out.stderr).to_string()
     };
-    // 1 s at 100 Hz: some 30 kB of joint states, past the 10 kB set.
+    // 1 s at 100 Hz: some 30 kB of joint states, past the 10 kB set: the
+    // warning comes after 20 cycles, before the file is anywhere near it,
+    // with an estimate of the final size.
     let stderr = run("1");
     assert_eq!(stderr.matches("passed 0 MB").count(), 0, "{stderr}");
     let warnings: Vec<&str> = stderr
@@ -45,11 +47,33 @@ fn a_logger_warns_once_when_its_csv_passes_the_threshold() {
         warnings[0].contains("csv = false") && warnings[0].contains("csv_warn_mb"),
         "{stderr}"
     );
+    assert!(
+        warnings[0].contains("will reach about") && warnings[0].contains("(100 cycles;"),
+        "{stderr}"
+    );
+    let estimate_mb: f64 = warnings[0]
+        .split("will reach about ")
+        .nth(1)
+        .and_then(|r| r.split(" MB").next())
+        .and_then(|v| v.parse().ok())
+        .expect("an estimate in MB");
     let dir = only_run_dir(&runs);
-    let csv = std::fs::metadata(dir.join("driver.joint_state.csv"))
+    let csv: u64 = std::fs::read_dir(&dir)
         .unwrap()
-        .len();
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == "csv"))
+        .filter(|e| e.file_name() != "events.csv")
+        .map(|e| e.metadata().unwrap().len())
+        .sum();
     assert!(csv > 10_000, "{csv} bytes");
+    // The estimate is the size written, within 20 %.
+    #[allow(clippy::cast_precision_loss, reason = "test sizes")]
+    let actual_mb = csv as f64 / 1e6;
+    println!("csv_estimate_mb={estimate_mb} actual_mb={actual_mb}");
+    assert!(
+        (estimate_mb - actual_mb).abs() <= 0.2 * actual_mb,
+        "{estimate_mb} vs {actual_mb}"
+    );
     let _ = std::fs::remove_dir_all(&runs);
     // 0.02 s: two rows, well under; no warning.
     let stderr = run("0.02");

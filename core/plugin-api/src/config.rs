@@ -39,6 +39,11 @@ pub struct RunConfig {
     /// robot's pose, e.g. a tool controller following the camera).
     #[serde(default)]
     pub robots: BTreeMap<String, RobotConfig>,
+    /// The run's planned length, s (`--duration`, else the workspace's
+    /// `duration_s`, else 10 s); a run may still end earlier (a signal,
+    /// a stop). For estimates such as a logger's CSV size.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
 }
 
 impl RunConfig {

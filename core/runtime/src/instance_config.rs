@@ -81,6 +81,8 @@ fn run_table(
     run.insert("workspace".into(), ws.name.clone().into());
     run.insert("instance".into(), inst.name.clone().into());
     run.insert("rate_hz".into(), ws.rate_hz.into());
+    // The run's default length (Prepared::run's) when the workspace gives none.
+    run.insert("duration_s".into(), ws.duration_s.unwrap_or(10.0).into());
     run.insert(
         "clock".into(),
         if ws.clock == ClockMode::Wall {

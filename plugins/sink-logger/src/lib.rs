@@ -95,6 +95,9 @@ pub struct Logger {
     csv_bytes: u64,
     /// The size past which the logger warns, once (`u64::MAX`: warned).
     csv_warn_bytes: u64,
+    /// Steps so far, and the run's planned steps (for the CSV estimate).
+    steps: u64,
+    planned_steps: Option<u64>,
     /// Whether a write failure faults the logger.
     required: bool,
     /// Plugins' log lines written so far (`supervisor/log` repeats them).
@@ -111,6 +114,10 @@ pub struct Logger {
 /// more of them than of its MCAP (whose 64 KiB chunks hold some 30 cycles
 /// of the camera workspace).
 const CSV_FLUSH_STEPS: u32 = 25;
+
+/// After this many steps the logger estimates the CSV files' size at the
+/// end of the run (and warns then if it passes `csv_warn_mb`).
+const CSV_ESTIMATE_STEPS: u64 = 20;
 
 use csv::{Line, csv};
 
@@ -261,6 +268,20 @@ impl Plugin for Logger {
             unflushed: 0,
             csv_bytes: 0,
             csv_warn_bytes: csv_warn_bytes(c.csv_warn_mb)?,
+            steps: 0,
+            planned_steps: c
+                .run
+                .duration_s
+                .filter(|d| d.is_finite() && *d > 0.0)
+                .map(|d| {
+                    #[allow(
+                        clippy::cast_possible_truncation,
+                        clippy::cast_sign_loss,
+                        reason = "a positive duration of at most 1e7 s"
+                    )]
+                    let n = (d * c.run.rate_hz).round().max(1.0) as u64;
+                    n
+                }),
             required: c.required,
             log_lines: foxglove_log::LogLines::default(),
             wall: !c.run.simulated(),
@@ -366,6 +387,30 @@ impl Plugin for Logger {
         }
         if let Some(why) = failed {
             self.csv_failed(&why)?;
+        }
+        self.steps += 1;
+        if let Some(total) = self.planned_steps
+            && self.steps == CSV_ESTIMATE_STEPS.min(total)
+            && self.csv_warn_bytes != u64::MAX
+        {
+            // The size at the end if every cycle writes what these did.
+            #[allow(clippy::cast_precision_loss, reason = "an estimate")]
+            let estimate = self.csv_bytes as f64 * total as f64 / self.steps as f64;
+            #[allow(clippy::cast_precision_loss, reason = "an estimate")]
+            if estimate > self.csv_warn_bytes as f64 {
+                ctx.warn(&format!(
+                    "the CSV files in {} will reach about {:.3} MB by the end of this run \
+                     ({total} cycles; {:.3} MB after the first {}); set csv = false in this \
+                     logger's config to write run.mcap only (csv_warn_mb sets this threshold, \
+                     now {} MB)",
+                    self.dir.display(),
+                    estimate / 1e6,
+                    self.csv_bytes as f64 / 1e6,
+                    self.steps,
+                    self.csv_warn_bytes as f64 / 1e6,
+                ));
+                self.csv_warn_bytes = u64::MAX;
+            }
         }
         if self.csv_bytes > self.csv_warn_bytes {
             ctx.warn(&format!(
@@ -529,7 +574,7 @@ export_plugin! {
         dir: string, "a sub-directory of the run's directory to write in";
         mcap: bool, "write run.mcap (default true)";
         csv: bool, "write CSV files (default true)";
-        csv_warn_mb: float = 100.0, "warn once when the CSV files pass this size", unit "MB";
+        csv_warn_mb: float = 100.0, "warn once when the CSV files will pass this size (estimated after 20 cycles from the run's length) or pass it", unit "MB";
         queue: int, "messages the MCAP queue holds before it drops (default 65536)";
         compression: string = "zstd", "MCAP chunk compression: \"zstd\" or \"none\"";
         required: bool = false, "a write failure faults the logger instead of ending that file with a warning";
