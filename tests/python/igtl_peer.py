@@ -70,7 +70,10 @@ def client(port, n):
 
 
 def pivot(port, path):
-    rows = np.loadtxt(path, delimiter=",", skiprows=1)
+    with open(path) as f:
+        names = [c.strip() for c in f.readline().split(",")]
+    cols = [names.index(c) for c in ("x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz")]
+    rows = np.loadtxt(path, delimiter=",", skiprows=1)[:, cols]
     srv = pyigtl.OpenIGTLinkServer(port=port, local_server=True)
     deadline = time.time() + 15
     while not srv.is_connected() and time.time() < deadline:

@@ -15,6 +15,7 @@ mod introspect;
 mod kinematics;
 mod msgref;
 mod network;
+mod register;
 mod replay;
 mod runtime;
 mod scaffold;
@@ -103,6 +104,10 @@ enum Command {
     /// Rerun a thesis experiment with its own setup.
     #[command(subcommand)]
     Experiment(experiment::Command),
+    /// Surgical navigation: the trocar point from a tracked instrument,
+    /// the tracker-to-robot transform (CSV or live over OpenIGTLink).
+    #[command(subcommand)]
+    Register(register::Command),
 }
 
 /// The default log filter: warnings, except two Zenoh says at every secure
@@ -145,6 +150,7 @@ fn main() -> ExitCode {
         Command::Urdf(args) => kinematics::run_urdf(&args),
         Command::Experiment(cmd) => experiment::run(&cmd),
         Command::Fmu(cmd) => fmu::run(&cmd),
+        Command::Register(cmd) => register::run(&cmd),
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => inspect::run_check(&a),
         Command::Graph(a) => inspect::run_graph(&a),
