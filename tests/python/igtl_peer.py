@@ -7,6 +7,9 @@
                                   transform), until a client has had them
     igtl_peer.py client PORT N    connect to trocar's server, wait for N
                                   devices, print what arrived as JSON lines
+    igtl_peer.py listen PORT S    listen for S seconds; print every message
+                                  received (a client such as sink-igtl) as a
+                                  JSON line
     igtl_peer.py pivot PORT FILE  listen; send FILE's poses (CSV: x_mm,y_mm,
                                   z_mm,qw,qx,qy,qz) as TRANSFORMs of device
                                   "Stylus", one every 5 ms, twice over
@@ -69,6 +72,19 @@ def client(port, n):
     sys.exit(0 if len(seen) >= n else 1)
 
 
+def listen(port, seconds):
+    srv = pyigtl.OpenIGTLinkServer(port=port, local_server=True)
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        for m in srv.get_latest_messages():
+            d = {"device": m.device_name, "type": m._message_type, "timestamp": m.timestamp}
+            if isinstance(m, pyigtl.TransformMessage):
+                d["matrix"] = np.asarray(m.matrix, dtype=float).tolist()
+            print(json.dumps(d), flush=True)
+        time.sleep(0.005)
+    srv.stop()
+
+
 def pivot(port, path):
     with open(path) as f:
         names = [c.strip() for c in f.readline().split(",")]
@@ -101,5 +117,7 @@ if __name__ == "__main__":
         server(int(sys.argv[2]))
     elif role == "client":
         client(int(sys.argv[2]), int(sys.argv[3]))
+    elif role == "listen":
+        listen(int(sys.argv[2]), float(sys.argv[3]))
     elif role == "pivot":
         pivot(int(sys.argv[2]), sys.argv[3])
