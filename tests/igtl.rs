@@ -941,3 +941,127 @@ to = "logger/in8"
     );
     assert!(connections >= 2, "it reconnected after the dropped stream");
 }
+
+/// The tracker's `rcm_error_max` from `trocar run`'s summary, metres (it
+/// prints millimetres).
+fn rcm_max(out: &str) -> f64 {
+    out.lines()
+        .find_map(|l| {
+            let mut it = l.split_whitespace();
+            (it.next() == Some("rcm_error_max"))
+                .then(|| it.next().and_then(|v| v.parse::<f64>().ok()))
+                .flatten()
+        })
+        .map(|mm| mm / 1000.0)
+        .unwrap_or_else(|| panic!("no rcm_error_max in:\n{out}"))
+}
+
+#[test]
+fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_error() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-write");
+    let ws = workspace_with(&dir, "registered", "");
+    let original = dir.join("original.toml");
+    std::fs::copy(&ws, &original).unwrap();
+    // The endoscope at the initial joints: where the trocar is.
+    let k = Command::new(trocar_cli())
+        .args([
+            "kinematics",
+            "--json",
+            "--q",
+            "0,0.75,0,0.75,0,1.5,0",
+            "--robot",
+        ])
+        .arg(repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"))
+        .output()
+        .unwrap();
+    let kin: serde_json::Value = serde_json::from_slice(&k.stdout).unwrap();
+    let t0: Vec<f64> = kin["translation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let csv = dir.join("pivoting.csv");
+    pivoting_csv([t0[0] * 1e3, t0[1] * 1e3, t0[2] * 1e3], &csv);
+    // Tracker = robot base here (an identity registration).
+    let tf = dir.join("identity.json");
+    std::fs::write(
+        &tf,
+        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
+    )
+    .unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["register", "trocar", "--json", "--poses"])
+        .arg(&csv)
+        .arg("--to-robot")
+        .arg(&tf)
+        .arg("--write")
+        .arg(&ws)
+        .args(["--robot", "camera_arm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p: Vec<f64> = v["point_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let offset = p
+        .iter()
+        .zip(&t0)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let written = std::fs::read_to_string(&ws).unwrap();
+    assert!(written.contains("trocar = { point = ["), "{written}");
+    assert!(
+        written.contains("# the surgeon's view") || written.contains('#'),
+        "comments kept"
+    );
+    // §3.3 with each RCM: the same RCM error, to within the registration's offset.
+    let run = |w: &std::path::Path, tag: &str| {
+        let o = Command::new(trocar_cli())
+            .args(["run", "--duration", "30", "--runs-dir"])
+            .arg(dir.join(format!("runs-{tag}")))
+            .arg(w)
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(o.status.success(), "{text}");
+        rcm_max(&text)
+    };
+    let (a, b) = (run(&original, "start-pose"), run(&ws, "registered"));
+    println!(
+        "registered_trocar offset_mm={:.4} rcm_error_max_start_pose_m={a:e} rcm_error_max_registered_m={b:e}",
+        offset * 1e3
+    );
+    assert!(
+        (a - b).abs() <= offset + 1e-6,
+        "{a} vs {b} (offset {offset})"
+    );
+    // A trocar 5 mm away from where the arm starts is refused before anything moves.
+    let far = written.replace(
+        &format!("point = [{}", p[0]),
+        &format!("point = [{}", p[0] + 0.005),
+    );
+    let far_ws = dir.join("far.toml");
+    std::fs::write(&far_ws, far).unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["run", "--duration", "3"])
+        .arg("--runs-dir")
+        .arg(dir.join("runs-far"))
+        .arg(&far_ws)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && text.contains("from the endoscope at its initial joints"),
+        "{text}"
+    );
+}

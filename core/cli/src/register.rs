@@ -71,6 +71,15 @@ pub(crate) struct TrocarArgs {
     /// frame, verdict (and tip_mm with --pivot).
     #[arg(long)]
     json: bool,
+    /// Store the point in this workspace file as the robot's
+    /// `trocar = { point = [x, y, z] }` (needs --to-robot and --robot);
+    /// the RCM controller and the tracker then use it instead of the start
+    /// pose. The file's comments and layout are kept.
+    #[arg(long, value_name = "WORKSPACE", requires_all = ["robot", "to_robot"])]
+    write: Option<PathBuf>,
+    /// The workspace's robot whose trocar it is (with --write).
+    #[arg(long, value_name = "NAME")]
+    robot: Option<String>,
 }
 
 /// `trocar register robot`.
@@ -312,6 +321,12 @@ fn trocar(a: &TrocarArgs) -> CliResult {
     } else {
         "ok".to_string()
     };
+    if let (Some(ws), Some(name)) = (&a.write, &a.robot) {
+        write_trocar(ws, name, [point.x, point.y, point.z])?;
+        if !a.json {
+            println!("{}: robot `{name}`'s trocar.point written", ws.display());
+        }
+    }
     if a.json {
         let mut v = serde_json::json!({
             "point_m": [point.x, point.y, point.z],
@@ -351,6 +366,69 @@ fn trocar(a: &TrocarArgs) -> CliResult {
     }
     println!("  verdict: {verdict}");
     Ok(())
+}
+
+/// Sets `[[robots]]` `name`'s `trocar.point` in the workspace file `ws`,
+/// keeping everything else of the file; written beside it and renamed,
+/// so a failure leaves the file as it was.
+fn write_trocar(ws: &Path, name: &str, p: [f64; 3]) -> CliResult {
+    let text = std::fs::read_to_string(ws)
+        .map_err(|e| CliError(format!("--write {}: {e}", ws.display())))?;
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e| CliError(format!("--write {}: not a TOML file: {e}", ws.display())))?;
+    let robots = doc
+        .get_mut("robots")
+        .and_then(toml_edit::Item::as_array_of_tables_mut)
+        .ok_or_else(|| {
+            CliError(format!(
+                "--write {}: no [[robots]] in the workspace",
+                ws.display()
+            ))
+        })?;
+    let names: Vec<String> = robots
+        .iter()
+        .filter_map(|r| {
+            r.get("name")
+                .and_then(toml_edit::Item::as_str)
+                .map(str::to_string)
+        })
+        .collect();
+    let robot = robots
+        .iter_mut()
+        .find(|r| r.get("name").and_then(toml_edit::Item::as_str) == Some(name))
+        .ok_or_else(|| {
+            CliError(format!(
+                "--robot {name}: {} has no such robot (it has {})",
+                ws.display(),
+                names.join(", ")
+            ))
+        })?;
+    if robot.contains_key("base") {
+        return Err(CliError(format!(
+            "--robot {name}: the robot has a `base` placement; the point is in its base frame and trocar.point is in the room's: add the base yourself, or register with the base's transform"
+        )));
+    }
+    let mut point = toml_edit::Array::new();
+    for v in p {
+        point.push(v);
+    }
+    match robot.get_mut("trocar") {
+        Some(t) if t.is_table_like() => {
+            if let Some(t) = t.as_table_like_mut() {
+                t.insert("point", toml_edit::value(point));
+            }
+        }
+        _ => {
+            let mut t = toml_edit::InlineTable::new();
+            t.insert("point", toml_edit::Value::Array(point));
+            robot.insert("trocar", toml_edit::value(t));
+        }
+    }
+    let tmp = ws.with_extension("toml.tmp");
+    std::fs::write(&tmp, doc.to_string())
+        .map_err(|e| CliError(format!("--write {}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, ws).map_err(|e| CliError(format!("--write {}: {e}", ws.display())))
 }
 
 fn robot(a: &RobotArgs) -> CliResult {

@@ -37,6 +37,20 @@ pub enum Error {
         /// Why, with the constraint at fault where known.
         reason: String,
     },
+    /// A registered trocar point the arm's start pose is not at.
+    #[error(
+        "the registered trocar point {point:?} m is {offset_mm:.2} mm from the endoscope at its initial joints ({start:?} m), more than {max_mm:.1} mm: set initial_joints so that the endoscope sits in the trocar, or register again"
+    )]
+    TrocarMismatch {
+        /// The registered point, m.
+        point: [f64; 3],
+        /// The start pose's position, m.
+        start: [f64; 3],
+        /// Their distance, mm.
+        offset_mm: f64,
+        /// The largest accepted, mm.
+        max_mm: f64,
+    },
     /// A camera command is not usable (NaN, infinite).
     #[error("camera command refused: {reason}")]
     InvalidCommand {

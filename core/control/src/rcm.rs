@@ -304,6 +304,32 @@ impl RcmController {
         })
     }
 
+    /// Takes a registered trocar point (metres, the chain's frame) as the
+    /// RCM instead of the start pose's position: `x_rcm` keeps the start
+    /// orientation and moves to `point`, and the controller brings the
+    /// shaft onto it at its gain. Refused when the start pose is more than
+    /// `max_offset` from the point (the arm is not at that trocar).
+    ///
+    /// # Errors
+    /// [`Error::TrocarMismatch`] naming both positions and the distance.
+    pub fn with_rcm_point(mut self, point: [f64; 3], max_offset: f64) -> Result<Self> {
+        let start = self.x_rcm.translation();
+        let d = ((start[0] - point[0]).powi(2)
+            + (start[1] - point[1]).powi(2)
+            + (start[2] - point[2]).powi(2))
+        .sqrt();
+        if d.is_nan() || d > max_offset {
+            return Err(Error::TrocarMismatch {
+                point,
+                start,
+                offset_mm: d * 1e3,
+                max_mm: max_offset * 1e3,
+            });
+        }
+        self.x_rcm = UnitDualQuaternion::from_rotation_translation(self.x_rcm.rotation(), point);
+        Ok(self)
+    }
+
     /// The RCM pose `x_rcm = x(0)`.
     #[must_use]
     pub fn rcm_pose(&self) -> UnitDualQuaternion {

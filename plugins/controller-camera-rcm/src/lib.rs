@@ -40,6 +40,8 @@ pub struct CameraRcm {
     chain: SerialChain,
     config: RcmConfig,
     ctrl: Option<RcmController>,
+    /// A registered trocar point and its bound, if the workspace gives one.
+    trocar: Option<([f64; 3], f64)>,
     initial: Vec<f64>,
     next: Vec<f64>,
     reported_fault: bool,
@@ -65,11 +67,17 @@ impl Plugin for CameraRcm {
             }
             .config(&c.run)
         };
+        let trocar = trocar_plugin_support::registered_trocar(&robot)?;
         // Validate the parameters now, at the initial joints, so that a bad
-        // configuration fails at create, before anything moves.
-        RcmController::new(chain.clone(), &robot.initial_joints, config)
+        // configuration (or a trocar the arm is not at) fails at create,
+        // before anything moves.
+        let probe = RcmController::new(chain.clone(), &robot.initial_joints, config)
             .map_err(|e| e.to_string())?;
+        if let Some((p, max)) = trocar {
+            probe.with_rcm_point(p, max).map_err(|e| e.to_string())?;
+        }
         Ok(Self {
+            trocar,
             next: vec![0.0; chain.dof()],
             initial: robot.initial_joints,
             chain,
@@ -86,10 +94,14 @@ impl Plugin for CameraRcm {
         trocar_plugin_support::check_joint_count(&state, self.chain.dof())?;
         let ctrl = match &mut self.ctrl {
             Some(c) => c,
-            None => self.ctrl.insert(
-                RcmController::new(self.chain.clone(), &self.initial, self.config)
-                    .map_err(|e| e.to_string())?,
-            ),
+            None => {
+                let mut c = RcmController::new(self.chain.clone(), &self.initial, self.config)
+                    .map_err(|e| e.to_string())?;
+                if let Some((p, max)) = self.trocar {
+                    c = c.with_rcm_point(p, max).map_err(|e| e.to_string())?;
+                }
+                self.ctrl.insert(c)
+            }
         };
         let Some(cmd) = ctx.read(ports::camera_command)?.latest() else {
             return Ok(()); // No surgeon input yet: hold.

@@ -3,7 +3,8 @@
 //! Metrics every cycle, with running maxima and RMS values that `trocar run`
 //! prints at the end.
 //!
-//! The RCM is the effector pose at the first joint state. Measured: the RCM
+//! The RCM is the effector pose at the first joint state, or, when the
+//! workspace gives the robot a registered `trocar.point`, that point. Measured: the RCM
 //! error (trocar point to shaft line), the tip tracking error (the shaft
 //! point of the actual pose vs the commanded pose `x_rcm r_x r_y r_z t_z`),
 //! the smallest joint-limit margin, and σ_min and κ of the frame-invariant
@@ -74,6 +75,8 @@ impl Stat {
 pub struct Tracker {
     chain: SerialChain,
     x_rcm: Option<UnitDualQuaternion>,
+    /// A registered trocar point (the workspace's), else the start pose's.
+    trocar: Option<[f64; 3]>,
     w: Matrix6xX,
     rcm: Stat,
     tip: Stat,
@@ -113,6 +116,7 @@ impl Plugin for Tracker {
             w: Matrix6xX::zeros(chain.dof()),
             chain,
             x_rcm: None,
+            trocar: trocar_plugin_support::registered_trocar(&robot)?.map(|(p, _)| p),
             rcm: Stat::default(),
             tip: Stat::default(),
             min_margin: f64::INFINITY,
@@ -147,7 +151,12 @@ impl Plugin for Tracker {
             .chain
             .twist_jacobian_into(q, &mut self.w)
             .map_err(|e| e.to_string())?;
-        let x_rcm = *self.x_rcm.get_or_insert(x);
+        let trocar = self.trocar;
+        let x_rcm = *self.x_rcm.get_or_insert_with(|| match trocar {
+            // A registered trocar: the RCM error is measured from it.
+            Some(p) => UnitDualQuaternion::from_rotation_translation(x.rotation(), p),
+            None => x,
+        });
         let rcm = rcm_error(&x, x_rcm.translation());
         self.rcm.add(rcm);
         let margin = self
