@@ -1,0 +1,465 @@
+//! The OpenIGTLink plugins in a running workspace, and a registered
+//! trocar point used by the run.
+
+use std::io::Write;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use trocar_igtl::{Content, Message};
+use trocar_integration_tests::repo_root;
+
+use super::register::{pivoting_csv, trocar_cli};
+use super::{free_port, peer};
+
+/// The main workspace with `extra` instances and bindings appended.
+fn workspace_with(dir: &std::path::Path, name: &str, extra: &str) -> std::path::PathBuf {
+    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
+    let robots = repo_root().join("workspaces/robots");
+    let text = format!(
+        "{}\n{extra}",
+        src.replace("\"robots/", &format!("\"{}/", robots.display()))
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run_dir(runs: &std::path::Path) -> std::path::PathBuf {
+    std::fs::read_dir(runs)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+}
+
+#[test]
+fn input_igtl_publishes_a_trackers_pose_in_a_running_workspace() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-input");
+    let port = free_port();
+    let mut child = peer(&["server", &port.to_string()]);
+    let ws = workspace_with(
+        &dir,
+        "input",
+        &format!(
+            r#"
+[[instances]]
+name = "stylus"
+plugin = "input-igtl"
+[instances.config]
+connect = "127.0.0.1:{port}"
+device = "StylusToTracker"
+
+[[bindings]]
+from = "stylus/pose"
+to = "logger/in7"
+
+[[bindings]]
+from = "stylus/status"
+to = "logger/in8"
+"#
+        ),
+    );
+    let runs = dir.join("runs");
+    let o = Command::new(trocar_cli())
+        .args([
+            "run",
+            "--quiet",
+            "--realtime",
+            "--duration",
+            "4",
+            "--runs-dir",
+        ])
+        .arg(&runs)
+        .arg(&ws)
+        .output()
+        .unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rd = run_dir(&runs);
+    let pose = std::fs::read_to_string(rd.join("stylus.pose.csv")).unwrap_or_else(|e| {
+        panic!(
+            "{e}: {:?}",
+            std::fs::read_dir(&rd)
+                .unwrap()
+                .map(|e| e.unwrap().file_name())
+                .collect::<Vec<_>>()
+        )
+    });
+    let mut lines = pose.lines();
+    let header = lines.next().unwrap();
+    let last: Vec<f64> = lines
+        .last()
+        .expect("a pose row")
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // vec8 → translation: t = 2 D P*.
+    let cols: Vec<&str> = header.split(',').collect();
+    let v: Vec<f64> = (0..8).map(|i| last[cols.len() - 8 + i]).collect();
+    let p = trocar_dq::Quaternion::new(v[0], v[1], v[2], v[3]);
+    let d = trocar_dq::Quaternion::new(v[4], v[5], v[6], v[7]);
+    let t = (d * p.conjugate()) * 2.0;
+    let t = t.to_array();
+    println!("input_igtl header={header} translation_m={:?}", &t[1..]);
+    for (a, b) in t[1..].iter().zip([0.0125, -0.04025, 0.3]) {
+        assert!((a - b).abs() < 1e-6, "{t:?}");
+    }
+    let status = std::fs::read_to_string(rd.join("stylus.status.csv")).unwrap();
+    let h: Vec<&str> = status.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = status.lines().last().unwrap().split(',').collect();
+    let at = |n: &str| {
+        row[h.iter().position(|c| c.contains(n)).unwrap()]
+            .parse::<f64>()
+            .unwrap()
+    };
+    println!(
+        "input_igtl received={} refused={} stale={}",
+        at("received"),
+        at("refused"),
+        at("stale")
+    );
+    assert!(at("received") >= 4.0);
+    assert_eq!(at("refused"), 0.0);
+    assert_eq!(at("connected"), 1.0);
+}
+
+#[test]
+fn sink_igtl_sends_the_endoscope_pose_to_a_navigation_server() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-sink");
+    let port = free_port();
+    let child = peer(&["listen", &port.to_string(), "8"]);
+    let ws = workspace_with(
+        &dir,
+        "sink",
+        &format!(
+            r#"
+[[instances]]
+name = "navigation"
+plugin = "sink-igtl"
+robot = "camera_arm"
+[instances.config]
+connect = "127.0.0.1:{port}"
+device = "EndoscopeToWorld"
+
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "navigation/joint_state"
+"#
+        ),
+    );
+    let o = Command::new(trocar_cli())
+        .args([
+            "run",
+            "--quiet",
+            "--realtime",
+            "--duration",
+            "4",
+            "--runs-dir",
+        ])
+        .arg(dir.join("runs"))
+        .arg(&ws)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let got: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(
+        !got.is_empty(),
+        "pyigtl received nothing: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        got.iter()
+            .all(|m| m["device"] == "EndoscopeToWorld" && m["type"] == "TRANSFORM")
+    );
+    // The first pose is the arm at its initial joints: the kinematics' FKM.
+    let k = Command::new(trocar_cli())
+        .args([
+            "kinematics",
+            "--json",
+            "--q",
+            "0,0.75,0,0.75,0,1.5,0",
+            "--robot",
+        ])
+        .arg(repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"))
+        .output()
+        .unwrap();
+    let kin: serde_json::Value = serde_json::from_slice(&k.stdout).unwrap();
+    let want: Vec<f64> = kin["translation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() * 1000.0)
+        .collect();
+    let m = &got[0]["matrix"];
+    let have: Vec<f64> = (0..3).map(|i| m[i][3].as_f64().unwrap()).collect();
+    let err = have
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "sink_igtl messages={} first_translation_mm={have:?} fkm_mm={want:?} max_diff_mm={err:e}",
+        got.len()
+    );
+    assert!(err < 1e-3, "{have:?} vs {want:?}");
+}
+
+#[test]
+fn input_igtl_refuses_a_hostile_tracker_and_keeps_the_valid_poses() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-input-attack");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    // Each connection: a corrupted TRANSFORM, a TRANSFORM of another
+    // device, then valid ones; after 1 s a header announcing 100 MB (the
+    // plugin drops the connection and reconnects).
+    let server = std::thread::spawn(move || {
+        listener.set_nonblocking(false).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(6);
+        let mut connections = 0;
+        while Instant::now() < deadline {
+            let Ok((mut s, _)) = listener.accept() else {
+                break;
+            };
+            connections += 1;
+            let pose = |dev: &str, x: f32| {
+                Message::new(
+                    dev,
+                    0.0,
+                    Content::Transform([
+                        [1.0, 0.0, 0.0, x],
+                        [0.0, 1.0, 0.0, 0.0],
+                        [0.0, 0.0, 1.0, 0.0],
+                    ]),
+                )
+                .encode()
+                .unwrap()
+            };
+            let mut bad = pose("Tool", 999.0);
+            let n = bad.len();
+            bad[n - 1] ^= 1;
+            let _ = s.write_all(&bad);
+            let _ = s.write_all(&pose("Other", 555.0));
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(1) {
+                if s.write_all(&pose("Tool", 100.0)).is_err() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            let mut huge = pose("Tool", 1.0);
+            huge[42..50].copy_from_slice(&100_000_000u64.to_be_bytes());
+            let _ = s.write_all(&huge[..58]);
+            std::thread::sleep(Duration::from_millis(200));
+            if connections >= 3 {
+                break;
+            }
+        }
+        connections
+    });
+    let ws = workspace_with(
+        &dir,
+        "attack",
+        &format!(
+            r#"
+[[instances]]
+name = "stylus"
+plugin = "input-igtl"
+[instances.config]
+connect = "127.0.0.1:{port}"
+device = "Tool"
+
+[[bindings]]
+from = "stylus/pose"
+to = "logger/in7"
+
+[[bindings]]
+from = "stylus/status"
+to = "logger/in8"
+"#
+        ),
+    );
+    let runs = dir.join("runs");
+    let o = Command::new(trocar_cli())
+        .args([
+            "run",
+            "--quiet",
+            "--realtime",
+            "--duration",
+            "4",
+            "--runs-dir",
+        ])
+        .arg(&runs)
+        .arg(&ws)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let connections = server.join().unwrap();
+    let rd = run_dir(&runs);
+    let pose = std::fs::read_to_string(rd.join("stylus.pose.csv")).unwrap();
+    // Every pose published is the valid one (x = 100 mm): neither the
+    // corrupted 999 nor the other device's 555.
+    let rows: Vec<Vec<f64>> = pose
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert!(!rows.is_empty());
+    for r in &rows {
+        let (p, d) = (
+            trocar_dq::Quaternion::new(r[1], r[2], r[3], r[4]),
+            trocar_dq::Quaternion::new(r[5], r[6], r[7], r[8]),
+        );
+        let t = ((d * p.conjugate()) * 2.0).to_array();
+        assert!((t[1] - 0.1).abs() < 1e-9, "{t:?}");
+    }
+    let status = std::fs::read_to_string(rd.join("stylus.status.csv")).unwrap();
+    let h: Vec<&str> = status.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = status.lines().last().unwrap().split(',').collect();
+    let at = |n: &str| {
+        row[h.iter().position(|c| c.contains(n)).unwrap()]
+            .parse::<f64>()
+            .unwrap()
+    };
+    println!(
+        "input_igtl_attack connections={connections} poses={} received={} refused={}",
+        rows.len(),
+        at("received"),
+        at("refused")
+    );
+    assert!(
+        at("refused") >= 2.0,
+        "the bad CRC and the 100 MB header of the first connection"
+    );
+    assert!(connections >= 2, "it reconnected after the dropped stream");
+}
+
+/// The tracker's `rcm_error_max` from `trocar run`'s summary, metres (it
+/// prints millimetres).
+fn rcm_max(out: &str) -> f64 {
+    out.lines()
+        .find_map(|l| {
+            let mut it = l.split_whitespace();
+            (it.next() == Some("rcm_error_max"))
+                .then(|| it.next().and_then(|v| v.parse::<f64>().ok()))
+                .flatten()
+        })
+        .map(|mm| mm / 1000.0)
+        .unwrap_or_else(|| panic!("no rcm_error_max in:\n{out}"))
+}
+
+#[test]
+fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_error() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-write");
+    let ws = workspace_with(&dir, "registered", "");
+    let original = dir.join("original.toml");
+    std::fs::copy(&ws, &original).unwrap();
+    // The endoscope at the initial joints: where the trocar is.
+    let k = Command::new(trocar_cli())
+        .args([
+            "kinematics",
+            "--json",
+            "--q",
+            "0,0.75,0,0.75,0,1.5,0",
+            "--robot",
+        ])
+        .arg(repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"))
+        .output()
+        .unwrap();
+    let kin: serde_json::Value = serde_json::from_slice(&k.stdout).unwrap();
+    let t0: Vec<f64> = kin["translation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let csv = dir.join("pivoting.csv");
+    pivoting_csv([t0[0] * 1e3, t0[1] * 1e3, t0[2] * 1e3], &csv);
+    // Tracker = robot base here (an identity registration).
+    let tf = dir.join("identity.json");
+    std::fs::write(
+        &tf,
+        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
+    )
+    .unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["register", "trocar", "--json", "--poses"])
+        .arg(&csv)
+        .arg("--to-robot")
+        .arg(&tf)
+        .arg("--write")
+        .arg(&ws)
+        .args(["--robot", "camera_arm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p: Vec<f64> = v["point_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let offset = p
+        .iter()
+        .zip(&t0)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let written = std::fs::read_to_string(&ws).unwrap();
+    assert!(written.contains("trocar = { point = ["), "{written}");
+    assert!(
+        written.contains("# the surgeon's view") || written.contains('#'),
+        "comments kept"
+    );
+    // §3.3 with each RCM: the same RCM error, to within the registration's offset.
+    let run = |w: &std::path::Path, tag: &str| {
+        let o = Command::new(trocar_cli())
+            .args(["run", "--duration", "30", "--runs-dir"])
+            .arg(dir.join(format!("runs-{tag}")))
+            .arg(w)
+            .output()
+            .unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(o.status.success(), "{text}");
+        rcm_max(&text)
+    };
+    let (a, b) = (run(&original, "start-pose"), run(&ws, "registered"));
+    println!(
+        "registered_trocar offset_mm={:.4} rcm_error_max_start_pose_m={a:e} rcm_error_max_registered_m={b:e}",
+        offset * 1e3
+    );
+    assert!(
+        (a - b).abs() <= offset + 1e-6,
+        "{a} vs {b} (offset {offset})"
+    );
+    // A trocar 5 mm away from where the arm starts is refused before anything moves.
+    let far = written.replace(
+        &format!("point = [{}", p[0]),
+        &format!("point = [{}", p[0] + 0.005),
+    );
+    let far_ws = dir.join("far.toml");
+    std::fs::write(&far_ws, far).unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["run", "--duration", "3"])
+        .arg("--runs-dir")
+        .arg(dir.join("runs-far"))
+        .arg(&far_ws)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && text.contains("from the endoscope at its initial joints"),
+        "{text}"
+    );
+}
