@@ -75,6 +75,45 @@ fn inliers(residuals: &[f64], floor: f64) -> Vec<bool> {
     residuals.iter().map(|r| *r <= limit).collect()
 }
 
+/// A fit refined on its inliers: the model, which samples it kept, and
+/// their RMS residual.
+struct Refined<M> {
+    model: M,
+    keep: Vec<bool>,
+    rms: f64,
+}
+
+/// Refits `start` on the samples within the inlier bound until they stop
+/// changing (at most five times). `solve` fits the kept samples (`None`:
+/// degenerate, then `bad`), `residuals` gives every sample's.
+fn refine<M>(
+    start: M,
+    floor: f64,
+    solve: impl Fn(&[bool]) -> Option<M>,
+    residuals: impl Fn(&M) -> Vec<f64>,
+    bad: impl Fn() -> Error,
+) -> Result<Refined<M>> {
+    let mut model = start;
+    let mut keep = inliers(&residuals(&model), floor);
+    for _ in 0..5 {
+        model = solve(&keep).ok_or_else(&bad)?;
+        let next = inliers(&residuals(&model), floor);
+        if next == keep {
+            break;
+        }
+        keep = next;
+    }
+    let r: Vec<f64> = residuals(&model)
+        .into_iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(v, _)| v)
+        .collect();
+    #[allow(clippy::cast_precision_loss, reason = "sample counts")]
+    let rms = (r.iter().map(|v| v * v).sum::<f64>() / r.len().max(1) as f64).sqrt();
+    Ok(Refined { model, keep, rms })
+}
+
 fn projector(d: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - d * d.transpose()
 }
@@ -154,18 +193,20 @@ pub fn trocar_point(lines: &[Line], floor: f64) -> Result<PointFit> {
     let start = best
         .map(|b| b.1)
         .or_else(|| solve_lines(&unit, &vec![true; unit.len()]));
-    let Some(mut x) = start else {
+    let Some(start) = start else {
         return Err(spread_error(spread));
     };
-    let mut keep = inliers(&line_residuals(&unit, &x), floor);
-    for _ in 0..5 {
-        x = solve_lines(&unit, &keep).ok_or_else(|| spread_error(spread))?;
-        let next = inliers(&line_residuals(&unit, &x), floor);
-        if next == keep {
-            break;
-        }
-        keep = next;
-    }
+    let Refined {
+        model: x,
+        keep,
+        rms,
+    } = refine(
+        start,
+        floor,
+        |keep| solve_lines(&unit, keep),
+        |x| line_residuals(&unit, x),
+        || spread_error(spread),
+    )?;
     // Conditioning: the smallest eigenvalue of the mean projector is about
     // sin² of the lines' spread; below sin²(3°) the depth is not known.
     let kept: Vec<Line> = unit
@@ -180,9 +221,6 @@ pub fn trocar_point(lines: &[Line], floor: f64) -> Result<PointFit> {
     if min_eig < 3f64.to_radians().sin().powi(2) {
         return Err(spread_error(spread));
     }
-    let r = line_residuals(&kept, &x);
-    #[allow(clippy::cast_precision_loss, reason = "sample counts")]
-    let rms = (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt();
     Ok(PointFit {
         point: x,
         rms,
@@ -257,31 +295,20 @@ pub fn pivot(poses: &[Pose], floor: f64) -> Result<(Vector3<f64>, PointFit)> {
     let bad = || {
         Error::Registration("the poses' rotations are too alike to find the tip: tilt the pointer about its tip in two directions".into())
     };
-    let mut s = best.map(|b| b.1).ok_or_else(bad)?;
-    let mut keep = inliers(&residuals(&s), floor);
-    for _ in 0..5 {
-        s = solve(&keep).ok_or_else(bad)?;
-        let next = inliers(&residuals(&s), floor);
-        if next == keep {
-            break;
-        }
-        keep = next;
-    }
-    let r: Vec<f64> = residuals(&s)
-        .into_iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(v, _)| v)
-        .collect();
-    #[allow(clippy::cast_precision_loss, reason = "sample counts")]
-    let rms = (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt();
+    let start = best.map(|b| b.1).ok_or_else(bad)?;
+    let Refined {
+        model: s,
+        keep,
+        rms,
+    } = refine(start, floor, solve, residuals, bad)?;
+    let kept = keep.iter().filter(|k| **k).count();
     Ok((
         s.fixed_rows::<3>(0).into_owned(),
         PointFit {
             point: s.fixed_rows::<3>(3).into_owned(),
             rms,
             samples: poses.len(),
-            rejected: poses.len() - r.len(),
+            rejected: poses.len() - kept,
             spread_deg: 0.0,
         },
     ))
@@ -379,30 +406,19 @@ pub fn rigid(a: &[Vector3<f64>], b: &[Vector3<f64>], floor: f64) -> Result<Rigid
     let bad = || {
         Error::Registration("the points lie on one line: the rotation about it is not determined; use poses spread in all three directions".into())
     };
-    let mut p = best.map(|x| x.1).ok_or_else(bad)?;
-    let mut keep = inliers(&residuals(&p), floor);
-    for _ in 0..5 {
-        p = kabsch(a, b, &keep).ok_or_else(bad)?;
-        let next = inliers(&residuals(&p), floor);
-        if next == keep {
-            break;
-        }
-        keep = next;
-    }
-    let r: Vec<f64> = residuals(&p)
-        .into_iter()
-        .zip(&keep)
-        .filter(|(_, k)| **k)
-        .map(|(v, _)| v)
-        .collect();
-    #[allow(clippy::cast_precision_loss, reason = "sample counts")]
-    let rms = (r.iter().map(|v| v * v).sum::<f64>() / r.len() as f64).sqrt();
+    let start = best.map(|x| x.1).ok_or_else(bad)?;
+    let Refined {
+        model: p,
+        keep,
+        rms,
+    } = refine(start, floor, |keep| kabsch(a, b, keep), residuals, bad)?;
+    let kept = keep.iter().filter(|k| **k).count();
     Ok(RigidFit {
         rotation: p.0,
         translation: p.1,
         rms,
         samples: a.len(),
-        rejected: a.len() - r.len(),
+        rejected: a.len() - kept,
     })
 }
 
