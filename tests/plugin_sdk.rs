@@ -249,6 +249,14 @@ fn every_shipped_plugin_passes_validate() {
             ),
             vec![],
         ),
+        // The OpenIGTLink plugins with no server there: their threads retry,
+        // their steps never wait for the network.
+        (
+            "input-igtl",
+            "connect = \"127.0.0.1:9\"\ndevice = \"Tool\"".into(),
+            vec![],
+        ),
+        ("sink-igtl", "connect = \"127.0.0.1:9\"".into(), vec![]),
         (
             "input-omega7",
             format!(

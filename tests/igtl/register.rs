@@ -7,6 +7,15 @@ use rand::{Rng, SeedableRng};
 
 use super::{free_port, peer};
 
+/// A JSON array of numbers.
+pub(super) fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
 pub(super) fn trocar_cli() -> std::path::PathBuf {
     trocar_integration_tests::plugins::built_plugins_dir().join("trocar")
 }
@@ -54,12 +63,7 @@ fn register_trocar_finds_the_point_from_a_csv_and_live_from_pyigtl() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let p: Vec<f64> = v["point_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let p = numbers(&v["point_m"]);
     let err_mm = ((p[0] * 1e3 - truth[0]).powi(2)
         + (p[1] * 1e3 - truth[1]).powi(2)
         + (p[2] * 1e3 - truth[2]).powi(2))
@@ -95,12 +99,7 @@ fn register_trocar_finds_the_point_from_a_csv_and_live_from_pyigtl() {
     let _ = child.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let live: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let q: Vec<f64> = live["point_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let q = numbers(&live["point_m"]);
     // float32 on the wire: within a few µm of the CSV's answer.
     let d = p
         .iter()
@@ -182,12 +181,7 @@ fn register_robot_finds_the_tracker_to_base_transform() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let m: Vec<f64> = v["transform"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let m = numbers(&v["transform"]);
     assert_eq!(m.len(), 16);
     let worst = robot_points
         .iter()
@@ -224,12 +218,7 @@ fn register_robot_finds_the_tracker_to_base_transform() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["frame"], "robot base");
-    let p: Vec<f64> = v["point_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let p = numbers(&v["point_m"]);
     let e = (Vector3::new(p[0], p[1], p[2]) - truth_robot).norm() * 1000.0;
     println!("register_trocar_in_robot_frame error_mm={e:.4}");
     assert!(e < 0.6, "{e}");
