@@ -3,7 +3,10 @@
 //! the arms before their shafts come closer than the margin (measured here
 //! independently from the logged joint states), and the distributed variant
 //! — console, controllers and each robot in its own process — gives the
-//! same per-arm results. Each test prints its figures.
+//! same per-arm results. Each test prints its figures. They run one at a
+//! time: the single-process runs take both cores, and the distributed one's
+//! five wall-clock processes starved by them hold on stale commands (the
+//! supervisor doing its job, not what is measured here).
 #![allow(
     clippy::expect_used,
     clippy::unwrap_used,
@@ -17,6 +20,7 @@ use std::process::{Child, Command};
 
 use trocar_control::geometry::segment_distance;
 use trocar_control::rcm::rcm_error;
+use trocar_integration_tests::nodes::serial;
 use trocar_integration_tests::plugins::{built_plugins_dir, free_port, temp_dir, write_workspace};
 use trocar_integration_tests::repo_root;
 use trocar_kinematics::SerialChain;
@@ -134,6 +138,7 @@ fn summarize(ws: &Workspace, s: &BTreeMap<u64, BTreeMap<String, Vec<f64>>>) -> S
 /// RCM, and without the check the same motion does bring the shafts closer.
 #[test]
 fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
+    let _serial = serial();
     let (r, ws) = run(&workspace_text(), "or3-guarded");
     let s = summarize(&ws, &states(&r));
     for a in &r.safety {
@@ -249,6 +254,7 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
 /// (camera frame −x), the right hand right → right tip +x.
 #[test]
 fn the_instruments_move_in_the_image_frame() {
+    let _serial = serial();
     let (r, ws) = run(&workspace_text(), "or3-image");
     let s = states(&r);
     let c = chains(&ws);
@@ -285,6 +291,7 @@ fn the_instruments_move_in_the_image_frame() {
 /// the access control generated from the room's graph.
 #[test]
 fn the_distributed_room_gives_the_single_process_results() {
+    let _serial = serial();
     let trocar: PathBuf = built_plugins_dir().join("trocar");
     let dir = temp_dir("or3-dist");
     let file = write_workspace(&dir, "or.toml", &workspace_text());
@@ -407,6 +414,7 @@ fn the_distributed_room_gives_the_single_process_results() {
 /// RCM, and nothing faults.
 #[test]
 fn the_omega7_room_moves_both_instruments_in_the_image() {
+    let _serial = serial();
     let root = repo_root();
     let text = std::fs::read_to_string(root.join("workspaces/or-three-arms-omega7.toml"))
         .unwrap()

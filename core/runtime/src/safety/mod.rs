@@ -190,8 +190,8 @@ impl Supervisor {
             stale_ns: ns(params.stale_command_s),
             driver_ns: ns(params.driver_timeout_s),
             p_rcm: match params.rcm {
-                RcmSetting::Point(p) => Some(p),
-                _ => None,
+                RcmSetting::Point(p) | RcmSetting::Registered(p) => Some(p),
+                RcmSetting::Off | RcmSetting::Start => None,
             },
             chain,
             params,
@@ -509,10 +509,15 @@ impl Supervisor {
             // The controller's own output is source 0 by convention.
             self.saw(0, now);
         }
+        // The first command engages once every source has been heard from:
+        // in a distributed room a node may start its loop after the robot's
+        // (it loads its plugins later), and engaging before its first
+        // message would only hold the arm when it goes stale.
         if self.state == State::Ready
             && self.params.engage == EngageMode::Auto
             && !self.engaged_once
             && command.is_some()
+            && self.sources.iter().all(|(_, t)| t.is_some())
             && self.stale_reason(now).is_none()
         {
             self.engage(

@@ -294,3 +294,53 @@ fn joints_near_their_limits_never_cross_them() {
         "the limit was reached and defended: {refused}"
     );
 }
+
+/// `engage = "auto"` waits for every source: a controller commanding
+/// before the surgeon's console has been heard from (a console node that
+/// starts its loop late) engages nothing and moves nothing; the first
+/// cycle after the console's first message engages. Without the wait the
+/// arm would engage and hold 50 ms later, for good.
+#[test]
+fn auto_engage_waits_until_every_source_has_been_heard_from() {
+    let chain = chain();
+    let p = params(&chain);
+    let dt = 0.01;
+    let mut sup = Supervisor::new("arm", chain, p, dt, vec!["ctrl".into(), "console".into()]);
+    let q = Q0.to_vec();
+    let mut target = Q0.to_vec();
+    target[0] += 0.001;
+    let cmd = |t| JointCommand {
+        time_ns: t,
+        mode: CommandMode::Position,
+        values: target.clone(),
+    };
+    let ms = 1_000_000u64;
+    // The console comes 30 ms into the run: until then nothing is sent.
+    for k in 0..3u64 {
+        let now = k * 10 * ms;
+        let out = sup.cycle(now, Some(&state(now, &q)), Some(&cmd(now)));
+        assert!(out.is_none(), "t = {k}0 ms: {out:?}");
+        assert_ne!(sup.state(), State::Engaged);
+    }
+    sup.saw(1, 30 * ms);
+    let out = sup.cycle(30 * ms, Some(&state(30 * ms, &q)), Some(&cmd(30 * ms)));
+    assert_eq!(sup.state(), State::Engaged);
+    assert!(out.is_some());
+    // Both keep coming: it stays engaged past the stale period.
+    for k in 4..20u64 {
+        let now = k * 10 * ms;
+        sup.saw(1, now);
+        sup.cycle(now, Some(&state(now, &q)), Some(&cmd(now)));
+    }
+    assert_eq!(sup.state(), State::Engaged);
+    // A console that never comes: READY for good, never a command out.
+    let chain = super::chain();
+    let p = params(&chain);
+    let mut sup = Supervisor::new("arm", chain, p, dt, vec!["ctrl".into(), "console".into()]);
+    for k in 0..100u64 {
+        let now = k * 10 * ms;
+        let out = sup.cycle(now, Some(&state(now, &q)), Some(&cmd(now)));
+        assert!(out.is_none());
+    }
+    assert_eq!(sup.state(), State::Ready);
+}
