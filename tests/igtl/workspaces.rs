@@ -403,7 +403,96 @@ fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_
         .unwrap();
     let text = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && text.contains("from the endoscope at its initial joints"),
+        !o.status.success() && text.contains("from the effector at the initial joints"),
         "{text}"
     );
+}
+
+/// The main workspace checked with `robot_extra` lines in the camera arm's
+/// table (after its `initial_joints`).
+fn checked_with(
+    dir: &std::path::Path,
+    name: &str,
+    robot_extra: &str,
+) -> Result<trocar_runtime::Checked, String> {
+    let p = workspace_with(dir, name, "");
+    let joints = "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\n";
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.contains(joints));
+    std::fs::write(
+        &p,
+        text.replacen(joints, &format!("{joints}{robot_extra}\n"), 1),
+    )
+    .unwrap();
+    let ws = trocar_runtime::Workspace::load(&p).map_err(|e| e.to_string())?;
+    trocar_runtime::check(ws).map_err(|e| e.to_string())
+}
+
+#[test]
+fn the_supervisor_guards_the_registered_trocar_the_controllers_use() {
+    use trocar_runtime::safety::RcmSetting;
+    let _ = trocar_integration_tests::plugins::built_plugins_dir();
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-supervisor");
+    let chain = trocar_kinematics::load_robot(
+        &repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        None,
+        None,
+    )
+    .unwrap();
+    let t0 = chain
+        .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
+        .unwrap()
+        .translation();
+    let at = |dy: f64| {
+        format!(
+            "trocar = {{ point = [{}, {}, {}] }}",
+            t0[0],
+            t0[1] + dy,
+            t0[2]
+        )
+    };
+    // Without a trocar the supervisor takes the start pose.
+    let c = checked_with(&dir, "none", "").unwrap();
+    assert_eq!(c.safety["camera_arm"].rcm, RcmSetting::Start);
+    // With one, the registered point, 1.5 mm from the start pose.
+    let c = checked_with(&dir, "registered", &at(0.0015)).unwrap();
+    assert_eq!(
+        c.safety["camera_arm"].rcm,
+        RcmSetting::Registered([t0[0], t0[1] + 0.0015, t0[2]])
+    );
+    assert!(
+        c.safety["camera_arm"]
+            .to_string()
+            .contains("rcm at the registered trocar"),
+        "{}",
+        c.safety["camera_arm"]
+    );
+    // An explicit safety.rcm is kept.
+    let c = checked_with(
+        &dir,
+        "explicit",
+        &format!("{}\n[robots.safety]\nrcm = \"off\"", at(0.0015)),
+    )
+    .unwrap();
+    assert_eq!(c.safety["camera_arm"].rcm, RcmSetting::Off);
+    // 5 mm away: refused at check, before anything is created.
+    let e = checked_with(&dir, "far", &at(0.005)).unwrap_err();
+    assert!(e.contains("5.00 mm") && e.contains("max_offset_mm"), "{e}");
+    // Within max_offset_mm but beyond the supervisor's bound: refused too.
+    let e = checked_with(
+        &dir,
+        "bound",
+        &format!(
+            "trocar = {{ point = [{}, {}, {}], max_offset_mm = 5.0 }}\n[robots.safety]\nrcm_bound_mm = 1.0",
+            t0[0],
+            t0[1] + 0.0015,
+            t0[2]
+        ),
+    );
+    // (An explicit bound and no explicit rcm: the registered point is used.)
+    let e = e.unwrap_err();
+    assert!(e.contains("rcm_bound_mm (1.00 mm)"), "{e}");
+    // Malformed: two numbers.
+    let e = checked_with(&dir, "short", "trocar = { point = [0.1, 0.2] }").unwrap_err();
+    assert!(e.contains("three numbers"), "{e}");
 }

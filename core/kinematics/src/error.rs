@@ -140,6 +140,10 @@ pub enum Error {
         /// Its type.
         kind: String,
     },
+    /// A robot's registered trocar (`trocar = { point = … }`) is malformed
+    /// or does not fit the robot.
+    #[error("{0}")]
+    Trocar(String),
 }
 
 /// This crate's result type.

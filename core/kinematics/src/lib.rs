@@ -9,6 +9,7 @@ mod manipulability;
 mod model_file;
 mod robot_file;
 mod tool;
+mod trocar;
 mod urdf;
 
 use std::path::Path;
@@ -23,6 +24,7 @@ pub use manipulability::Manipulability;
 pub use model_file::{MAX_MODEL_BYTES, read_model};
 pub use robot_file::{frame_from_table, load_robot_file, parse_robot_file};
 pub use tool::{Tool, ToolKind, load_tool};
+pub use trocar::{RegisteredTrocar, TROCAR_MAX_OFFSET_MM, registered_trocar};
 pub use urdf::{UrdfSource, load_urdf, origin as urdf_origin, parse_urdf, urdf_source};
 
 /// [`load_robot`], then places the robot in the room: `room_base` (a frame

@@ -194,7 +194,10 @@ fn load_robots(ws: &Workspace, problems: &mut Vec<Problem>) -> Robots {
                     ));
                 }
                 match crate::safety::resolve(&r.safety, &chain) {
-                    Ok(p) => {
+                    Ok(mut p) => {
+                        if let Some(m) = registered_rcm(r, &chain, &mut p) {
+                            problems.push(problem(ws, r.at, format!("robot `{}`: {m}", r.name)));
+                        }
                         safety.insert(r.name.clone(), p);
                     }
                     Err(list) => {
@@ -214,6 +217,41 @@ fn load_robots(ws: &Workspace, problems: &mut Vec<Problem>) -> Robots {
         }
     }
     (robots, chains, safety)
+}
+
+/// The supervisor's RCM from the robot's registered trocar, where it has
+/// one and its `safety.rcm` is not given: the point the RCM controllers
+/// use, so that the two cannot disagree. A registered point farther than
+/// its `max_offset_mm` (or the supervisor's RCM bound) from the effector at
+/// the initial joints is a problem (returned), as the controllers refuse
+/// it.
+fn registered_rcm(
+    r: &crate::workspace::Robot,
+    chain: &SerialChain,
+    p: &mut SafetyParams,
+) -> Option<String> {
+    let t = match trocar_kinematics::registered_trocar(r.trocar.as_ref()) {
+        Ok(Some(t)) => t,
+        Ok(None) => return None,
+        Err(e) => return Some(e.to_string()),
+    };
+    let d = match t.check_at(chain, &r.initial_joints) {
+        Ok(d) => d,
+        Err(e) => return Some(e.to_string()),
+    };
+    if r.safety.rcm.is_some() {
+        return None; // Given explicitly: the supervisor keeps it.
+    }
+    p.rcm = crate::safety::RcmSetting::Registered(t.point);
+    // The shaft at the start pose passes within `d` of the point: farther
+    // than the bound, the supervisor would refuse the first command.
+    (d > p.rcm_bound_m).then(|| {
+        format!(
+            "the registered trocar is {:.2} mm from the effector at the initial joints, more than safety.rcm_bound_mm ({:.2} mm): the supervisor would refuse the first command; register again, start the arm at the trocar, or raise the bound",
+            d * 1e3,
+            p.rcm_bound_m * 1e3
+        )
+    })
 }
 
 fn load_plugins(ws: &Workspace, problems: &mut Vec<Problem>) -> Vec<Option<Arc<PluginLibrary>>> {

@@ -21,51 +21,18 @@ pub fn load_chain(robot: &RobotConfig) -> Result<SerialChain, String> {
     .map_err(|e| e.to_string())
 }
 
-/// The default bound on how far a registered trocar point may be from the
-/// endoscope at its initial joints (`[robot] trocar.max_offset_mm`).
-pub const TROCAR_MAX_OFFSET_MM: f64 = 2.0;
-
 /// The registered trocar point of a robot (`trocar = { point = [x, y, z] }`
 /// in the workspace, metres, the room's frame, as `trocar register trocar
-/// --write` stores it) and how far from the start pose it may be, metres.
+/// --write` stores it) and how far from the start pose it may be, metres;
+/// read by [`trocar_kinematics::registered_trocar`], as the supervisor reads
+/// it.
 ///
 /// # Errors
 /// A `point` that is not three finite numbers, a bad `max_offset_mm`.
 pub fn registered_trocar(robot: &RobotConfig) -> Result<Option<([f64; 3], f64)>, String> {
-    let Some(t) = &robot.trocar else {
-        return Ok(None);
-    };
-    let Some(p) = t.get("point") else {
-        return Ok(None);
-    };
-    let v: Vec<f64> = p
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
-                .collect()
-        })
-        .unwrap_or_default();
-    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!(
-            "robot `{}`: trocar.point = {p}: give three numbers [x, y, z] in metres (trocar register trocar --write stores it)",
-            robot.name
-        ));
-    }
-    let max = match t.get("max_offset_mm") {
-        None => TROCAR_MAX_OFFSET_MM,
-        Some(m) => m
-            .as_float()
-            .or_else(|| m.as_integer().map(|i| i as f64))
-            .filter(|m| m.is_finite() && *m > 0.0)
-            .ok_or_else(|| {
-                format!(
-                    "robot `{}`: trocar.max_offset_mm = {m}: give a positive number",
-                    robot.name
-                )
-            })?,
-    };
-    Ok(Some(([v[0], v[1], v[2]], max / 1000.0)))
+    trocar_kinematics::registered_trocar(robot.trocar.as_ref())
+        .map(|t| t.map(|t| (t.point, t.max_offset_m)))
+        .map_err(|e| format!("robot `{}`: {e}", robot.name))
 }
 
 /// Publishes `values` as a position JointCommand stamped `time_ns` on

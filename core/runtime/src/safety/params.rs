@@ -11,8 +11,13 @@ pub enum RcmSetting {
     /// The effector origin at the robot's `initial_joints` (what the RCM
     /// controllers take as `x_rcm`); without them, at the first joint state.
     Start,
-    /// A fixed point in the robot's base frame, m.
+    /// A fixed point, m, in the room's frame (the robot's own base frame
+    /// when it has no `base`): `rcm = [x, y, z]`.
     Point([f64; 3]),
+    /// The robot's registered trocar (`trocar = { point = … }`, as `trocar
+    /// register trocar --write` stores it), room frame, m: what the RCM
+    /// controllers use when `rcm` is not given.
+    Registered([f64; 3]),
 }
 
 /// How the first engage happens.
@@ -317,6 +322,14 @@ impl std::fmt::Display for SafetyParams {
             RcmSetting::Point(p) => writeln!(
                 f,
                 "rcm at [{:.4}, {:.4}, {:.4}] m, bound {:.2} mm",
+                p[0],
+                p[1],
+                p[2],
+                self.rcm_bound_m * 1e3
+            )?,
+            RcmSetting::Registered(p) => writeln!(
+                f,
+                "rcm at the registered trocar [{:.4}, {:.4}, {:.4}] m, bound {:.2} mm",
                 p[0],
                 p[1],
                 p[2],
