@@ -9,11 +9,13 @@
                                   devices, print what arrived as JSON lines
     igtl_peer.py listen PORT S    listen for S seconds; print every message
                                   received (a client such as sink-igtl) as a
-                                  JSON line
+                                  JSON line (an IMAGE with its shape,
+                                  ijk-to-world matrix and pixels in base64)
     igtl_peer.py pivot PORT FILE  listen; send FILE's poses (CSV: x_mm,y_mm,
                                   z_mm,qw,qx,qy,qz) as TRANSFORMs of device
                                   "Stylus", one every 5 ms, twice over
 """
+import base64
 import json
 import sys
 import time
@@ -80,6 +82,10 @@ def listen(port, seconds):
             d = {"device": m.device_name, "type": m._message_type, "timestamp": m.timestamp}
             if isinstance(m, pyigtl.TransformMessage):
                 d["matrix"] = np.asarray(m.matrix, dtype=float).tolist()
+            elif isinstance(m, pyigtl.ImageMessage):
+                d["shape"] = list(np.asarray(m.image).shape)
+                d["ijk_to_world"] = np.asarray(m.ijk_to_world_matrix, dtype=float).tolist()
+                d["pixels"] = base64.b64encode(np.ascontiguousarray(m.image).tobytes()).decode()
             print(json.dumps(d), flush=True)
         time.sleep(0.005)
     srv.stop()
