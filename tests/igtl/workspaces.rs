@@ -135,6 +135,19 @@ fn input_igtl_publishes_a_trackers_pose_in_a_running_workspace() {
     assert!(at["received"] >= 1.0);
     assert_eq!(at["refused"], 0.0);
     assert_eq!(at["connected"], 1.0);
+    // The tracker's own time of the pose (the peer stamps 1700000000.25),
+    // and how long after it the pose arrived by this machine's clock.
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    println!(
+        "input_igtl tracker_time_s={} tracker_delay_s={}",
+        at["tracker_time_s"], at["tracker_delay_s"]
+    );
+    assert!((at["tracker_time_s"] - 1_700_000_000.25).abs() < 1e-6);
+    let delay = now - 1_700_000_000.25;
+    assert!((at["tracker_delay_s"] - delay).abs() < 30.0, "{delay}");
 }
 
 #[test]

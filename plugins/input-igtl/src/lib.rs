@@ -10,7 +10,14 @@
 //! waits for the network. Malformed messages are refused and counted.
 //! Metrics on `status`: `age_s` (since the latest pose arrived, wall
 //! clock; −1 before the first), `stale` (1 when none arrived within `stale_after_s`),
-//! `received`, `refused`, `connected`.
+//! `received`, `refused`, `connected`, and the tracker's own time of the
+//! latest pose: `tracker_time_s` (the message's timestamp, s since the Unix
+//! epoch; 0 when the sender stamps none, −1 before the first) and
+//! `tracker_delay_s` (how long after that time it arrived, by this
+//! machine's clock: the tracker's latency plus the network's, meaningful
+//! when the clocks are synchronised, e.g. by PTP or NTP; −1 without a
+//! timestamp). The Pose itself is stamped with the run's clock, as every
+//! message on the bus is.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -42,6 +49,9 @@ struct Config {
 struct Shared {
     /// The latest pose (vec8, metres), its arrival, and a sequence number.
     latest: Option<([f64; 8], Instant, u64)>,
+    /// The latest pose's timestamp (s since the epoch, 0 for none) and the
+    /// delay to its arrival, s (−1 without a timestamp).
+    tracker: Option<(f64, f64)>,
     received: u64,
     refused: u64,
     connected: bool,
@@ -102,8 +112,16 @@ fn receive_loop(addr: &str, device: &str, shared: &Mutex<Shared>, stop: &AtomicB
                         _ => continue,
                     };
                     seq += 1;
+                    let delay = if m.timestamp > 0.0 {
+                        std::time::SystemTime::now()
+                            .duration_since(std::time::UNIX_EPOCH)
+                            .map_or(-1.0, |d| d.as_secs_f64() - m.timestamp)
+                    } else {
+                        -1.0
+                    };
                     if let Ok(mut s) = shared.lock() {
                         s.latest = Some((v, Instant::now(), seq));
+                        s.tracker = Some((m.timestamp, delay));
                         s.received += 1;
                     }
                 }
@@ -160,13 +178,14 @@ impl Plugin for IgtlInput {
 
     fn step(&mut self, ctx: &mut Context<'_>) -> Result<(), String> {
         let now = ctx.now_ns();
-        let (latest, received, refused, connected) = {
+        let (latest, tracker, received, refused, connected) = {
             let s = self
                 .shared
                 .lock()
                 .map_err(|_| "the receiving thread panicked".to_string())?;
-            (s.latest, s.received, s.refused, s.connected)
+            (s.latest, s.tracker, s.received, s.refused, s.connected)
         };
+        let (tracker_time, tracker_delay) = tracker.unwrap_or((-1.0, -1.0));
         let age = latest.map(|(_, at, _)| at.elapsed());
         if let Some((v, _, seq)) = latest
             && seq != self.sent
@@ -194,10 +213,18 @@ impl Plugin for IgtlInput {
                     ("received".into(), received as f64),
                     ("refused".into(), refused as f64),
                     ("connected".into(), f64::from(u8::from(connected))),
+                    ("tracker_time_s".into(), finite_or(tracker_time, -1.0)),
+                    ("tracker_delay_s".into(), finite_or(tracker_delay, -1.0)),
                 ],
             },
         )
     }
+}
+
+/// `v`, or `otherwise` when it is not finite (Metrics carry finite values
+/// only; a sender's timestamp is whatever it wrote).
+fn finite_or(v: f64, otherwise: f64) -> f64 {
+    if v.is_finite() { v } else { otherwise }
 }
 
 impl Drop for IgtlInput {
