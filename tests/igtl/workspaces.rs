@@ -509,3 +509,66 @@ fn the_supervisor_guards_the_registered_trocar_the_controllers_use() {
     let e = checked_with(&dir, "short", "trocar = { point = [0.1, 0.2] }").unwrap_err();
     assert!(e.contains("three numbers"), "{e}");
 }
+
+/// `--write` to a robot placed by a `base`: the point, registered in the
+/// robot's base frame, is written in the room's, and the workspace checks
+/// (the arm starts at it).
+#[test]
+fn register_write_applies_the_robots_base() {
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-write-base");
+    let ws = workspace_with(&dir, "placed", "");
+    let joints = "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\n";
+    let text = std::fs::read_to_string(&ws).unwrap();
+    let base =
+        "base = { translation = [0.5, -0.2, 0.1], axis = [0.0, 0.0, 1.0], angle = \"pi/2\" }\n";
+    std::fs::write(&ws, text.replacen(joints, &format!("{joints}{base}"), 1)).unwrap();
+    let chain = trocar_kinematics::load_robot(
+        &repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        None,
+        None,
+    )
+    .unwrap();
+    let t0 = chain
+        .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
+        .unwrap()
+        .translation();
+    let csv = dir.join("pivoting.csv");
+    pivoting_csv([t0[0] * 1e3, t0[1] * 1e3, t0[2] * 1e3], &csv);
+    let tf = dir.join("identity.json");
+    std::fs::write(
+        &tf,
+        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
+    )
+    .unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["register", "trocar", "--json", "--poses"])
+        .arg(&csv)
+        .arg("--to-robot")
+        .arg(&tf)
+        .arg("--write")
+        .arg(&ws)
+        .args(["--robot", "camera_arm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (p, w) = (numbers(&v["point_m"]), numbers(&v["written_m"]));
+    // A quarter turn about z, then the translation.
+    let want = [0.5 - p[1], -0.2 + p[0], 0.1 + p[2]];
+    let off = (0..3).map(|i| (w[i] - want[i]).abs()).fold(0.0, f64::max);
+    println!("register_write_base point_m={p:?} written_m={w:?} max_diff_m={off:e}");
+    assert!(off < 1e-12, "{w:?} vs {want:?}");
+    let written = std::fs::read_to_string(&ws).unwrap();
+    assert!(written.contains(&format!("point = [{}", w[0])), "{written}");
+    let c = Command::new(trocar_cli())
+        .arg("check")
+        .arg(&ws)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&c.stdout);
+    assert!(
+        c.status.success() && out.contains("rcm at the registered trocar"),
+        "{out}{}",
+        String::from_utf8_lossy(&c.stderr)
+    );
+}

@@ -321,10 +321,18 @@ fn trocar(a: &TrocarArgs) -> CliResult {
     } else {
         "ok".to_string()
     };
+    let mut written = None;
     if let (Some(ws), Some(name)) = (&a.write, &a.robot) {
-        write_trocar(ws, name, [point.x, point.y, point.z])?;
+        let room = write_trocar(ws, name, [point.x, point.y, point.z])?;
+        written = Some(room);
         if !a.json {
-            println!("{}: robot `{name}`'s trocar.point written", ws.display());
+            println!(
+                "{}: robot `{name}`'s trocar.point written: [{:.5}, {:.5}, {:.5}] m (the room's frame)",
+                ws.display(),
+                room[0],
+                room[1],
+                room[2]
+            );
         }
     }
     if a.json {
@@ -339,6 +347,9 @@ fn trocar(a: &TrocarArgs) -> CliResult {
         });
         if let Some(t) = tip {
             v["tip_mm"] = serde_json::json!([t.x, t.y, t.z]);
+        }
+        if let Some(w) = written {
+            v["written_m"] = serde_json::json!(w);
         }
         println!("{v}");
         return Ok(());
@@ -368,10 +379,11 @@ fn trocar(a: &TrocarArgs) -> CliResult {
     Ok(())
 }
 
-/// Sets `[[robots]]` `name`'s `trocar.point` in the workspace file `ws`,
-/// keeping everything else of the file; written beside it and renamed,
-/// so a failure leaves the file as it was.
-fn write_trocar(ws: &Path, name: &str, p: [f64; 3]) -> CliResult {
+/// Sets `[[robots]]` `name`'s `trocar.point` in the workspace file `ws` to
+/// `p` (the robot's base frame) in the room's frame, and returns what it
+/// wrote; keeps everything else of the file; written beside it and
+/// renamed, so a failure leaves the file as it was.
+fn write_trocar(ws: &Path, name: &str, p: [f64; 3]) -> CliResult<[f64; 3]> {
     let text = std::fs::read_to_string(ws)
         .map_err(|e| CliError(format!("--write {}: {e}", ws.display())))?;
     let mut doc: toml_edit::DocumentMut = text
@@ -404,11 +416,12 @@ fn write_trocar(ws: &Path, name: &str, p: [f64; 3]) -> CliResult {
                 names.join(", ")
             ))
         })?;
-    if robot.contains_key("base") {
-        return Err(CliError(format!(
-            "--robot {name}: the robot has a `base` placement; the point is in its base frame and trocar.point is in the room's: add the base yourself, or register with the base's transform"
-        )));
-    }
+    // The point is in the robot's base frame; trocar.point is in the
+    // room's: a robot placed by a `base` gets it applied.
+    let p = match robot.get("base") {
+        None => p,
+        Some(b) => room_point(name, b, p)?,
+    };
     let mut point = toml_edit::Array::new();
     for v in p {
         point.push(v);
@@ -428,7 +441,32 @@ fn write_trocar(ws: &Path, name: &str, p: [f64; 3]) -> CliResult {
     let tmp = ws.with_extension("toml.tmp");
     std::fs::write(&tmp, doc.to_string())
         .map_err(|e| CliError(format!("--write {}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, ws).map_err(|e| CliError(format!("--write {}: {e}", ws.display())))
+    std::fs::rename(&tmp, ws).map_err(|e| CliError(format!("--write {}: {e}", ws.display())))?;
+    Ok(p)
+}
+
+/// `p` (the robot's base frame) in the room's, through the robot's `base`
+/// item as the workspace writes it (an inline or a sub-table).
+fn room_point(name: &str, base: &toml_edit::Item, p: [f64; 3]) -> CliResult<[f64; 3]> {
+    let mut one = toml_edit::DocumentMut::new();
+    one.insert("base", base.clone());
+    let bad = |e: String| CliError(format!("--robot {name}: its base: {e}"));
+    let table: toml::Table = one
+        .to_string()
+        .parse()
+        .map_err(|e: toml::de::Error| bad(e.to_string()))?;
+    let Some(toml::Value::Table(t)) = table.get("base") else {
+        return Err(bad("not a table".into()));
+    };
+    let frame = trocar_kinematics::frame_from_table(
+        std::path::Path::new("the robot's base in the workspace"),
+        t,
+    )
+    .map_err(|e| bad(e.to_string()))?;
+    let h = frame.to_homogeneous();
+    Ok(std::array::from_fn(|r| {
+        h[(r, 3)] + (0..3).map(|c| h[(r, c)] * p[c]).sum::<f64>()
+    }))
 }
 
 fn robot(a: &RobotArgs) -> CliResult {
