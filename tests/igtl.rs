@@ -379,6 +379,8 @@ fn a_round_trip_keeps_every_field_and_an_overlong_name_is_an_error() {
     assert!(e.to_string().contains("at most 20"), "{e}");
 }
 
+#[path = "igtl/controllers.rs"]
+mod controllers;
 #[path = "igtl/image.rs"]
 mod image;
 #[path = "igtl/register.rs"]

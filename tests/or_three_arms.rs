@@ -38,8 +38,8 @@ fn workspace_text() -> String {
         .replace("\"robots/", "\"@ROBOTS@/")
 }
 
-/// Every robot's chain in the room, and its trocar (the effector at its
-/// initial joints).
+/// Every robot's chain in the room, and its trocar (the registered point,
+/// else the effector at its initial joints).
 fn chains(ws: &Workspace) -> BTreeMap<String, (SerialChain, [f64; 3])> {
     ws.robots
         .iter()
@@ -51,7 +51,12 @@ fn chains(ws: &Workspace) -> BTreeMap<String, (SerialChain, [f64; 3])> {
                 r.base.as_ref(),
             )
             .unwrap();
-            let p = c.fkm(&r.initial_joints).unwrap().translation();
+            let p = trocar_kinematics::registered_trocar(r.trocar.as_ref())
+                .unwrap()
+                .map_or_else(
+                    || c.fkm(&r.initial_joints).unwrap().translation(),
+                    |t| t.point,
+                );
             (r.name.clone(), (c, p))
         })
         .collect()
@@ -464,4 +469,58 @@ fn the_omega7_room_moves_both_instruments_in_the_image() {
     assert!(sides.iter().all(|x| x.abs() > 1e-3), "{sides:?}");
     assert!(sum.rcm_max.values().all(|e| *e < 1e-3));
     assert!(sum.min_distance >= MARGIN);
+}
+
+/// The tool controller takes a registered trocar as its RCM too: with
+/// `tool_left`'s registered 1.5 mm along its shaft from where it starts,
+/// the arm keeps the RCM error about that point that it keeps about the
+/// start pose without one — where pivoting about the start would leave it
+/// as soon as the shaft tilts.
+#[test]
+fn the_tool_controller_pivots_about_the_registered_trocar() {
+    let _serial = serial();
+    let text = workspace_text();
+    let (r0, ws0) = run(&text, "or3-trocar-start");
+    let c = chains(&ws0);
+    let (chain, start) = &c["tool_left"];
+    let q0 = &ws0
+        .robots
+        .iter()
+        .find(|r| r.name == "tool_left")
+        .unwrap()
+        .initial_joints;
+    let h = chain.fkm(q0).unwrap().to_homogeneous();
+    let p: [f64; 3] = std::array::from_fn(|r| h[(r, 3)] + 0.0015 * h[(r, 2)]);
+    let name = "name = \"tool_left\"\n";
+    assert!(text.contains(name));
+    let registered = text.replacen(
+        name,
+        &format!(
+            "{name}trocar = {{ point = [{}, {}, {}] }}\n",
+            p[0], p[1], p[2]
+        ),
+        1,
+    );
+    let (r1, ws1) = run(&registered, "or3-trocar-registered");
+    let e_start = summarize(&ws0, &states(&r0)).rcm_max["tool_left"];
+    let e_registered = summarize(&ws1, &states(&r1)).rcm_max["tool_left"];
+    let e_ignored = states(&r0)
+        .values()
+        .filter_map(|a| a.get("tool_left"))
+        .map(|q| rcm_error(&chain.fkm(q).unwrap(), p))
+        .fold(0.0, f64::max);
+    println!(
+        "tool_registered rcm_error_max_mm: start_pose={:.4} registered={:.4} (about the registered point had it been ignored: {:.4}); start {start:?}",
+        e_start * 1e3,
+        e_registered * 1e3,
+        e_ignored * 1e3
+    );
+    assert!(
+        (e_registered - e_start).abs() < 5e-5,
+        "{e_registered} vs {e_start}"
+    );
+    assert!(
+        e_ignored > e_registered + 1e-4,
+        "the test tells them apart: {e_ignored}"
+    );
 }

@@ -39,7 +39,7 @@ pub enum Error {
     },
     /// A registered trocar point the arm's start pose is not at.
     #[error(
-        "the registered trocar point {point:?} m is {offset_mm:.2} mm from the endoscope at its initial joints ({start:?} m), more than {max_mm:.1} mm: set initial_joints so that the endoscope sits in the trocar, or register again"
+        "the registered trocar point {point:?} m is {offset_mm:.2} mm from the effector at its initial joints ({start:?} m), more than {max_mm:.1} mm: set initial_joints so that the tool sits in the trocar, or register again"
     )]
     TrocarMismatch {
         /// The registered point, m.

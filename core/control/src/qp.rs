@@ -178,6 +178,20 @@ impl QpController {
         })
     }
 
+    /// Takes a registered trocar point (metres, the chain's frame) instead
+    /// of the start pose's position, as [`RcmController::with_rcm_point`]
+    /// does. Refused when the start pose is more than `max_offset` from it.
+    ///
+    /// [`RcmController::with_rcm_point`]: crate::rcm::RcmController::with_rcm_point
+    ///
+    /// # Errors
+    /// [`Error::TrocarMismatch`] naming both positions and the distance.
+    pub fn with_rcm_point(mut self, point: [f64; 3], max_offset: f64) -> Result<Self> {
+        crate::rcm::check_trocar(self.p_rcm, point, max_offset)?;
+        self.p_rcm = point;
+        Ok(self)
+    }
+
     /// The trocar point.
     #[must_use]
     pub fn rcm_point(&self) -> [f64; 3] {

@@ -313,19 +313,7 @@ impl RcmController {
     /// # Errors
     /// [`Error::TrocarMismatch`] naming both positions and the distance.
     pub fn with_rcm_point(mut self, point: [f64; 3], max_offset: f64) -> Result<Self> {
-        let start = self.x_rcm.translation();
-        let d = ((start[0] - point[0]).powi(2)
-            + (start[1] - point[1]).powi(2)
-            + (start[2] - point[2]).powi(2))
-        .sqrt();
-        if d.is_nan() || d > max_offset {
-            return Err(Error::TrocarMismatch {
-                point,
-                start,
-                offset_mm: d * 1e3,
-                max_mm: max_offset * 1e3,
-            });
-        }
+        check_trocar(self.x_rcm.translation(), point, max_offset)?;
         self.x_rcm = UnitDualQuaternion::from_rotation_translation(self.x_rcm.rotation(), point);
         Ok(self)
     }
@@ -517,4 +505,25 @@ fn hold(q: &[f64], q_next: &mut [f64]) {
 #[must_use]
 pub fn camera_error(x: &UnitDualQuaternion, xd: &UnitDualQuaternion) -> f64 {
     invariant_error(x, xd).vec_norm()
+}
+
+/// A registered trocar `point` is at most `max_offset` from the effector's
+/// `start` position (where the arm begins: it must be at that trocar).
+///
+/// # Errors
+/// [`Error::TrocarMismatch`] naming both positions and the distance.
+pub(crate) fn check_trocar(start: [f64; 3], point: [f64; 3], max_offset: f64) -> Result<()> {
+    let d = ((start[0] - point[0]).powi(2)
+        + (start[1] - point[1]).powi(2)
+        + (start[2] - point[2]).powi(2))
+    .sqrt();
+    if d.is_nan() || d > max_offset {
+        return Err(Error::TrocarMismatch {
+            point,
+            start,
+            offset_mm: d * 1e3,
+            max_mm: max_offset * 1e3,
+        });
+    }
+    Ok(())
 }

@@ -35,6 +35,8 @@ pub struct CameraQp {
     config: QpConfig,
     ctrl: Option<(QpController, UnitDualQuaternion)>,
     initial: Vec<f64>,
+    /// The registered trocar and its largest offset from the start pose.
+    trocar: Option<([f64; 3], f64)>,
     next: Vec<f64>,
     warned: bool,
 }
@@ -54,10 +56,16 @@ impl Plugin for CameraQp {
             tip_regions: Vec::new(),
             clearances: Vec::new(),
         };
-        // Validate now, before anything moves.
-        QpController::new(chain.clone(), &robot.initial_joints, config.clone())
+        // Validate now, before anything moves (a trocar the arm is not at
+        // too).
+        let trocar = trocar_plugin_support::registered_trocar(&robot)?;
+        let probe = QpController::new(chain.clone(), &robot.initial_joints, config.clone())
             .map_err(|e| e.to_string())?;
+        if let Some((p, max)) = trocar {
+            probe.with_rcm_point(p, max).map_err(|e| e.to_string())?;
+        }
         Ok(Self {
+            trocar,
             next: vec![0.0; chain.dof()],
             initial: robot.initial_joints,
             chain,
@@ -75,9 +83,15 @@ impl Plugin for CameraQp {
         let (ctrl, x_rcm) = match &mut self.ctrl {
             Some(c) => c,
             None => {
-                let x_rcm = self.chain.fkm(&self.initial).map_err(|e| e.to_string())?;
-                let c = QpController::new(self.chain.clone(), &self.initial, self.config.clone())
-                    .map_err(|e| e.to_string())?;
+                let mut x_rcm = self.chain.fkm(&self.initial).map_err(|e| e.to_string())?;
+                let mut c =
+                    QpController::new(self.chain.clone(), &self.initial, self.config.clone())
+                        .map_err(|e| e.to_string())?;
+                // A registered trocar: the start orientation about it.
+                if let Some((p, max)) = self.trocar {
+                    c = c.with_rcm_point(p, max).map_err(|e| e.to_string())?;
+                    x_rcm = UnitDualQuaternion::from_rotation_translation(x_rcm.rotation(), p);
+                }
                 self.ctrl.insert((c, x_rcm))
             }
         };

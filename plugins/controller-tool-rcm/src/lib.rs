@@ -88,8 +88,13 @@ impl Plugin for ToolRcm {
             singularity_threshold: None,
         }
         .config(&c.run);
-        let ctrl = RcmController::new(chain.clone(), &robot.initial_joints, config)
+        let mut ctrl = RcmController::new(chain.clone(), &robot.initial_joints, config)
             .map_err(|e| e.to_string())?;
+        // A registered trocar is the RCM (and the teleoperation's pivot)
+        // instead of the start pose; refused if the arm does not start at it.
+        if let Some((p, max)) = trocar_plugin_support::registered_trocar(&robot)? {
+            ctrl = ctrl.with_rcm_point(p, max).map_err(|e| e.to_string())?;
+        }
         let dm = ToolMapping::default();
         let mapping = ToolMapping {
             scale: c.scale.unwrap_or(dm.scale),
