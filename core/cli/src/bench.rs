@@ -9,7 +9,8 @@ use std::time::Instant;
 use serde::Serialize;
 use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController};
 use trocar_control::{
-    Controller, Evasion, Measure, MoorePenrose, NullspaceController, PoseController, PoseError,
+    Controller, Evasion, Gradient, Measure, MoorePenrose, NullspaceController, PoseController,
+    PoseError,
 };
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{Matrix8xX, load_robot};
@@ -208,26 +209,37 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
             black_box(pinv.step(black_box(&q0), &target, 0.01, &mut next).ok());
         },
     ));
-    let mut ns = NullspaceController::new(
-        lwa3.clone(),
-        0.3,
-        Box::new(MoorePenrose),
-        Box::new(trocar_control::Damped::new(1e-4).map_err(|e| fail(e.to_string()))?),
-        Evasion {
-            measure: Measure::InverseKappa,
-            desired: 1.0,
-            gain: 0.1,
-        },
-    )
-    .map_err(|e| fail(e.to_string()))?;
-    figures.push(measure(
-        "nullspace singularity-evasion step (n+1 κ)",
-        batches,
-        500 * scale,
-        || {
+    // Singularity evasion with ∇(1/κ) in closed form (the default), and with
+    // Eq. 2.32's n + 1 decompositions (the reference; the row's old name).
+    for (name, gradient, iters) in [
+        (
+            "nullspace singularity-evasion step (closed-form ∇(1/κ))",
+            Gradient::Analytic,
+            2_000,
+        ),
+        (
+            "nullspace singularity-evasion step (n+1 κ)",
+            Gradient::Numeric,
+            500,
+        ),
+    ] {
+        let mut ns = NullspaceController::new(
+            lwa3.clone(),
+            0.3,
+            Box::new(MoorePenrose),
+            Box::new(trocar_control::Damped::new(1e-4).map_err(|e| fail(e.to_string()))?),
+            Evasion {
+                measure: Measure::InverseKappa,
+                gradient,
+                desired: 1.0,
+                gain: 0.1,
+            },
+        )
+        .map_err(|e| fail(e.to_string()))?;
+        figures.push(measure(name, batches, iters * scale, || {
             black_box(ns.step(black_box(&q0), &target, 0.01, &mut next).ok());
-        },
-    ));
+        }));
+    }
     let start = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
     let mut rcm = RcmController::new(endo.clone(), &start, RcmConfig::default())
         .map_err(|e| fail(e.to_string()))?;

@@ -38,6 +38,10 @@ pub(crate) struct TargetTaskArgs {
     /// Singularity evasion gain K_c (§3.5: 7); 0 switches it off.
     #[arg(long, default_value_t = 7.0, value_name = "K_C")]
     evasion: f64,
+    /// Take the evasion's gradient by forward differences (Eq. 2.32, n + 1
+    /// decompositions: the reference) instead of in closed form.
+    #[arg(long)]
+    numeric_gradient: bool,
     /// Controller gain K, 1/s (§3.5: 60).
     #[arg(long, default_value_t = 60.0)]
     gain: f64,
@@ -85,6 +89,10 @@ pub(crate) struct HelixArgs {
     /// Singularity evasion gain K_s (s = 1/κ, s_d = 1); 0 switches it off.
     #[arg(long, default_value_t = 0.0, value_name = "K_S")]
     evasion: f64,
+    /// Take the evasion's gradient by forward differences (Eq. 2.32, n + 1
+    /// decompositions: the reference) instead of in closed form.
+    #[arg(long)]
+    numeric_gradient: bool,
     /// Halt when σ_min(N) falls below this.
     #[arg(long, default_value_t = 1e-3, value_name = "SIGMA")]
     singularity_threshold: f64,
@@ -342,6 +350,11 @@ fn run_helix(a: &HelixArgs) -> CliResult {
         }
         let evasion = (a.evasion > 0.0).then_some(trocar_control::Evasion {
             measure: trocar_control::Measure::InverseKappa,
+            gradient: if a.numeric_gradient {
+                trocar_control::Gradient::Numeric
+            } else {
+                trocar_control::Gradient::Analytic
+            },
             desired: 1.0,
             gain: a.evasion,
         });
@@ -424,6 +437,7 @@ fn run_target_task(a: &TargetTaskArgs) -> CliResult {
     let setup = target_task::Setup {
         gain: a.gain,
         evasion_gain: a.evasion,
+        numeric_gradient: a.numeric_gradient,
         rate_hz: a.rate,
         seed: a.seed,
         ..target_task::Setup::default()

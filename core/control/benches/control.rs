@@ -13,8 +13,8 @@ use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use trocar_control::{
-    Controller, Damped, Evasion, Filtered, Measure, MoorePenrose, NullspaceController, Part,
-    PartialController, PoseController, PoseError, TaskPriorityController,
+    Controller, Damped, Evasion, Filtered, Gradient, Measure, MoorePenrose, NullspaceController,
+    Part, PartialController, PoseController, PoseError, TaskPriorityController,
 };
 use trocar_kinematics::load_robot;
 
@@ -120,6 +120,7 @@ fn bench(c: &mut Criterion) {
                     Box::new(Damped::new(1e-4).unwrap()),
                     Evasion {
                         measure: Measure::InverseKappa,
+                        gradient: Gradient::Analytic,
                         desired: 1.0,
                         gain: 0.1,
                     },
@@ -157,6 +158,7 @@ fn bench_rcm(c: &mut Criterion) {
             "rcm step with singularity evasion",
             Some(Evasion {
                 measure: Measure::InverseKappa,
+                gradient: Gradient::Analytic,
                 desired: 1.0,
                 gain: 0.01,
             }),

@@ -213,6 +213,32 @@ impl PoseTask {
         }
         self.c * t
     }
+
+    /// The `k`-th singular triple of `A` (largest first): `σ_k`, the left
+    /// singular vector `u_k = C L⁻ᵀ v_k` (unit, 8 entries) and the right one
+    /// `Wᵀ L v_k / σ_k` into `right` (n entries). `None` when `σ_k` is too
+    /// small for the right vector to be defined to working precision.
+    #[must_use]
+    pub fn singular_triple(
+        &self,
+        w: &Matrix6xX,
+        k: usize,
+        right: &mut [f64],
+    ) -> Option<(f64, Vector8)> {
+        let sigma = *self.sigma.get(k)?;
+        let floor = 1e-12 * self.sigma[0].max(f64::MIN_POSITIVE);
+        if sigma.is_nan() || sigma <= floor {
+            return None;
+        }
+        let vk = self.v.column(k).into_owned();
+        let y = self.l.tr_solve_lower_triangular(&vk)?;
+        let u = self.c * y;
+        let lv = self.l * vk;
+        for (i, o) in right.iter_mut().enumerate() {
+            *o = w.column(i).dot(&lv) / sigma;
+        }
+        Some((sigma, u))
+    }
 }
 
 /// The spectral decomposition of a task with at most 4 rows (translation

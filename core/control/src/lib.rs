@@ -5,6 +5,7 @@ mod controller;
 pub mod decomposition;
 mod error;
 pub mod geometry;
+mod gradient;
 mod inverse;
 mod laws;
 mod nullspace;
@@ -23,5 +24,6 @@ pub use laws::{
     nearest_cover,
 };
 pub use nullspace::{
-    Evasion, Measure, NullspaceController, singularity_gradient, singularity_measure,
+    Evasion, Gradient, Measure, NullspaceController, singularity_gradient,
+    singularity_gradient_analytic, singularity_measure,
 };

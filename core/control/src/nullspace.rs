@@ -20,10 +20,30 @@ pub enum Measure {
     /// `1/κ(J) ∈ [0, 1]`, continuous through singularities (footnote 4 of
     /// §2.4.1 prefers it).
     InverseKappa,
+    /// `σ₆`, the smallest singular value (the distance to the nearest
+    /// singular Jacobian).
+    SigmaMin,
+    /// Yoshikawa's manipulability `σ₁ σ₂ ⋯ σ₆ = √det(J Jᵀ)` over the six
+    /// non-zero singular values.
+    Manipulability,
+}
+
+/// How [`NullspaceController`] takes the gradient of its measure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Gradient {
+    /// In closed form from the one decomposition of the step
+    /// ([`singularity_gradient_analytic`]); the numeric one where a
+    /// singular value it needs is zero.
+    #[default]
+    Analytic,
+    /// Forward differences at the encoder resolution, `n + 1`
+    /// decompositions (Eq. 2.32, [`singularity_gradient`]): the reference.
+    Numeric,
 }
 
 impl Measure {
-    fn of(self, s: &Spectrum) -> f64 {
+    fn of(self, task: &PoseTask) -> f64 {
+        let s = task.spectrum();
         match self {
             Self::Kappa => s.kappa(),
             Self::InverseKappa => {
@@ -33,6 +53,8 @@ impl Measure {
                     0.0
                 }
             }
+            Self::SigmaMin => s.sigma_min,
+            Self::Manipulability => task.singular_values().iter().product(),
         }
     }
 }
@@ -57,13 +79,109 @@ fn measure_warm(
     w: &mut Matrix6xX,
     warm: &mut Matrix6<f64>,
 ) -> Result<f64> {
+    let (_, task) = decompose(chain, q, w, warm)?;
+    Ok(measure.of(&task))
+}
+
+/// The pose Jacobian's decomposition at `q` (`W` into `w`), and the pose.
+fn decompose(
+    chain: &SerialChain,
+    q: &[f64],
+    w: &mut Matrix6xX,
+    warm: &mut Matrix6<f64>,
+) -> Result<(UnitDualQuaternion, PoseTask)> {
     let x = chain.twist_jacobian_into(q, w)?;
     let task = PoseTask::new_warm(&pose_factor(&x), w, &MoorePenrose, warm).ok_or_else(|| {
         Error::InvalidTarget {
             reason: "non-finite Jacobian".into(),
         }
     })?;
-    Ok(measure.of(&task.spectrum()))
+    Ok((x, task))
+}
+
+/// The gradient of `s(θ)` in closed form (the module `gradient` derives it: one
+/// decomposition, then `O(n)` dual quaternion products per singular value
+/// the measure needs). Returns `s(θ)`; `grad` receives the gradient;
+/// `scratch_a`, `scratch_b` (n entries) and `w` (6×n) are scratch space.
+/// Where a singular value the measure needs is zero (at a singularity,
+/// where `κ` is infinite and the others are not differentiable) it falls
+/// back to [`singularity_gradient`].
+///
+/// # Errors
+/// [`Error::Kinematics`] for buffers of the wrong size.
+pub fn singularity_gradient_analytic(
+    chain: &SerialChain,
+    q: &[f64],
+    measure: Measure,
+    grad: &mut [f64],
+    scratch_a: &mut [f64],
+    scratch_b: &mut [f64],
+    w: &mut Matrix6xX,
+) -> Result<f64> {
+    let mut warm = Matrix6::identity();
+    match analytic_warm(chain, q, measure, grad, scratch_a, scratch_b, w, &mut warm)? {
+        Some(s) => Ok(s),
+        None => gradient_warm(chain, q, measure, grad, scratch_a, w, &mut warm),
+    }
+}
+
+/// The closed-form gradient, `None` where a needed singular value is zero.
+#[allow(clippy::too_many_arguments, reason = "scratch buffers, no allocation")]
+fn analytic_warm(
+    chain: &SerialChain,
+    q: &[f64],
+    measure: Measure,
+    grad: &mut [f64],
+    a: &mut [f64],
+    b: &mut [f64],
+    w: &mut Matrix6xX,
+    warm: &mut Matrix6<f64>,
+) -> Result<Option<f64>> {
+    use crate::gradient::singular_value_gradient as dsigma;
+    let (x, task) = decompose(chain, q, w, warm)?;
+    let s = measure.of(&task);
+    match measure {
+        Measure::SigmaMin => {
+            if dsigma(&task, &x, w, 5, a, grad).is_none() {
+                return Ok(None);
+            }
+        }
+        Measure::Kappa | Measure::InverseKappa => {
+            let (Some(s1), Some(s6)) = (
+                dsigma(&task, &x, w, 0, a, grad),
+                dsigma(&task, &x, w, 5, a, b),
+            ) else {
+                return Ok(None);
+            };
+            // grad holds ∂σ₁, b holds ∂σ₆.
+            let (num, den) = if measure == Measure::Kappa {
+                (s1, s6)
+            } else {
+                (s6, s1)
+            };
+            for (g, d6) in grad.iter_mut().zip(b.iter()) {
+                let (dn, dd) = if measure == Measure::Kappa {
+                    (*g, *d6)
+                } else {
+                    (*d6, *g)
+                };
+                *g = (dn * den - num * dd) / (den * den);
+            }
+        }
+        Measure::Manipulability => {
+            // ∂Π σ = Π σ · Σ ∂σₖ / σₖ.
+            grad.fill(0.0);
+            for k in 0..6 {
+                let Some(sk) = dsigma(&task, &x, w, k, a, b) else {
+                    return Ok(None);
+                };
+                for (g, d) in grad.iter_mut().zip(b.iter()) {
+                    *g += s * d / sk;
+                }
+            }
+        }
+    }
+    Ok(Some(s))
 }
 
 /// The numerical gradient of `s(θ)` by forward differences (Eq. 2.32),
@@ -123,6 +241,8 @@ fn gradient_warm(
 pub struct Evasion {
     /// Which measure `s(θ)` to drive.
     pub measure: Measure,
+    /// How its gradient is taken.
+    pub gradient: Gradient,
     /// Its desired value `s_d` (§3.5 uses 1: an isotropic Jacobian).
     pub desired: f64,
     /// The gain `K_s ≥ 0` (0 switches the objective off).
@@ -132,7 +252,8 @@ pub struct Evasion {
 /// Frame-invariant pose control with singularity evasion in its nullspace
 /// (Eq. 3.3, the form of 2.29):
 /// `θ̇ = K N^inv vec8(1 − x* x_d) + (I − N^inv N) K_s J_s^inv (s_d − s(θ))`,
-/// with `J_s = ∇s` from [`singularity_gradient`]. The printed (3.3) writes
+/// with `J_s = ∇s` from [`singularity_gradient_analytic`] (or, with
+/// [`Gradient::Numeric`], [`singularity_gradient`]). The printed (3.3) writes
 /// `(s(θ) − s_d)`, which with a positive gain drives `s = 1/κ` *away* from
 /// `s_d = 1`, toward the singularity; the sign here drives `s` toward `s_d`.
 /// `J_s^inv` of the 1×n row `g` is the `secondary` inverse applied to it
@@ -148,6 +269,7 @@ pub struct NullspaceController {
     w_scratch: Matrix6xX,
     grad: Vec<f64>,
     q_scratch: Vec<f64>,
+    g_scratch: Vec<f64>,
     v2: Vec<f64>,
     tmp: Vec<f64>,
     warm_n: Matrix6<f64>,
@@ -188,6 +310,7 @@ impl NullspaceController {
             w_scratch: Matrix6xX::zeros(n),
             grad: vec![0.0; n],
             q_scratch: vec![0.0; n],
+            g_scratch: vec![0.0; n],
             v2: vec![0.0; n],
             tmp: vec![0.0; n],
             warm_n: Matrix6::identity(),
@@ -238,15 +361,31 @@ impl Controller for NullspaceController {
         task.solve(&self.w, &(e * self.gain), qdot);
 
         if self.evasion.gain > 0.0 {
-            let s = gradient_warm(
-                &self.chain,
-                q,
-                self.evasion.measure,
-                &mut self.grad,
-                &mut self.q_scratch,
-                &mut self.w_scratch,
-                &mut self.warm_j,
-            )?;
+            let analytic = match self.evasion.gradient {
+                Gradient::Analytic => analytic_warm(
+                    &self.chain,
+                    q,
+                    self.evasion.measure,
+                    &mut self.grad,
+                    &mut self.q_scratch,
+                    &mut self.g_scratch,
+                    &mut self.w_scratch,
+                    &mut self.warm_j,
+                )?,
+                Gradient::Numeric => None,
+            };
+            let s = match analytic {
+                Some(s) => s,
+                None => gradient_warm(
+                    &self.chain,
+                    q,
+                    self.evasion.measure,
+                    &mut self.grad,
+                    &mut self.q_scratch,
+                    &mut self.w_scratch,
+                    &mut self.warm_j,
+                )?,
+            };
             // J_s^inv (s_d − s) for the row g: the filter at σ = ‖g‖.
             let gnorm = self.grad.iter().map(|g| g * g).sum::<f64>().sqrt();
             let row = Spectrum {

@@ -12,9 +12,9 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use trocar_control::decomposition::{PoseTask, Vector8, invariant_factor, pose_factor};
 use trocar_control::{
-    Controller, Damped, Evasion, Filtered, Inverse, Measure, MoorePenrose, NullspaceController,
-    Part, PartialController, PoseController, PoseError, TaskPriorityController,
-    singularity_gradient, singularity_measure,
+    Controller, Damped, Evasion, Filtered, Gradient, Inverse, Measure, MoorePenrose,
+    NullspaceController, Part, PartialController, PoseController, PoseError,
+    TaskPriorityController, singularity_gradient, singularity_measure,
 };
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{Matrix6xX, SerialChain, frame_invariant_jacobian, load_robot};
@@ -270,6 +270,7 @@ fn all_controllers(chain: &SerialChain) -> Vec<Box<dyn Controller>> {
                 Box::new(Damped::new(1e-4).unwrap()),
                 Evasion {
                     measure: Measure::InverseKappa,
+                    gradient: Gradient::Analytic,
                     desired: 1.0,
                     gain: 0.05,
                 },
@@ -327,6 +328,7 @@ fn nullspace_term_leaves_the_primary_task_alone() {
         Box::new(MoorePenrose),
         Evasion {
             measure: Measure::InverseKappa,
+            gradient: Gradient::Analytic,
             desired: 1.0,
             gain: 1.0,
         },
@@ -443,6 +445,7 @@ fn limits_are_never_exceeded() {
                     Box::new(MoorePenrose),
                     Evasion {
                         measure: Measure::InverseKappa,
+                        gradient: Gradient::Analytic,
                         desired: 1.0,
                         gain: 100.0,
                     },
@@ -519,6 +522,7 @@ fn bad_parameters_are_errors() {
             Box::new(MoorePenrose),
             Evasion {
                 measure: Measure::Kappa,
+                gradient: Gradient::Analytic,
                 desired: 1.0,
                 gain: -1.0
             }

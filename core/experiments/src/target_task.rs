@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController, rcm_error, tip_error};
-use trocar_control::{Evasion, Measure};
+use trocar_control::{Evasion, Gradient, Measure};
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::SerialChain;
 
@@ -52,6 +52,9 @@ pub struct Setup {
     pub gain: f64,
     /// Singularity evasion gain K_c (§3.5: 7), with s = 1/κ and s_d = 1.
     pub evasion_gain: f64,
+    /// Take ∇s by forward differences (Eq. 2.32, the reference) instead
+    /// of in closed form.
+    pub numeric_gradient: bool,
     /// Hand gain K_h, 1/s.
     pub hand_gain: f64,
     /// Hand speed limits: rad/s for u_α, u_β; m/s for u_z.
@@ -81,6 +84,7 @@ impl Default for Setup {
             rate_hz: 1000.0,
             gain: 60.0,
             evasion_gain: 7.0,
+            numeric_gradient: false,
             hand_gain: 2.0,
             hand_speed: [0.3, 0.03],
             tremor: [2e-4, 2e-5],
@@ -212,6 +216,11 @@ pub fn run(chain: &SerialChain, q0: &[f64], setup: &Setup) -> Result<Outcome> {
         singularity_threshold: 1e-3,
         evasion: (setup.evasion_gain > 0.0).then_some(Evasion {
             measure: Measure::InverseKappa,
+            gradient: if setup.numeric_gradient {
+                Gradient::Numeric
+            } else {
+                Gradient::Analytic
+            },
             desired: 1.0,
             gain: setup.evasion_gain,
         }),

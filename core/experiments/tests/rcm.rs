@@ -114,3 +114,69 @@ fn scripted_target_task() {
                 .is_some_and(|f| f.contains("singularity"))
     );
 }
+
+/// The §3.4 helix with evasion and the §3.5 target task give the same
+/// results with the closed-form gradient as with Eq. 2.32's forward
+/// differences (which differ from it by the truncation of order δ s'').
+#[test]
+fn evasion_gives_the_same_results_with_either_gradient() {
+    use trocar_control::{Evasion, Gradient, Measure};
+    let lwa3 = robot("schunk-lwa3-endoscope.toml");
+    let helix = Helix::default();
+    let with = |gradient| HelixSettings {
+        evasion: Some(Evasion {
+            measure: Measure::InverseKappa,
+            gradient,
+            desired: 1.0,
+            gain: 0.01,
+        }),
+        ..HelixSettings::default()
+    };
+    let a = helix_run(&lwa3, &LWA3_START, &helix, &with(Gradient::Analytic)).unwrap();
+    let n = helix_run(&lwa3, &LWA3_START, &helix, &with(Gradient::Numeric)).unwrap();
+    println!(
+        "helix_evasion analytic: iterations={} max_tip_mm={:.6} max_rcm_mm={:.6} min_sigma={:.6}; numeric: iterations={} max_tip_mm={:.6} max_rcm_mm={:.6} min_sigma={:.6}",
+        a.iterations,
+        a.max_tip_error_mm,
+        a.max_rcm_error_mm,
+        a.min_sigma_min,
+        n.iterations,
+        n.max_tip_error_mm,
+        n.max_rcm_error_mm,
+        n.min_sigma_min
+    );
+    assert_eq!(a.fault, n.fault);
+    assert_eq!(a.iterations, n.iterations);
+    assert!((a.max_tip_error_mm - n.max_tip_error_mm).abs() < 1e-3 * n.max_tip_error_mm.max(1.0));
+    assert!((a.max_rcm_error_mm - n.max_rcm_error_mm).abs() < 1e-3 * n.max_rcm_error_mm.max(0.01));
+    assert!((a.min_sigma_min - n.min_sigma_min).abs() < 1e-3 * n.min_sigma_min);
+    let analytic = target_task::run(&lwa3, &target_task::START, &Setup::default()).unwrap();
+    let numeric = target_task::run(
+        &lwa3,
+        &target_task::START,
+        &Setup {
+            numeric_gradient: true,
+            ..Setup::default()
+        },
+    )
+    .unwrap();
+    println!(
+        "target_task analytic: completion_s={:?} rms_rcm_mm={:.6} max_tip_mm={:.6}; numeric: completion_s={:?} rms_rcm_mm={:.6} max_tip_mm={:.6}",
+        analytic.completion_time_s,
+        analytic.rms_rcm_error_mm,
+        analytic.max_tip_error_mm,
+        numeric.completion_time_s,
+        numeric.rms_rcm_error_mm,
+        numeric.max_tip_error_mm
+    );
+    assert!(analytic.completed && numeric.completed);
+    let (ta, tn) = (
+        analytic.completion_time_s.unwrap(),
+        numeric.completion_time_s.unwrap(),
+    );
+    assert!((ta - tn).abs() <= 0.01 * tn, "{ta} vs {tn}");
+    assert!(
+        (analytic.rms_rcm_error_mm - numeric.rms_rcm_error_mm).abs()
+            < 0.05 * numeric.rms_rcm_error_mm.max(1e-3)
+    );
+}

@@ -15,7 +15,7 @@
 
 use serde::Deserialize;
 use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController};
-use trocar_control::{Evasion, Measure};
+use trocar_control::{Evasion, Gradient, Measure};
 use trocar_kinematics::SerialChain;
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
 use trocar_plugin_api::msg::{CameraCommandMsg, JointCommand, JointState, Metrics};
@@ -55,6 +55,7 @@ impl Plugin for CameraRcm {
         let config = RcmConfig {
             evasion: c.evasion_gain.filter(|g| *g > 0.0).map(|gain| Evasion {
                 measure: Measure::InverseKappa,
+                gradient: Gradient::Analytic,
                 desired: 1.0,
                 gain,
             }),
