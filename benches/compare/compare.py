@@ -16,8 +16,11 @@ from math import pi
 
 import numpy as np
 import pinocchio as pin
-from dqrobotics import DQ, E_, i_, j_, k_, haminus8, C8, vec8
-from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
+from dqrobotics import DQ, E_, i_, j_, k_, haminus8, C8, vec8, translation, cross
+from dqrobotics.robot_control import ControlObjective, DQ_ClassicQPController
+from dqrobotics.robot_modeling import DQ_Kinematics, DQ_SerialManipulatorDH
+from dqrobotics.solvers import DQ_QuadprogSolver
+from dqrobotics.utils import DQ_Geometry
 
 
 def timeit(f, n, repeats):
@@ -45,6 +48,61 @@ def lwa3():
         ]
     )
     return DQ_SerialManipulatorDH(dh)
+
+
+def lwa3_limits(path):
+    """Position and velocity limits of a trocar robot file (the LWA3's are
+    written as "±170deg" and a number)."""
+    import tomllib
+
+    def angle(v):
+        if isinstance(v, str) and v.endswith("deg"):
+            return float(v[:-3]) * pi / 180.0
+        return float(v)
+
+    with open(path, "rb") as f:
+        joints = tomllib.load(f)["joints"]
+    return (np.array([angle(j["lower"]) for j in joints]), np.array([angle(j["upper"]) for j in joints]),
+            np.array([float(j["velocity"]) for j in joints]))
+
+
+def dq_qp_controller(robot, check):
+    """DQ Robotics' classic QP controller on trocar's QP step (`trocar bench
+    --json`'s `qp`): the same objective (pose Jacobian, error x − x_d, gain,
+    damping), the same joint limits, and the RCM VFI built from DQ Robotics'
+    own line and distance Jacobians."""
+    # The controller keeps a bare pointer to the solver: hold the Python
+    # object (its overrides) alive as long as the controller is used.
+    solver = DQ_QuadprogSolver()
+    ctrl = DQ_ClassicQPController(robot, solver)
+    ctrl.set_gain(check["gain"])
+    ctrl.set_damping(check["damping"])
+    ctrl.set_control_objective(ControlObjective.Pose)
+    lower, upper, vmax = lwa3_limits(check["robot"])
+    p = DQ(check["rcm_point"])
+    xd = np.array(check["target"])
+    T, r, eta_d = check["period"], check["rcm_radius"], check["vfi_gain"]
+    n = len(lower)
+
+    def step(q):
+        x = robot.fkm(q)
+        J = robot.pose_jacobian(q)
+        # The shaft: the line through the effector along its z axis.
+        rot = x.P()
+        l = rot * k_ * rot.conj()
+        shaft = l + E_ * cross(translation(x), l)
+        Jl = DQ_Kinematics.line_jacobian(J, x, k_)
+        D = DQ_Geometry.point_to_line_squared_distance(p, shaft)
+        Jd = DQ_Kinematics.line_to_point_distance_jacobian(Jl, shaft, p)
+        up = np.maximum(np.minimum(vmax, (upper - q) / T), 0.0)
+        down = np.maximum(np.minimum(vmax, (q - lower) / T), 0.0)
+        A = np.vstack([np.eye(n), -np.eye(n), Jd.reshape(1, n)])
+        b = np.concatenate([up, down, [eta_d * (0.81 * r * r - D)]])
+        ctrl.set_inequality_constraint(A, b)
+        return ctrl.compute_setpoint_control_signal(q, xd)
+
+    step.solver = solver
+    return step
 
 
 def main():
@@ -82,25 +140,43 @@ def main():
         pin.updateFramePlacements(model, data)
         pin.computeFrameJacobian(model, data, qp, frame, pin.LOCAL_WORLD_ALIGNED)
 
+    cmd = ["target/release/trocar", "bench", "--json", "--zenoh"] + (["--quick"] if args.quick else [])
+    ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+    fig = {f["name"]: f for f in ours["figures"]}
+    check = ours["qp"]
+    qp_step = dq_qp_controller(robot, check)
+    q_qp = np.array(check["q"])
+    theirs_qdot = np.asarray(qp_step(q_qp)).ravel()
+    # The programs' solutions (trocar then shortens its step by its exact
+    # one-period check, which DQ Robotics does not have).
+    qp_agreement = {
+        "trocar_solution": check["solution"],
+        "dqrobotics_qdot": theirs_qdot.tolist(),
+        "max_abs_diff": float(np.max(np.abs(theirs_qdot - np.array(check["solution"])))),
+        "trocar_step_scale": check["step_scale"],
+    }
     theirs = {
         "dqrobotics FKM + pose Jacobian, LWA3 (DH)": timeit(dq_fkm_jacobian, n, repeats),
         "dqrobotics + numpy pinv pose step, LWA3": timeit(dq_pinv_step, n // 2, repeats),
         "pinocchio FK + frame Jacobian, Panda (URDF)": timeit(pin_fk_jacobian, n, repeats),
+        "dqrobotics DQ_ClassicQPController + DQ_QuadprogSolver step, LWA3 (RCM VFI + joint limits)": timeit(
+            lambda: qp_step(q_qp), n // 10, repeats),
     }
-    cmd = ["target/release/trocar", "bench", "--json", "--zenoh"] + (["--quick"] if args.quick else [])
-    ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
-    fig = {f["name"]: f for f in ours["figures"]}
     pairs = [
         ("FKM + pose Jacobian (7-DOF DH)", "FKM + pose Jacobian, 7-DOF DH (LWA3)", "dqrobotics FKM + pose Jacobian, LWA3 (DH)", 7.0),
         ("pinv control step", "pinv pose step (FKM + J + N + Moore–Penrose + update)", "dqrobotics + numpy pinv pose step, LWA3", 15.0),
         ("FKM + frame Jacobian (Panda URDF)", "FKM + pose Jacobian, 7-DOF URDF (Panda)", "pinocchio FK + frame Jacobian, Panda (URDF)", None),
+        ("QP camera step (RCM VFI + joint limits)", "QP camera step, pose objective (DQ_ClassicQPController's program)",
+         "dqrobotics DQ_ClassicQPController + DQ_QuadprogSolver step, LWA3 (RCM VFI + joint limits)", 20.0),
     ]
     ratios = []
     for label, a, b, goal in pairs:
         r = theirs[b]["median_ns"] / fig[a]["median_ns"]
         ratios.append({"comparison": label, "trocar_ns": fig[a]["median_ns"], "other": b, "other_ns": theirs[b]["median_ns"], "ratio": r, "goal": goal})
-    out = {"machine": ours["machine"], "trocar": ours, "others": theirs, "ratios": ratios,
+    out = {"machine": ours["machine"], "trocar": ours, "others": theirs, "ratios": ratios, "qp_agreement": qp_agreement,
            "versions": {"dqrobotics": metadata.version("dqrobotics"), "pinocchio": pin.__version__, "numpy": np.__version__}}
+    print(f"QP step solutions: trocar {np.round(check['solution'], 6).tolist()} vs DQ Robotics {np.round(theirs_qdot, 6).tolist()}: "
+          f"max |Δq̇| {qp_agreement['max_abs_diff']:.2e} rad/s (trocar's exact check kept {check['step_scale']:.3f} of its step)")
     for r in ratios:
         goal = f" (goal ≥ {r['goal']:.0f}×)" if r["goal"] else " (stretch anchor)"
         print(f"{r['comparison']:<36} trocar {r['trocar_ns']:9.1f} ns   {r['other']}: {r['other_ns']:9.1f} ns   → {r['ratio']:.1f}× faster{goal}")

@@ -73,6 +73,9 @@ struct Output {
     /// Omega 7 workspace through the runtime; at 100 Hz the live workspace
     /// with and without the endoscope and the live Foxglove server.
     loops: Vec<crate::bench_loops::LoopFigures>,
+    /// One QP camera step's problem and solution, for the comparison with
+    /// DQ Robotics (benches/compare/compare.py).
+    qp: crate::bench_qp::QpCheck,
 }
 
 fn machine() -> Machine {
@@ -240,6 +243,8 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
             black_box(ns.step(black_box(&q0), &target, 0.01, &mut next).ok());
         }));
     }
+    let (qp_figures, qp) = crate::bench_qp::qp_figures(&lwa3, batches, scale).map_err(fail)?;
+    figures.extend(qp_figures);
     let start = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
     let mut rcm = RcmController::new(endo.clone(), &start, RcmConfig::default())
         .map_err(|e| fail(e.to_string()))?;
@@ -505,6 +510,7 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
         main_workspace_real_time_factor_at_100hz: cps / 100.0,
         input_to_driver_cycles: input_to_driver,
         loops,
+        qp,
     };
     if a.json {
         println!(

@@ -5,6 +5,7 @@ mod bench;
 mod bench_camera;
 mod bench_latency;
 mod bench_loops;
+mod bench_qp;
 mod bench_zenoh;
 mod error;
 mod experiment;

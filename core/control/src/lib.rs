@@ -10,6 +10,7 @@ mod inverse;
 mod laws;
 mod nullspace;
 pub mod qp;
+mod qp_dense;
 pub mod rcm;
 pub mod tool;
 

@@ -32,7 +32,7 @@ use trocar_kinematics::distance::{
 use trocar_kinematics::{Matrix6xX, Matrix8xX, SerialChain};
 
 use crate::controller::check_target;
-use crate::decomposition::{Vector8, assemble, invariant_factor};
+use crate::decomposition::{Vector8, assemble, invariant_factor, pose_factor};
 use crate::error::{non_negative, positive};
 use crate::laws::{invariant_error, nearest_cover};
 use crate::rcm::rcm_error;
@@ -73,9 +73,38 @@ pub struct Clearance {
     pub shaft_length: f64,
 }
 
+/// What the QP's objective tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum QpObjective {
+    /// The frame-invariant Jacobian `N` and error `vec8(1 − x* x_d)`
+    /// (§2.3.2), as trocar's other controllers.
+    #[default]
+    Invariant,
+    /// The pose Jacobian `J` and the error `vec8(x_d − x)`: the program of
+    /// DQ Robotics' `DQ_ClassicQPController` with `ControlObjective.Pose`
+    /// (`H = JᵀJ + λI`, `f = η Jᵀ vec8(x − x_d)`), for comparing the two.
+    Pose,
+}
+
+/// Which solver solves the program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum QpSolver {
+    /// A dense active-set method for these small programs (the `qp_dense`
+    /// module): it returns only a solution it has certified optimal (the
+    /// KKT conditions), and hands anything else to Clarabel.
+    #[default]
+    ActiveSet,
+    /// Clarabel's interior-point method every step: the reference.
+    Clarabel,
+}
+
 /// The QP controller's configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QpConfig {
+    /// What the objective tracks.
+    pub objective: QpObjective,
+    /// Which solver solves it.
+    pub solver: QpSolver,
     /// Task gain η (1/s).
     pub gain: f64,
     /// Damping λ of the joint velocities.
@@ -95,6 +124,8 @@ pub struct QpConfig {
 impl Default for QpConfig {
     fn default() -> Self {
         Self {
+            objective: QpObjective::Invariant,
+            solver: QpSolver::ActiveSet,
             gain: 30.0,
             damping: 1e-4,
             period: 0.01,
@@ -115,7 +146,9 @@ pub struct QpStep {
     pub rcm_error: f64,
     /// The joint velocity applied (zero when held).
     pub qdot: Vec<f64>,
-    /// Solver iterations.
+    /// The program's solution, before the exact check shortened it.
+    pub solution: Vec<f64>,
+    /// Clarabel's iterations (0 when the active-set solver answered).
     pub iterations: u32,
     /// The fraction of the QP's step applied after the exact check (1: all).
     pub step_scale: f64,
@@ -231,18 +264,19 @@ impl QpController {
         let n = q.len();
         let x = self.chain.twist_jacobian_into(q, &mut self.w)?;
         let xd = nearest_cover(&x, target);
-        let e = Vector8::from_column_slice(&invariant_error(&x, &xd).to_array());
-        assemble(&invariant_factor(&x, &xd), &self.w, &mut self.n);
         let c = &self.config;
+        let e = match c.objective {
+            QpObjective::Invariant => {
+                assemble(&invariant_factor(&x, &xd), &self.w, &mut self.n);
+                Vector8::from_column_slice(&invariant_error(&x, &xd).to_array())
+            }
+            QpObjective::Pose => {
+                assemble(&pose_factor(&x), &self.w, &mut self.n);
+                xd.as_dual_quaternion().vec8() - x.as_dual_quaternion().vec8()
+            }
+        };
         // Objective ½ q̇ᵀ P q̇ + fᵀ q̇ with P = 2 (NᵀN + λI), f = −2η Nᵀ e.
         let ntn = self.n.tr_mul(&self.n);
-        let p = csc_dense(n, n, |r, col| {
-            if r <= col {
-                2.0 * (ntn[(r, col)] + if r == col { c.damping } else { 0.0 })
-            } else {
-                0.0
-            }
-        });
         let nte = self.n.tr_mul(&e);
         let f: Vec<f64> = (0..n).map(|i| -2.0 * c.gain * nte[i]).collect();
         // Inequalities A q̇ ≤ b.
@@ -308,37 +342,37 @@ impl QpController {
             let bound = (1.1 * cl.min_distance).powi(2);
             rows.push((j.iter().map(|v| -v).collect(), c.vfi_gain * (d - bound)));
         }
-        let a = csc_dense(rows.len(), n, |r, col| rows[r].0[col]);
-        let b: Vec<f64> = rows.iter().map(|(_, b)| *b).collect();
-        let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(100)
-            .build()
-            .map_err(|e| Error::Infeasible {
-                reason: format!("solver settings: {e:?}"),
-            })?;
-        let mut solver = DefaultSolver::new(&p, &f, &a, &b, &cones, settings).map_err(|e| {
-            Error::Infeasible {
-                reason: format!("the QP could not be set up: {e:?}"),
+        let dense = match c.solver {
+            QpSolver::ActiveSet => {
+                let pd = nalgebra::DMatrix::from_fn(n, n, |r, col| {
+                    2.0 * (ntn[(r, col)] + if r == col { c.damping } else { 0.0 })
+                });
+                crate::qp_dense::solve(&pd, &f, &rows)
             }
-        })?;
-        solver.solve();
-        let sol = &solver.solution;
-        let ok = matches!(
-            sol.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        );
-        if !ok || sol.x.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Infeasible {
-                reason: format!(
-                    "no joint velocity satisfies the constraints ({:?}); RCM distance {:.3} mm with radius {:.3} mm",
-                    sol.status,
-                    d2.sqrt() * 1e3,
-                    c.rcm_radius * 1e3
-                ),
-            });
-        }
+            QpSolver::Clarabel => None,
+        };
+        let (xsol, iterations) = match dense {
+            Some(x) => (x, 0),
+            None => {
+                let p = csc_dense(n, n, |r, col| {
+                    if r <= col {
+                        2.0 * (ntn[(r, col)] + if r == col { c.damping } else { 0.0 })
+                    } else {
+                        0.0
+                    }
+                });
+                let (x, it) = clarabel_solve(&p, &f, &rows, n).map_err(|status| {
+                    Error::Infeasible {
+                        reason: format!(
+                            "no joint velocity satisfies the constraints ({status}); RCM distance {:.3} mm with radius {:.3} mm",
+                            d2.sqrt() * 1e3,
+                            c.rcm_radius * 1e3
+                        ),
+                    }
+                })?;
+                (x, it)
+            }
+        };
         // The VFIs hold to first order; over a finite step the distance has a
         // second-order term. Check the step with the exact kinematics and
         // shorten it (same direction) until no margin gets worse than the
@@ -388,7 +422,7 @@ impl QpController {
         // halving down to 2⁻⁴⁰ finds the first-order regime whenever the QP's
         // direction improves the margin (each check is one FKM).
         for _ in 0..40 {
-            for ((next, qi), v) in q_next.iter_mut().zip(q).zip(&sol.x) {
+            for ((next, qi), v) in q_next.iter_mut().zip(q).zip(&xsol) {
                 *next = qi + c.period * scale * v;
             }
             let after = margins(q_next)?;
@@ -405,9 +439,71 @@ impl QpController {
         Ok(QpStep {
             error: e.norm(),
             rcm_error: rcm_error(&x, self.p_rcm),
-            qdot: sol.x.iter().map(|v| v * scale).collect(),
-            iterations: solver.info.iterations,
+            qdot: xsol.iter().map(|v| v * scale).collect(),
+            solution: xsol,
+            iterations,
             step_scale: scale,
         })
     }
+}
+
+/// Solves `min ½ xᵀ P x + fᵀ x  s.t.  aᵢᵀ x ≤ bᵢ` (`rows` = `(aᵢ, bᵢ)`,
+/// `P` positive definite) with one solver alone — no fallback: the active
+/// set's refusals (not certified) are errors here. For tests and
+/// benchmarks; [`QpController`] falls back from the active set to Clarabel.
+///
+/// # Errors
+/// The solver's refusal, as text.
+pub fn solve_program(
+    p: &nalgebra::DMatrix<f64>,
+    f: &[f64],
+    rows: &[(Vec<f64>, f64)],
+    solver: QpSolver,
+) -> std::result::Result<Vec<f64>, String> {
+    let n = f.len();
+    if p.nrows() != n || p.ncols() != n || rows.iter().any(|(a, _)| a.len() != n) {
+        return Err(format!(
+            "sizes: P {}×{}, f {n}, rows of {n}",
+            p.nrows(),
+            p.ncols()
+        ));
+    }
+    match solver {
+        QpSolver::ActiveSet => crate::qp_dense::solve(p, f, rows)
+            .ok_or_else(|| "the active set did not certify a solution".to_string()),
+        QpSolver::Clarabel => {
+            let pc = csc_dense(n, n, |r, c| if r <= c { p[(r, c)] } else { 0.0 });
+            clarabel_solve(&pc, f, rows, n).map(|(x, _)| x)
+        }
+    }
+}
+
+/// Clarabel on the program `½ xᵀ P x + fᵀ x, A x ≤ b`: the solution and its
+/// iterations, or the status (or set-up error) as text.
+fn clarabel_solve(
+    p: &CscMatrix<f64>,
+    f: &[f64],
+    rows: &[(Vec<f64>, f64)],
+    n: usize,
+) -> std::result::Result<(Vec<f64>, u32), String> {
+    let a = csc_dense(rows.len(), n, |r, col| rows[r].0[col]);
+    let b: Vec<f64> = rows.iter().map(|(_, b)| *b).collect();
+    let cones = [SupportedConeT::NonnegativeConeT(rows.len())];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(100)
+        .build()
+        .map_err(|e| format!("solver settings: {e:?}"))?;
+    let mut solver = DefaultSolver::new(p, f, &a, &b, &cones, settings)
+        .map_err(|e| format!("the QP could not be set up: {e:?}"))?;
+    solver.solve();
+    let sol = &solver.solution;
+    let ok = matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    );
+    if !ok || sol.x.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{:?}", sol.status));
+    }
+    Ok((sol.x.clone(), solver.info.iterations))
 }

@@ -248,3 +248,193 @@ fn shaft_clearance_is_kept() {
         "min shaft distance {kept} < {margin}"
     );
 }
+
+/// With no constraint active, the pose objective's step is the damped
+/// least-squares one, `(JᵀJ + λI) q̇ = η Jᵀ vec8(x_d − x)` (the program of
+/// DQ Robotics' `DQ_ClassicQPController`), and the invariant objective's
+/// is `(NᵀN + λI) q̇ = η Nᵀ vec8(1 − x* x_d)`: different steps.
+#[test]
+fn the_pose_objective_is_the_classic_damped_least_squares_step() {
+    use nalgebra::{DMatrix, DVector};
+    use trocar_control::qp::QpObjective;
+    let chain = arm();
+    let x0 = chain.fkm(&Q0).unwrap();
+    // A small motion about the trocar: no limit and no VFI binds (at the
+    // start the shaft passes through the point: the VFI's gradient is 0).
+    let target = (x0
+        * CameraCommand {
+            u_alpha: 0.002,
+            u_beta: -0.001,
+            u_gamma: 0.003,
+            u_z: 0.0005,
+        }
+        .motion())
+    .renormalize();
+    let config = QpConfig {
+        objective: QpObjective::Pose,
+        ..QpConfig::default()
+    };
+    let mut qp = QpController::new(chain.clone(), &Q0, config.clone()).unwrap();
+    let mut next = [0.0; 7];
+    let s = qp.step(&Q0, &target, &mut next).unwrap();
+    assert_eq!(s.step_scale, 1.0);
+    let (_, j) = chain.pose_jacobian(&Q0).unwrap();
+    let j = DMatrix::from_column_slice(8, 7, j.as_slice());
+    let e = DVector::from_column_slice(
+        (target.as_dual_quaternion().vec8() - x0.as_dual_quaternion().vec8()).as_slice(),
+    );
+    let h = j.transpose() * &j + DMatrix::identity(7, 7) * config.damping;
+    let want = h.lu().solve(&(j.transpose() * e * config.gain)).unwrap();
+    let diff = (0..7)
+        .map(|i| (s.qdot[i] - want[i]).abs())
+        .fold(0.0, f64::max);
+    let size = want.amax();
+    println!("qp_pose_objective max_diff={diff:e} rad/s (|q̇| up to {size:e})");
+    assert!(diff < 1e-6 * size.max(1e-3), "{:?} vs {want}", s.qdot);
+    let mut inv = QpController::new(chain, &Q0, QpConfig::default()).unwrap();
+    let si = inv.step(&Q0, &target, &mut next).unwrap();
+    let apart = (0..7)
+        .map(|i| (si.qdot[i] - s.qdot[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(apart > 100.0 * diff, "the objectives differ: {apart:e}");
+}
+
+/// The active-set solver and Clarabel solve the same programs: on random
+/// configurations near the start, targets, RCM radii and tip regions, the
+/// same solution (within Clarabel's tolerance), or both refuse.
+#[test]
+fn the_active_set_solver_agrees_with_clarabel() {
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use trocar_control::qp::QpSolver;
+    let chain = arm();
+    let mut rng = StdRng::seed_from_u64(31);
+    let (mut worst, mut cases, mut refused) = (0.0f64, 0, 0);
+    for k in 0..300 {
+        let mut q = Q0.to_vec();
+        for v in &mut q {
+            // Near the start: the shaft within millimetres of the trocar.
+            *v += rng.random_range(-0.01..0.01);
+        }
+        let x0 = chain.fkm(&Q0).unwrap();
+        let target = (x0
+            * CameraCommand {
+                u_alpha: rng.random_range(-0.5..0.5),
+                u_beta: rng.random_range(-0.5..0.5),
+                u_gamma: rng.random_range(-1.0..1.0),
+                u_z: rng.random_range(0.0..0.08),
+            }
+            .motion())
+        .renormalize();
+        let regions = if k % 3 == 0 {
+            vec![TipRegion::Sphere {
+                center: x0.translation(),
+                radius: rng.random_range(0.05..0.3),
+            }]
+        } else {
+            Vec::new()
+        };
+        let cfg = QpConfig {
+            solver: QpSolver::ActiveSet,
+            rcm_radius: rng.random_range(1e-4..5e-3),
+            tip_regions: regions.clone(),
+            ..QpConfig::default()
+        };
+        let reference = QpConfig {
+            solver: QpSolver::Clarabel,
+            ..cfg.clone()
+        };
+        let mut a = QpController::new(chain.clone(), &Q0, cfg).unwrap();
+        let mut b = QpController::new(chain.clone(), &Q0, reference).unwrap();
+        let mut next = [0.0; 7];
+        match (
+            a.step(&q, &target, &mut next),
+            b.step(&q, &target, &mut next),
+        ) {
+            (Ok(sa), Ok(sb)) => {
+                let size = sb.solution.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let d = sa
+                    .solution
+                    .iter()
+                    .zip(&sb.solution)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max)
+                    / size.max(1e-3);
+                worst = worst.max(d);
+                cases += 1;
+            }
+            (Err(_), Err(_)) => refused += 1,
+            (ra, rb) => panic!("case {k}: active set {ra:?}, Clarabel {rb:?}"),
+        }
+    }
+    println!(
+        "qp_active_set_vs_clarabel cases={cases} refused_by_both={refused} max_rel_diff={worst:e}"
+    );
+    assert!(cases > 200, "{cases}");
+    // Clarabel's interior point stops at its own tolerance (its x carries
+    // ~1e-4 relative where constraints bind); the active set's is exact
+    // (the next test checks it is feasible and no worse on random programs).
+    assert!(worst < 1e-3, "{worst}");
+}
+
+/// On random strictly convex programs of the controller's size (7
+/// unknowns, 18 inequalities), the active set's answer is feasible and at
+/// least as good as Clarabel's (it is the exact optimum; Clarabel's stops
+/// at its tolerance), and where it refuses the program has no solution for
+/// Clarabel either — or it is one it could not certify, counted.
+#[test]
+fn the_active_set_solution_is_feasible_and_optimal_on_random_programs() {
+    use nalgebra::DMatrix;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use trocar_control::qp::{QpSolver, solve_program};
+    let mut rng = StdRng::seed_from_u64(37);
+    let (mut solved, mut uncertified, mut infeasible) = (0, 0, 0);
+    let mut worst_violation = 0.0f64;
+    for _ in 0..2000 {
+        let m = DMatrix::from_fn(8, 7, |_, _| rng.random_range(-1.0..1.0));
+        let p = (m.transpose() * &m + DMatrix::identity(7, 7) * 1e-3) * 2.0;
+        let f: Vec<f64> = (0..7).map(|_| rng.random_range(-5.0..5.0)).collect();
+        let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
+        for i in 0..7 {
+            let mut a = vec![0.0; 7];
+            a[i] = 1.0;
+            rows.push((a.clone(), rng.random_range(0.0..1.0)));
+            a[i] = -1.0;
+            rows.push((a, rng.random_range(0.0..1.0)));
+        }
+        for _ in 0..4 {
+            let a: Vec<f64> = (0..7).map(|_| rng.random_range(-1.0..1.0)).collect();
+            rows.push((a, rng.random_range(-0.5..1.0)));
+        }
+        let obj = |x: &[f64]| {
+            let xv = nalgebra::DVector::from_column_slice(x);
+            0.5 * (xv.transpose() * &p * &xv)[(0, 0)]
+                + f.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+        };
+        let active = solve_program(&p, &f, &rows, QpSolver::ActiveSet);
+        let reference = solve_program(&p, &f, &rows, QpSolver::Clarabel);
+        match (active, reference) {
+            (Ok(xa), Ok(xc)) => {
+                let v = rows
+                    .iter()
+                    .map(|(a, b)| a.iter().zip(&xa).map(|(a, x)| a * x).sum::<f64>() - b)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                worst_violation = worst_violation.max(v);
+                assert!(v <= 1e-9, "infeasible by {v}");
+                let (oa, oc) = (obj(&xa), obj(&xc));
+                assert!(oa <= oc + 1e-7 * oc.abs().max(1.0), "{oa} vs Clarabel {oc}");
+                solved += 1;
+            }
+            (Err(_), Err(_)) => infeasible += 1,
+            (Err(_), Ok(_)) => uncertified += 1,
+            (Ok(x), Err(e)) => panic!("the active set solved what Clarabel calls {e}: {x:?}"),
+        }
+    }
+    println!(
+        "qp_random_programs solved={solved} infeasible_for_both={infeasible} not_certified={uncertified} worst_violation={worst_violation:e}"
+    );
+    assert!(solved > 1500, "{solved}");
+    // The rest go to Clarabel in the controller: a fallback, not the rule.
+    assert!(uncertified * 20 < solved, "{uncertified} left to Clarabel");
+}

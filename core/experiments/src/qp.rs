@@ -58,6 +58,8 @@ pub struct Outcome {
 #[must_use]
 pub fn qp_config() -> QpConfig {
     QpConfig {
+        objective: trocar_control::qp::QpObjective::Invariant,
+        solver: trocar_control::qp::QpSolver::ActiveSet,
         gain: 0.3,
         damping: 1e-6,
         period: 1.0,

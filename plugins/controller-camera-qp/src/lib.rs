@@ -48,6 +48,8 @@ impl Plugin for CameraQp {
         let chain = trocar_plugin_support::load_chain(&robot)?;
         let d = QpConfig::default();
         let config = QpConfig {
+            objective: d.objective,
+            solver: d.solver,
             gain: c.gain.unwrap_or(d.gain),
             damping: c.damping.unwrap_or(d.damping),
             period: c.run.period(),
