@@ -321,6 +321,36 @@ fn rcm_max(out: &str) -> f64 {
         .unwrap_or_else(|| panic!("no rcm_error_max in:\n{out}"))
 }
 
+/// `trocar register trocar --write ws --robot camera_arm` on synthetic
+/// pivoting about `truth` (m), tracker = robot base (an identity
+/// registration); its `--json`.
+fn register_and_write(
+    dir: &std::path::Path,
+    truth: [f64; 3],
+    ws: &std::path::Path,
+) -> serde_json::Value {
+    let csv = dir.join("pivoting.csv");
+    pivoting_csv(truth.map(|v| v * 1e3), &csv);
+    let tf = dir.join("identity.json");
+    std::fs::write(
+        &tf,
+        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
+    )
+    .unwrap();
+    let o = Command::new(trocar_cli())
+        .args(["register", "trocar", "--json", "--poses"])
+        .arg(&csv)
+        .arg("--to-robot")
+        .arg(&tf)
+        .arg("--write")
+        .arg(ws)
+        .args(["--robot", "camera_arm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 #[test]
 fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_error() {
     let dir = trocar_integration_tests::plugins::temp_dir("igtl-write");
@@ -341,27 +371,7 @@ fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_
         .unwrap();
     let kin: serde_json::Value = serde_json::from_slice(&k.stdout).unwrap();
     let t0 = numbers(&kin["translation"]);
-    let csv = dir.join("pivoting.csv");
-    pivoting_csv([t0[0] * 1e3, t0[1] * 1e3, t0[2] * 1e3], &csv);
-    // Tracker = robot base here (an identity registration).
-    let tf = dir.join("identity.json");
-    std::fs::write(
-        &tf,
-        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
-    )
-    .unwrap();
-    let o = Command::new(trocar_cli())
-        .args(["register", "trocar", "--json", "--poses"])
-        .arg(&csv)
-        .arg("--to-robot")
-        .arg(&tf)
-        .arg("--write")
-        .arg(&ws)
-        .args(["--robot", "camera_arm"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = register_and_write(&dir, [t0[0], t0[1], t0[2]], &ws);
     let p = numbers(&v["point_m"]);
     let offset = p
         .iter()
@@ -532,26 +542,7 @@ fn register_write_applies_the_robots_base() {
         .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
         .unwrap()
         .translation();
-    let csv = dir.join("pivoting.csv");
-    pivoting_csv([t0[0] * 1e3, t0[1] * 1e3, t0[2] * 1e3], &csv);
-    let tf = dir.join("identity.json");
-    std::fs::write(
-        &tf,
-        r#"{"transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1], "rms_mm": 0}"#,
-    )
-    .unwrap();
-    let o = Command::new(trocar_cli())
-        .args(["register", "trocar", "--json", "--poses"])
-        .arg(&csv)
-        .arg("--to-robot")
-        .arg(&tf)
-        .arg("--write")
-        .arg(&ws)
-        .args(["--robot", "camera_arm"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = register_and_write(&dir, t0, &ws);
     let (p, w) = (numbers(&v["point_m"]), numbers(&v["written_m"]));
     // A quarter turn about z, then the translation.
     let want = [0.5 - p[1], -0.2 + p[0], 0.1 + p[2]];
