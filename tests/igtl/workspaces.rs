@@ -431,6 +431,20 @@ fn a_registered_trocar_written_to_the_workspace_runs_the_task_with_the_same_rcm_
     );
 }
 
+/// The LWA3 endoscope's effector at the main workspace's initial joints,
+/// m (its own base frame): where the trocar is.
+fn endoscope_start() -> [f64; 3] {
+    trocar_kinematics::load_robot(
+        &repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
+        None,
+        None,
+    )
+    .unwrap()
+    .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
+    .unwrap()
+    .translation()
+}
+
 /// The main workspace checked with `robot_extra` lines in the camera arm's
 /// table (after its `initial_joints`).
 fn checked_with(
@@ -456,16 +470,7 @@ fn the_supervisor_guards_the_registered_trocar_the_controllers_use() {
     use trocar_runtime::safety::RcmSetting;
     let _ = trocar_integration_tests::plugins::built_plugins_dir();
     let dir = trocar_integration_tests::plugins::temp_dir("igtl-supervisor");
-    let chain = trocar_kinematics::load_robot(
-        &repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
-        None,
-        None,
-    )
-    .unwrap();
-    let t0 = chain
-        .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
-        .unwrap()
-        .translation();
+    let t0 = endoscope_start();
     let at = |dy: f64| {
         format!(
             "trocar = {{ point = [{}, {}, {}] }}",
@@ -532,16 +537,7 @@ fn register_write_applies_the_robots_base() {
     let base =
         "base = { translation = [0.5, -0.2, 0.1], axis = [0.0, 0.0, 1.0], angle = \"pi/2\" }\n";
     std::fs::write(&ws, text.replacen(joints, &format!("{joints}{base}"), 1)).unwrap();
-    let chain = trocar_kinematics::load_robot(
-        &repo_root().join("workspaces/robots/schunk-lwa3-endoscope.toml"),
-        None,
-        None,
-    )
-    .unwrap();
-    let t0 = chain
-        .fkm(&[0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
-        .unwrap()
-        .translation();
+    let t0 = endoscope_start();
     let v = register_and_write(&dir, t0, &ws);
     let (p, w) = (numbers(&v["point_m"]), numbers(&v["written_m"]));
     // A quarter turn about z, then the translation.
