@@ -9,10 +9,12 @@ mod image;
 #[cfg(feature = "json")]
 pub mod json;
 mod orders;
+mod reader;
 
 pub use envelope::{ENVELOPE_VERSION, Envelope};
 pub use events::{Event, EventKind, Log, LogLevel, LogLine, MAX_LOG_LINES};
 pub use image::{Image, ImageEncoding, MAX_IMAGE_SIDE};
+pub use reader::Reader;
 
 pub use orders::{
     ACTUATOR_TYPES, GripperCommand, GripperState, SafetyAction, SafetyCommand, ToolCommand,
@@ -144,18 +146,18 @@ pub fn peek(bytes: &[u8]) -> Result<(u8, u8), DecodeError> {
 pub fn validate(bytes: &[u8]) -> Result<u8, DecodeError> {
     let (t, _) = peek(bytes)?;
     match t {
-        JointState::TYPE_ID => JointState::decode(bytes).map(|_| t),
-        JointCommand::TYPE_ID => JointCommand::decode(bytes).map(|_| t),
-        PoseMsg::TYPE_ID => PoseMsg::decode(bytes).map(|_| t),
-        CameraCommandMsg::TYPE_ID => CameraCommandMsg::decode(bytes).map(|_| t),
-        Event::TYPE_ID => Event::decode(bytes).map(|_| t),
-        Metrics::TYPE_ID => Metrics::decode(bytes).map(|_| t),
-        SafetyCommand::TYPE_ID => SafetyCommand::decode(bytes).map(|_| t),
-        ToolCommand::TYPE_ID => ToolCommand::decode(bytes).map(|_| t),
-        GripperCommand::TYPE_ID => GripperCommand::decode(bytes).map(|_| t),
-        GripperState::TYPE_ID => GripperState::decode(bytes).map(|_| t),
-        Log::TYPE_ID => Log::decode(bytes).map(|_| t),
-        Image::TYPE_ID => Image::decode(bytes).map(|_| t),
+        JointState::TYPE_ID => JointState::validate(bytes).map(|()| t),
+        JointCommand::TYPE_ID => JointCommand::validate(bytes).map(|()| t),
+        PoseMsg::TYPE_ID => PoseMsg::validate(bytes).map(|()| t),
+        CameraCommandMsg::TYPE_ID => CameraCommandMsg::validate(bytes).map(|()| t),
+        Event::TYPE_ID => Event::validate(bytes).map(|()| t),
+        Metrics::TYPE_ID => Metrics::validate(bytes).map(|()| t),
+        SafetyCommand::TYPE_ID => SafetyCommand::validate(bytes).map(|()| t),
+        ToolCommand::TYPE_ID => ToolCommand::validate(bytes).map(|()| t),
+        GripperCommand::TYPE_ID => GripperCommand::validate(bytes).map(|()| t),
+        GripperState::TYPE_ID => GripperState::validate(bytes).map(|()| t),
+        Log::TYPE_ID => Log::validate(bytes).map(|()| t),
+        Image::TYPE_ID => Image::validate(bytes).map(|()| t),
         other => Err(DecodeError::WrongType {
             expected: 0,
             got: other,
@@ -197,148 +199,66 @@ pub trait Message: Sized + Clone + fmt::Debug {
         out[4..8].copy_from_slice(&len.to_le_bytes());
     }
 
+    /// Checks a payload as [`Message::decode_payload`] does, without
+    /// keeping the value: by default it decodes. A type whose decoding
+    /// allocates (strings) checks in place instead, so the host's check of
+    /// every message on the loop costs no allocation.
+    ///
+    /// # Errors
+    /// Exactly those of [`Message::decode_payload`].
+    fn validate_payload(r: &mut Reader<'_>) -> Result<(), DecodeError> {
+        Self::decode_payload(r).map(|_| ())
+    }
+
     /// Decodes and validates a full message.
     ///
     /// # Errors
     /// Any [`DecodeError`]: nothing malformed becomes a value.
     fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
-        let (t, v) = peek(bytes)?;
-        if t != Self::TYPE_ID {
-            return Err(DecodeError::WrongType {
-                expected: Self::TYPE_ID,
-                got: t,
-            });
-        }
-        if v != Self::VERSION {
-            return Err(DecodeError::UnsupportedVersion {
-                type_id: t,
-                got: v,
-                supported: Self::VERSION,
-            });
-        }
-        let mut r = Reader {
-            bytes: &bytes[HEADER_LEN..],
-            pos: 0,
-        };
-        let m = Self::decode_payload(&mut r)?;
-        if r.pos != r.bytes.len() {
-            return Err(DecodeError::BadLength(format!(
-                "{} bytes left after the payload",
-                r.bytes.len() - r.pos
-            )));
-        }
-        Ok(m)
+        read_whole::<Self, _>(bytes, Self::decode_payload)
+    }
+
+    /// Validates a full message as [`Message::decode`] would, without
+    /// building it.
+    ///
+    /// # Errors
+    /// Those of [`Message::decode`].
+    fn validate(bytes: &[u8]) -> Result<(), DecodeError> {
+        read_whole::<Self, _>(bytes, Self::validate_payload)
     }
 }
 
-/// A cursor over a payload.
-#[derive(Debug)]
-pub struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], DecodeError> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|e| *e <= self.bytes.len())
-            .ok_or(DecodeError::TooShort {
-                need: HEADER_LEN + self.pos + n,
-                got: HEADER_LEN + self.bytes.len(),
-            })?;
-        let s = &self.bytes[self.pos..end];
-        self.pos = end;
-        Ok(s)
+/// The header checked for `M`, then `f` over the whole payload.
+fn read_whole<M: Message, T>(
+    bytes: &[u8],
+    f: impl FnOnce(&mut Reader<'_>) -> Result<T, DecodeError>,
+) -> Result<T, DecodeError> {
+    let (t, v) = peek(bytes)?;
+    if t != M::TYPE_ID {
+        return Err(DecodeError::WrongType {
+            expected: M::TYPE_ID,
+            got: t,
+        });
     }
-
-    /// A `u8`.
-    ///
-    /// # Errors
-    /// When the payload ends.
-    pub fn u8(&mut self) -> Result<u8, DecodeError> {
-        Ok(self.take(1)?[0])
+    if v != M::VERSION {
+        return Err(DecodeError::UnsupportedVersion {
+            type_id: t,
+            got: v,
+            supported: M::VERSION,
+        });
     }
-
-    /// A little-endian `u16`.
-    ///
-    /// # Errors
-    /// When the payload ends.
-    pub fn u16(&mut self) -> Result<u16, DecodeError> {
-        let b = self.take(2)?;
-        Ok(u16::from_le_bytes([b[0], b[1]]))
+    let mut r = Reader {
+        bytes: &bytes[HEADER_LEN..],
+        pos: 0,
+    };
+    let m = f(&mut r)?;
+    if r.pos != r.bytes.len() {
+        return Err(DecodeError::BadLength(format!(
+            "{} bytes left after the payload",
+            r.bytes.len() - r.pos
+        )));
     }
-
-    /// A little-endian `u32`.
-    ///
-    /// # Errors
-    /// When the payload ends.
-    pub fn u32(&mut self) -> Result<u32, DecodeError> {
-        let b = self.take(4)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
-
-    /// A little-endian `u64`.
-    ///
-    /// # Errors
-    /// When the payload ends.
-    pub fn u64(&mut self) -> Result<u64, DecodeError> {
-        let b = self.take(8)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(b);
-        Ok(u64::from_le_bytes(a))
-    }
-
-    /// A finite little-endian `f64`.
-    ///
-    /// # Errors
-    /// When the payload ends or the number is NaN or infinite.
-    pub fn f64(&mut self, field: &'static str) -> Result<f64, DecodeError> {
-        let v = f64::from_bits(self.u64()?);
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(DecodeError::NonFinite { field, value: v })
-        }
-    }
-
-    /// A count (u32) of at most `max`, then that many finite `f64`s.
-    ///
-    /// # Errors
-    /// When the count is over `max` or a value is bad.
-    pub fn f64s(&mut self, field: &'static str, n: usize) -> Result<Vec<f64>, DecodeError> {
-        (0..n).map(|_| self.f64(field)).collect()
-    }
-
-    /// A string: u16 length then UTF-8 bytes.
-    ///
-    /// # Errors
-    /// When the payload ends or the bytes are not UTF-8.
-    pub fn str(&mut self, field: &'static str) -> Result<String, DecodeError> {
-        let n = usize::from(self.u16()?);
-        let b = self.take(n)?;
-        String::from_utf8(b.to_vec()).map_err(|_| DecodeError::NotUtf8(field))
-    }
-
-    /// `n` raw bytes.
-    ///
-    /// # Errors
-    /// When the payload ends.
-    pub fn bytes(&mut self, n: usize) -> Result<&[u8], DecodeError> {
-        self.take(n)
-    }
-
-    fn count(&mut self, field: &'static str, max: usize) -> Result<usize, DecodeError> {
-        let n = self.u32()? as usize;
-        if n > max {
-            return Err(DecodeError::InvalidValue {
-                field,
-                value: n as u64,
-            });
-        }
-        Ok(n)
-    }
+    Ok(m)
 }
 
 fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
@@ -546,6 +466,48 @@ pub struct Metrics {
     pub values: Vec<(String, f64)>,
 }
 
+impl Metrics {
+    /// Refills this message in place for time `time_ns`: each
+    /// [`Refill::push`] overwrites the next pair, reusing its name's
+    /// buffer, and the pairs not pushed again are dropped when the
+    /// [`Refill`] goes. A plugin that publishes the same names every cycle
+    /// keeps one `Metrics` and allocates nothing after the first.
+    pub fn refill(&mut self, time_ns: u64) -> Refill<'_> {
+        self.time_ns = time_ns;
+        Refill { m: self, n: 0 }
+    }
+}
+
+/// An in-place refill of a [`Metrics`] (see [`Metrics::refill`]).
+#[derive(Debug)]
+pub struct Refill<'a> {
+    m: &'a mut Metrics,
+    n: usize,
+}
+
+impl Refill<'_> {
+    /// The next pair: `name = value`.
+    pub fn push(&mut self, name: &str, value: f64) {
+        match self.m.values.get_mut(self.n) {
+            Some((k, v)) => {
+                if k != name {
+                    k.clear();
+                    k.push_str(name);
+                }
+                *v = value;
+            }
+            None => self.m.values.push((name.to_string(), value)),
+        }
+        self.n += 1;
+    }
+}
+
+impl Drop for Refill<'_> {
+    fn drop(&mut self) {
+        self.m.values.truncate(self.n);
+    }
+}
+
 impl Message for Metrics {
     const TYPE_ID: u8 = 6;
     const VERSION: u8 = 1;
@@ -564,5 +526,14 @@ impl Message for Metrics {
             .map(|_| Ok((r.str("name")?, r.f64("value")?)))
             .collect::<Result<_, DecodeError>>()?;
         Ok(Self { time_ns, values })
+    }
+    fn validate_payload(r: &mut Reader<'_>) -> Result<(), DecodeError> {
+        r.u64()?;
+        let n = r.count("metric count", 4096)?;
+        for _ in 0..n {
+            r.str_ref("name")?;
+            r.f64("value")?;
+        }
+        Ok(())
     }
 }

@@ -40,6 +40,30 @@ proptest! {
         let _ = validate(&bytes);
     }
 
+    /// The host's check without building the value (`validate`) takes
+    /// exactly what decoding takes: a Metrics message with any one byte
+    /// changed, cut short or extended.
+    #[test]
+    fn metrics_validate_agrees_with_decode(
+        values in prop::collection::vec(("[a-z_é]{0,12}", finite()), 0..6),
+        at in any::<prop::sample::Index>(),
+        byte in any::<u8>(),
+        cut in 0usize..6,
+    ) {
+        let mut bytes = Metrics { time_ns: 7, values }.encode();
+        let i = at.index(bytes.len());
+        bytes[i] = byte;
+        let n = bytes.len() - cut.min(bytes.len());
+        for b in [&bytes[..n], &bytes[..]] {
+            prop_assert_eq!(
+                Metrics::validate(b).err(),
+                Metrics::decode(b).err(),
+                "{:?}", b
+            );
+            prop_assert_eq!(validate(b).ok(), Metrics::decode(b).ok().map(|_| Metrics::TYPE_ID));
+        }
+    }
+
     /// Truncating or extending a valid message is always refused.
     #[test]
     fn wrong_lengths_are_refused(q in prop::collection::vec(finite(), 1..8), cut in 1usize..20) {
@@ -343,4 +367,33 @@ fn log_lines_round_trip_and_bad_levels_are_refused() {
         .map(LogLevel::foxglove),
         [1, 2, 3, 4, 5]
     );
+}
+
+/// A refilled Metrics is the message its pushes describe: the same names
+/// reused, a changed name replaced, the pairs not pushed again gone.
+#[test]
+fn metrics_refill_gives_the_pushed_pairs() {
+    let mut m = Metrics::default();
+    {
+        let mut r = m.refill(1);
+        r.push("a", 1.0);
+        r.push("b", 2.0);
+        r.push("c", 3.0);
+    }
+    let first = m.clone();
+    {
+        let mut r = m.refill(2);
+        r.push("a", 4.0);
+        r.push("dd", 5.0);
+    }
+    assert_eq!(
+        first.values,
+        vec![("a".into(), 1.0), ("b".into(), 2.0), ("c".into(), 3.0)]
+    );
+    let want = Metrics {
+        time_ns: 2,
+        values: vec![("a".into(), 4.0), ("dd".into(), 5.0)],
+    };
+    assert_eq!(m, want);
+    assert_eq!(m.encode(), want.encode());
 }
