@@ -296,6 +296,8 @@ fn prepare_inner(
             jaw,
             shaft_distance: None,
             shaft_distance_min: f64::INFINITY,
+            metrics_msg: trocar_msg::Metrics::default(),
+            encoded: Vec::new(),
         });
     }
     // The schedule of this process, and its instances in that order.

@@ -16,11 +16,11 @@ use crate::safety::{State, Supervisor, Transition};
 /// A slot and the last sequence number taken from it.
 type Watched = (usize, u64);
 
-fn fresh(bus: &Bus, slot: &mut Watched) -> Option<Vec<u8>> {
+fn fresh<'b>(bus: &'b Bus, slot: &mut Watched) -> Option<&'b [u8]> {
     let (bytes, seq) = bus.latest(slot.0);
     (seq > slot.1).then(|| {
         slot.1 = seq;
-        bytes.to_vec()
+        bytes
     })
 }
 
@@ -78,21 +78,25 @@ pub(crate) struct SupervisorNode {
     /// Distance of this shaft to the nearest other one, m (last, smallest).
     pub(crate) shaft_distance: Option<f64>,
     pub(crate) shaft_distance_min: f64,
+    /// The metrics message, refilled every cycle.
+    pub(crate) metrics_msg: Metrics,
+    /// A buffer for what this node publishes.
+    pub(crate) encoded: Vec<u8>,
 }
 
 impl SupervisorNode {
     /// One step, before its drivers step: returns the transitions.
     pub(crate) fn step(&mut self, bus: &mut Bus, now: u64) -> Vec<Transition> {
         for i in 0..self.orders.len() {
-            if let Some(b) = fresh(bus, &mut self.orders[i].0)
-                && let Ok(c) = SafetyCommand::decode(&b)
-            {
+            let order =
+                fresh(bus, &mut self.orders[i].0).and_then(|b| SafetyCommand::decode(b).ok());
+            if let Some(c) = order {
                 self.order(bus, now, &c, i);
             }
         }
         for i in 0..self.events.len() {
             if let Some(b) = fresh(bus, &mut self.events[i])
-                && let Ok(e) = Event::decode(&b)
+                && let Ok(e) = Event::decode(b)
                 && e.kind == EventKind::EStop
             {
                 self.sup.estop(now, &e.source);
@@ -106,13 +110,16 @@ impl SupervisorNode {
         if !self.others.is_empty() {
             self.watch_shafts(bus);
         }
-        let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(&b).ok());
-        let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(&b).ok());
+        let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(b).ok());
+        let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(b).ok());
         if let Some(out) = self.sup.cycle(now, state.as_ref(), command.as_ref()) {
-            bus.publish(self.out, &out.encode());
+            out.encode_into(&mut self.encoded);
+            bus.publish(self.out, &self.encoded);
         }
         self.step_jaw(bus, now);
-        bus.publish(self.metrics, &self.metrics(now).encode());
+        self.fill_metrics(now);
+        self.metrics_msg.encode_into(&mut self.encoded);
+        bus.publish(self.metrics, &self.encoded);
         let t = self.sup.take_transitions();
         self.transitions.extend(t.iter().cloned());
         t
@@ -205,11 +212,11 @@ impl SupervisorNode {
         let limit = self.sup.params().gripper_speed;
         let Some(jaw) = &mut self.jaw else { return };
         if let Some(w) = &mut jaw.state
-            && let Some(s) = fresh(bus, w).and_then(|b| GripperState::decode(&b).ok())
+            && let Some(s) = fresh(bus, w).and_then(|b| GripperState::decode(b).ok())
         {
             jaw.measured = Some(s.opening);
         }
-        let command = fresh(bus, &mut jaw.command).and_then(|b| GripperCommand::decode(&b).ok());
+        let command = fresh(bus, &mut jaw.command).and_then(|b| GripperCommand::decode(b).ok());
         let command = match command {
             Some(c) if (0.0..=1.0).contains(&c.opening) && c.speed >= 0.0 => Some(c),
             Some(_) => {
@@ -243,36 +250,29 @@ impl SupervisorNode {
         }
     }
 
+    /// This cycle's metrics, refilled in place (no allocation once warm).
     #[allow(clippy::cast_precision_loss)]
-    fn metrics(&self, now: u64) -> Metrics {
+    fn fill_metrics(&mut self, now: u64) {
         let c = self.sup.counts();
-        let mut m = Metrics {
-            time_ns: now,
-            values: vec![
-                ("state".into(), f64::from(self.sup.state().code())),
-                ("forwarded".into(), c.forwarded as f64),
-                ("scaled".into(), c.scaled as f64),
-                ("refused".into(), c.refused as f64),
-                ("dropped".into(), c.dropped as f64),
-                (
-                    "tracking_error_m".into(),
-                    self.sup.tracking_error().unwrap_or(0.0),
-                ),
-            ],
-        };
+        let state = f64::from(self.sup.state().code());
+        let tracking = self.sup.tracking_error().unwrap_or(0.0);
+        let mut m = self.metrics_msg.refill(now);
+        m.push("state", state);
+        m.push("forwarded", c.forwarded as f64);
+        m.push("scaled", c.scaled as f64);
+        m.push("refused", c.refused as f64);
+        m.push("dropped", c.dropped as f64);
+        m.push("tracking_error_m", tracking);
         if let Some(d) = self.shaft_distance {
-            m.values.push(("shaft_distance_m".into(), d));
-            m.values
-                .push(("shaft_distance_min_m".into(), self.shaft_distance_min));
+            m.push("shaft_distance_m", d);
+            m.push("shaft_distance_min_m", self.shaft_distance_min);
         }
         if let Some(j) = &self.jaw {
             if let Some(o) = j.measured {
-                m.values.push(("gripper_opening".into(), o));
+                m.push("gripper_opening", o);
             }
-            m.values
-                .push(("gripper_forwarded".into(), j.forwarded as f64));
-            m.values.push(("gripper_dropped".into(), j.dropped as f64));
+            m.push("gripper_forwarded", j.forwarded as f64);
+            m.push("gripper_dropped", j.dropped as f64);
         }
-        m
     }
 }

@@ -413,3 +413,84 @@ fn tracking_fault_latches_until_a_reset_the_cause_allows() {
 
 #[path = "safety/orders.rs"]
 mod orders;
+
+/// σ_min of the twist Jacobian at `q`.
+fn sigma_min(chain: &SerialChain, q: &[f64]) -> f64 {
+    let mut w = trocar_kinematics::Matrix6xX::zeros(q.len());
+    chain.twist_jacobian_into(q, &mut w).unwrap();
+    let m = nalgebra::DMatrix::from_column_slice(6, q.len(), w.as_slice());
+    m.singular_values()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The singularity halt (thesis §3.2.2): the elbow straightening toward
+/// its singularity (joint 4 → 0) is stopped at the last step whose end
+/// keeps σ_min above the threshold; below it, a step that raises σ_min
+/// passes and one that lowers it is refused.
+#[test]
+fn steps_into_a_singularity_are_refused_and_steps_out_pass() {
+    let chain = chain();
+    let mut p = params(&chain);
+    p.rcm = trocar_runtime::safety::RcmSetting::Off;
+    let at = |q4: f64| {
+        let mut q = Q0.to_vec();
+        q[3] = q4;
+        q
+    };
+    let threshold = sigma_min(&chain, &at(0.1025)); // between two steps
+    assert!(sigma_min(&chain, &at(0.3)) > threshold && sigma_min(&chain, &at(0.0)) < 1e-9);
+    p.singularity_sigma_min = threshold;
+    let dt = 0.01;
+    // Joint 4 from 0.3 rad down by 5 mrad a cycle (0.5 rad/s).
+    let run = |from: f64, delta: f64, cycles: u64| {
+        let mut sup = Supervisor::new("arm", chain.clone(), p.clone(), dt, vec!["ctrl".into()]);
+        let mut q = at(from);
+        let hold = q.clone();
+        let cmd = |t, v: Vec<f64>| JointCommand {
+            time_ns: t,
+            mode: CommandMode::Position,
+            values: v,
+        };
+        sup.cycle(0, Some(&state(0, &q)), Some(&cmd(0, hold.clone())));
+        assert_eq!(sup.state(), State::Engaged);
+        for k in 1..=cycles {
+            let now = k * 10_000_000;
+            let mut v = q.clone();
+            v[3] += delta;
+            if let Some(out) = sup.cycle(now, Some(&state(now, &q)), Some(&cmd(now, v))) {
+                drive(&mut q, &out, dt);
+            }
+            if sup.state() != State::Engaged {
+                break;
+            }
+        }
+        (sup, q)
+    };
+    let (mut sup, q) = run(0.3, -0.005, 100);
+    assert_eq!(sup.state(), State::Hold);
+    let why = sup.take_transitions();
+    assert!(
+        why.iter()
+            .any(|t| t.reason.contains("singular configuration ahead")),
+        "{why:#?}"
+    );
+    let (s_end, s_next) = (sigma_min(&chain, &q), sigma_min(&chain, &at(q[3] - 0.005)));
+    assert!(
+        s_end >= threshold && s_next < threshold,
+        "stopped at q4 = {:.4}: σ_min {s_end:.3e}, next {s_next:.3e}, threshold {threshold:.3e}",
+        q[3]
+    );
+    // Below the threshold: out passes, in is refused.
+    let (out, q_out) = run(0.05, 0.005, 10);
+    assert_eq!(out.state(), State::Engaged);
+    assert!((q_out[3] - 0.1).abs() < 1e-9, "{q_out:?}");
+    let (into, q_in) = run(0.05, -0.005, 10);
+    assert_eq!(into.state(), State::Hold);
+    assert!((q_in[3] - 0.05).abs() < 1e-12, "{q_in:?}");
+    println!(
+        "singularity_halt threshold={threshold:.4e} stopped_at_q4={:.4} sigma_end={s_end:.4e} sigma_next={s_next:.4e}",
+        q[3]
+    );
+}

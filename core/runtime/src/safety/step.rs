@@ -75,6 +75,19 @@ impl Supervisor {
         }
     }
 
+    /// Whether the twist Jacobian's smallest singular value at `q` is at
+    /// least `s`: `J Jᵀ − s² I` is positive definite, one 6×6 Cholesky
+    /// instead of an SVD (the usual case, far from a singularity). `None`
+    /// for a configuration the chain refuses.
+    fn sigma_at_least(&mut self, q: &[f64], s: f64) -> Option<bool> {
+        self.chain.twist_jacobian_into(q, &mut self.w).ok()?;
+        let mut g = nalgebra::Matrix6::<f64>::identity() * (-s * s);
+        for col in self.w.column_iter() {
+            g.ger(1.0, &col, &col, 1.0);
+        }
+        Some(g.cholesky().is_some())
+    }
+
     fn sigma_min(&mut self, q: &[f64]) -> Option<f64> {
         self.chain.twist_jacobian_into(q, &mut self.w).ok()?;
         let m = DMatrix::from_column_slice(6, self.chain.dof(), self.w.as_slice());
@@ -162,7 +175,12 @@ impl Supervisor {
                 }
             }
         }
-        if self.params.singularity_sigma_min > 0.0 {
+        let threshold = self.params.singularity_sigma_min;
+        if threshold > 0.0 && self.sigma_at_least(&next, threshold) == Some(true) {
+            // Clear of the threshold: nothing to compare, no SVD (the value
+            // at this target is taken when a later step needs it).
+            self.sigma_computed = None;
+        } else if threshold > 0.0 {
             let now_s = match self.sigma_target {
                 Some(s) => s,
                 None => self.sigma_min(&from).unwrap_or(0.0),
