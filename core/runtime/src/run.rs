@@ -182,6 +182,7 @@ impl Prepared {
             })
             .collect();
         let mut done = 0;
+        let mut step_ns = vec![0u64; if opts.profile { self.steps.len() } else { 0 }];
         for cycle in 0..total {
             if opts
                 .stop
@@ -200,6 +201,7 @@ impl Prepared {
             self.plugin_log.publish(&mut self.bus, now);
             self.bus.latch();
             for i in 0..self.steps.len() {
+                let t0 = opts.profile.then(Instant::now);
                 match self.steps[i] {
                     Step::Supervisor(s) => {
                         let t = self.supervisors[s].step(&mut self.bus, now);
@@ -218,6 +220,9 @@ impl Prepared {
                             faulted[k] = self.step_instance(k, now, &mut report, &mut events);
                         }
                     }
+                }
+                if let (Some(t0), Some(total)) = (t0, step_ns.get_mut(i)) {
+                    *total += u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
                 }
             }
             if wall {
@@ -239,6 +244,7 @@ impl Prepared {
         report.cycles = done;
         report.time_s = secs(done * dt_ns);
         report.wall_s = start.elapsed().as_secs_f64();
+        report.step_ns = step_ns;
         self.finish(&mut report, events.csv);
         report
     }
@@ -265,8 +271,12 @@ impl Prepared {
         } else {
             l.plugin.ports_mut().discard();
         }
+        let refusals = l.plugin.ports_mut().take_refusals();
+        if ok && refusals.is_empty() {
+            return false;
+        }
         let name = l.name.clone();
-        for r in l.plugin.ports_mut().take_refusals() {
+        for r in refusals {
             let text = format!("write to port {} refused: {}", r.port, r.reason);
             tracing::error!(instance = %name, "{text}");
             events.publish(now, EventKind::Fault, name.clone(), text);

@@ -45,6 +45,8 @@ pub struct CameraRcm {
     initial: Vec<f64>,
     next: Vec<f64>,
     reported_fault: bool,
+    /// The metrics message, refilled every cycle.
+    metrics: Metrics,
 }
 
 impl Plugin for CameraRcm {
@@ -78,6 +80,7 @@ impl Plugin for CameraRcm {
             probe.with_rcm_point(p, max).map_err(|e| e.to_string())?;
         }
         Ok(Self {
+            metrics: Metrics::default(),
             trocar,
             next: vec![0.0; chain.dof()],
             initial: robot.initial_joints,
@@ -128,23 +131,15 @@ impl Plugin for CameraRcm {
         trocar_plugin_support::send_positions(ctx, ports::joint_command, now, &self.next)?;
         let (m, of) = step.path_position.unwrap_or((0, 0));
         #[allow(clippy::cast_precision_loss)]
-        ctx.write(
-            ports::metrics,
-            &Metrics {
-                time_ns: now,
-                values: vec![
-                    ("error".into(), step.report.error_norm),
-                    ("error_to_commanded".into(), step.error_to_commanded),
-                    ("sigma_min_n".into(), step.report.sigma_min),
-                    ("path_position".into(), m as f64),
-                    ("path_length".into(), of as f64),
-                    (
-                        "halted".into(),
-                        if step.fault.is_some() { 1.0 } else { 0.0 },
-                    ),
-                ],
-            },
-        )
+        let mut metrics = self.metrics.refill(now);
+        metrics.push("error", step.report.error_norm);
+        metrics.push("error_to_commanded", step.error_to_commanded);
+        metrics.push("sigma_min_n", step.report.sigma_min);
+        metrics.push("path_position", m as f64);
+        metrics.push("path_length", of as f64);
+        metrics.push("halted", if step.fault.is_some() { 1.0 } else { 0.0 });
+        drop(metrics);
+        ctx.write(ports::metrics, &self.metrics)
     }
 }
 

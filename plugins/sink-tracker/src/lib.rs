@@ -86,6 +86,8 @@ pub struct Tracker {
     every: u64,
     cycle: u64,
     timing: Option<Timing>,
+    /// The metrics message, refilled every cycle.
+    metrics: Metrics,
 }
 
 impl Plugin for Tracker {
@@ -113,6 +115,7 @@ impl Plugin for Tracker {
             every,
             cycle: 0,
             timing,
+            metrics: Metrics::default(),
             w: Matrix6xX::zeros(chain.dof()),
             chain,
             x_rcm: None,
@@ -168,12 +171,6 @@ impl Plugin for Tracker {
             .fold(f64::INFINITY, f64::min);
         self.min_margin = self.min_margin.min(margin);
         let tip = (x_rcm.conjugate() * x).translation();
-        let mut values = vec![
-            ("rcm_error_m".to_string(), rcm),
-            ("tip_x_m".to_string(), tip[0]),
-            ("tip_y_m".to_string(), tip[1]),
-            ("tip_z_m".to_string(), tip[2]),
-        ];
         // The same names in every message (a CSV's columns are fixed by the
         // first one): 0 until there is a camera command to compare with.
         let (mut te_now, mut kappa, mut sigma) = (0.0, 0.0, 0.0);
@@ -203,22 +200,24 @@ impl Plugin for Tracker {
                 sigma = s;
             }
         }
-        values.extend([
-            ("tip_error_m".into(), te_now),
-            ("kappa_n".into(), kappa),
-            ("sigma_min_n".into(), sigma),
-        ]);
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        values.extend([
-            ("rcm_error_max_m".into(), self.rcm.max),
-            ("rcm_error_rms_m".into(), self.rcm.rms()),
-            ("tip_error_max_m".into(), self.tip.max),
-            ("tip_error_rms_m".into(), self.tip.rms()),
-            ("joint_margin_min".into(), finite(self.min_margin)),
-            ("sigma_min_n_min".into(), finite(self.min_sigma)),
-        ]);
+        // One message refilled in place: the same names every cycle.
+        let mut m = self.metrics.refill(state.time_ns);
+        m.push("rcm_error_m", rcm);
+        m.push("tip_x_m", tip[0]);
+        m.push("tip_y_m", tip[1]);
+        m.push("tip_z_m", tip[2]);
+        m.push("tip_error_m", te_now);
+        m.push("kappa_n", kappa);
+        m.push("sigma_min_n", sigma);
+        m.push("rcm_error_max_m", self.rcm.max);
+        m.push("rcm_error_rms_m", self.rcm.rms());
+        m.push("tip_error_max_m", self.tip.max);
+        m.push("tip_error_rms_m", self.tip.rms());
+        m.push("joint_margin_min", finite(self.min_margin));
+        m.push("sigma_min_n_min", finite(self.min_sigma));
         #[allow(clippy::cast_precision_loss)]
-        values.push(("samples".into(), self.rcm.n as f64));
+        m.push("samples", self.rcm.n as f64);
         if let Some(t) = &self.timing {
             #[allow(clippy::cast_precision_loss)]
             let mean = if t.period.n > 0 {
@@ -226,25 +225,18 @@ impl Plugin for Tracker {
             } else {
                 0.0
             };
+            m.push("loop_period_mean_s", mean);
+            m.push("loop_period_max_s", t.period.max);
+            m.push("loop_jitter_rms_s", t.jitter.rms());
+            m.push("loop_jitter_max_s", t.jitter.max);
             #[allow(clippy::cast_precision_loss)]
-            values.extend([
-                ("loop_period_mean_s".to_string(), mean),
-                ("loop_period_max_s".to_string(), t.period.max),
-                ("loop_jitter_rms_s".to_string(), t.jitter.rms()),
-                ("loop_jitter_max_s".to_string(), t.jitter.max),
-                ("loop_late_periods".to_string(), t.overruns as f64),
-            ]);
+            m.push("loop_late_periods", t.overruns as f64);
         }
+        drop(m);
         if !self.cycle.is_multiple_of(self.every) {
             return Ok(());
         }
-        ctx.write(
-            ports::metrics,
-            &Metrics {
-                time_ns: state.time_ns,
-                values,
-            },
-        )
+        ctx.write(ports::metrics, &self.metrics)
     }
 }
 
