@@ -162,6 +162,33 @@ pub struct QpController {
     p_rcm: [f64; 3],
     w: Matrix6xX,
     n: Matrix8xX,
+    rows: Rows,
+}
+
+/// The inequalities `(aᵢ, bᵢ)` of a step, their buffers kept from step to
+/// step (no allocation per row once warm).
+#[derive(Debug, Default)]
+struct Rows {
+    rows: Vec<(Vec<f64>, f64)>,
+    len: usize,
+}
+
+impl Rows {
+    /// A new row `a x ≤ b` (`a` from `a`, the coefficients in order).
+    fn push(&mut self, a: impl IntoIterator<Item = f64>, b: f64) {
+        if self.len == self.rows.len() {
+            self.rows.push((Vec::new(), 0.0));
+        }
+        let row = &mut self.rows[self.len];
+        row.0.clear();
+        row.0.extend(a);
+        row.1 = b;
+        self.len += 1;
+    }
+
+    fn as_slice(&self) -> &[(Vec<f64>, f64)] {
+        &self.rows[..self.len]
+    }
 }
 
 fn csc_dense(rows: usize, cols: usize, at: impl Fn(usize, usize) -> f64) -> CscMatrix<f64> {
@@ -208,6 +235,7 @@ impl QpController {
             p_rcm,
             w: Matrix6xX::zeros(n),
             n: Matrix8xX::zeros(n),
+            rows: Rows::default(),
         })
     }
 
@@ -280,7 +308,8 @@ impl QpController {
         let nte = self.n.tr_mul(&e);
         let f: Vec<f64> = (0..n).map(|i| -2.0 * c.gain * nte[i]).collect();
         // Inequalities A q̇ ≤ b.
-        let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
+        let rows = &mut self.rows;
+        rows.len = 0;
         for (i, j) in self.chain.joints().iter().enumerate() {
             let up = j
                 .limits
@@ -292,11 +321,9 @@ impl QpController {
                 .velocity
                 .min((q[i] - j.limits.lower) / c.period)
                 .max(0.0);
-            let mut a = vec![0.0; n];
-            a[i] = 1.0;
-            rows.push((a.clone(), up));
-            a[i] = -1.0;
-            rows.push((a, down));
+            let unit = |s: f64| (0..n).map(move |k| if k == i { s } else { 0.0 });
+            rows.push(unit(1.0), up);
+            rows.push(unit(-1.0), down);
         }
         let shaft = MovingLine::shaft(&x, &self.w);
         let (d2, jd) = point_to_line_squared_distance(self.p_rcm, &shaft);
@@ -304,18 +331,18 @@ impl QpController {
         // for the second-order term the exact check below measures.
         let r2 = c.rcm_radius * c.rcm_radius;
         let r2_vfi = 0.81 * r2;
-        rows.push((jd, c.vfi_gain * (r2_vfi - d2)));
+        rows.push(jd, c.vfi_gain * (r2_vfi - d2));
         let tip = x.translation();
         let jt = point_jacobian(&self.w, tip);
         for region in &c.tip_regions {
             match *region {
                 TipRegion::HalfSpace { point, normal } => {
                     let (d, j) = point_to_plane_distance(tip, &jt, point, normal);
-                    rows.push((j.iter().map(|v| -v).collect(), c.vfi_gain * d));
+                    rows.push(j.iter().map(|v| -v), c.vfi_gain * d);
                 }
                 TipRegion::Sphere { center, radius } => {
                     let (d, j) = point_to_point_squared_distance(tip, &jt, center);
-                    rows.push((j, c.vfi_gain * (radius * radius - d)));
+                    rows.push(j, c.vfi_gain * (radius * radius - d));
                 }
             }
         }
@@ -340,14 +367,15 @@ impl QpController {
             let (d, j, _) = segment_to_segment_squared_distance(&mine, &other);
             // D ≥ d_min²: −Ḋ ≤ η_d (D − d_min²), aiming 10 % outside the bound.
             let bound = (1.1 * cl.min_distance).powi(2);
-            rows.push((j.iter().map(|v| -v).collect(), c.vfi_gain * (d - bound)));
+            rows.push(j.iter().map(|v| -v), c.vfi_gain * (d - bound));
         }
+        let rows = self.rows.as_slice();
         let dense = match c.solver {
             QpSolver::ActiveSet => {
                 let pd = nalgebra::DMatrix::from_fn(n, n, |r, col| {
                     2.0 * (ntn[(r, col)] + if r == col { c.damping } else { 0.0 })
                 });
-                crate::qp_dense::solve(&pd, &f, &rows)
+                crate::qp_dense::solve(&pd, &f, rows)
             }
             QpSolver::Clarabel => None,
         };
@@ -361,7 +389,7 @@ impl QpController {
                         0.0
                     }
                 });
-                let (x, it) = clarabel_solve(&p, &f, &rows, n).map_err(|status| {
+                let (x, it) = clarabel_solve(&p, &f, rows, n).map_err(|status| {
                     Error::Infeasible {
                         reason: format!(
                             "no joint velocity satisfies the constraints ({status}); RCM distance {:.3} mm with radius {:.3} mm",

@@ -26,14 +26,19 @@ const MAX_ITERATIONS: usize = 100;
 pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
     let n = f.len();
     let chol = p.clone().cholesky()?;
-    let x0 = -chol.solve(&DVector::from_column_slice(f));
+    let mut x = DVector::from_column_slice(f);
+    chol.solve_mut(&mut x);
+    x.neg_mut();
     let m = rows.len();
-    // G = P⁻¹ Aᵀ (n × m), and the scale of each row for the tolerances.
-    let mut at = DMatrix::zeros(n, m);
+    // G = P⁻¹ Aᵀ (n × m), and AG = A P⁻¹ Aᵀ (m × m): every product the
+    // iterations need (the k×k systems, their right-hand sides, how far
+    // a step moves a constraint) is an entry of AG, taken once.
+    let mut g = DMatrix::zeros(n, m);
     for (j, (a, _)) in rows.iter().enumerate() {
-        at.set_column(j, &DVector::from_column_slice(a));
+        g.column_mut(j).copy_from_slice(a);
     }
-    let g = chol.solve(&at);
+    chol.solve_mut(&mut g);
+    let ag = DMatrix::from_fn(m, m, |i, j| dot(&rows[i].0, g.column(j).as_slice()));
     let norms: Vec<f64> = rows
         .iter()
         .map(|(a, b)| {
@@ -46,7 +51,15 @@ pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Op
         })
         .collect();
     let tol = 1e-10;
-    let dot = |a: &[f64], x: &DVector<f64>| a.iter().zip(x.iter()).map(|(a, x)| a * x).sum::<f64>();
+    // The scaled violation of each row at x (recomputed exactly after each
+    // move of x: m·n products).
+    let mut slack = vec![0.0; m];
+    let measure = |x: &DVector<f64>, slack: &mut [f64]| {
+        for ((s, (a, b)), nrm) in slack.iter_mut().zip(rows).zip(&norms) {
+            *s = (dot(a, x.as_slice()) - b) / nrm;
+        }
+    };
+    measure(&x, &mut slack);
     // Goldfarb and Idnani's dual method for `aⱼᵀ x ≤ bⱼ` (KKT: P x + f +
     // Σ λⱼ aⱼ = 0, λ ≥ 0). From the unconstrained minimum, take the most
     // violated constraint p and raise its multiplier t: the active ones
@@ -55,24 +68,20 @@ pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Op
     // stop where p holds (then it joins) or where an active multiplier
     // reaches zero first (then that one leaves, and p goes on). A p whose
     // normal depends on the active ones (z = 0) moves the multipliers only.
-    let mut active: Vec<usize> = Vec::new();
-    let mut lambda: Vec<f64> = Vec::new();
-    let mut x = x0;
+    let mut active: Vec<usize> = Vec::with_capacity(n + 1);
+    let mut is_active = vec![false; m];
+    let mut lambda: Vec<f64> = Vec::with_capacity(n + 1);
     let mut budget = MAX_ITERATIONS;
     loop {
         let worst = (0..m)
-            .filter(|j| !active.contains(j))
-            .map(|j| (j, (dot(&rows[j].0, &x) - rows[j].1) / norms[j]))
-            .filter(|(_, v)| *v > tol)
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        let Some((p_new, _)) = worst else {
+            .filter(|j| !is_active[*j] && slack[*j] > tol)
+            .max_by(|a, b| slack[*a].total_cmp(&slack[*b]));
+        let Some(p_new) = worst else {
             // The certificate, over every row (the active ones too).
-            let feasible = (0..m).all(|j| (dot(&rows[j].0, &x) - rows[j].1) / norms[j] <= 1e-9);
+            let feasible = slack.iter().all(|v| *v <= 1e-9);
             let dual = lambda.iter().all(|l| *l >= -tol);
             return (feasible && dual).then(|| x.iter().copied().collect());
         };
-        let ap = &rows[p_new].0;
-        let gp = g.column(p_new).into_owned();
         let mut t_p = 0.0;
         loop {
             budget = budget.checked_sub(1)?;
@@ -80,26 +89,22 @@ pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Op
             let r = if k == 0 {
                 DVector::zeros(0)
             } else {
-                let mm = DMatrix::from_fn(k, k, |i, c| {
-                    rows[active[i]]
-                        .0
-                        .iter()
-                        .enumerate()
-                        .map(|(l, a)| a * g[(l, active[c])])
-                        .sum::<f64>()
-                });
-                let rhs = DVector::from_fn(k, |i, _| dot(&rows[active[i]].0, &gp));
+                let mm = DMatrix::from_fn(k, k, |i, c| ag[(active[i], active[c])]);
+                let rhs = DVector::from_fn(k, |i, _| ag[(active[i], p_new)]);
                 // M mixes scales (joint bounds next to distance gradients):
                 // LU with full pivoting where a Cholesky may round badly.
                 mm.full_piv_lu().solve(&rhs)?
             };
-            let mut z = gp.clone();
-            for (i, &j) in active.iter().enumerate() {
-                z.axpy(-r[i], &g.column(j), 1.0);
-            }
-            let apz = dot(ap, &z);
-            let violation = dot(ap, &x) - rows[p_new].1;
-            let full = (apz > 1e-12 * dot(ap, &gp)).then(|| violation / apz);
+            // aₚᵀ z, from AG: aₚᵀ P⁻¹ aₚ − Σ rᵢ aₚᵀ P⁻¹ aᵢ.
+            let app = ag[(p_new, p_new)];
+            let apz = app
+                - active
+                    .iter()
+                    .zip(r.iter())
+                    .map(|(&j, ri)| ri * ag[(p_new, j)])
+                    .sum::<f64>();
+            let violation = slack[p_new] * norms[p_new];
+            let full = (apz > 1e-12 * app).then(|| violation / apz);
             let partial = lambda
                 .iter()
                 .zip(r.iter())
@@ -117,7 +122,12 @@ pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Op
                 return None;
             }
             if full.is_some() {
-                x.axpy(-t, &z, 1.0);
+                // x −= t z, z = P⁻¹ aₚ − Σ rᵢ P⁻¹ aᵢ.
+                x.axpy(-t, &g.column(p_new), 1.0);
+                for (&j, ri) in active.iter().zip(r.iter()) {
+                    x.axpy(t * ri, &g.column(j), 1.0);
+                }
+                measure(&x, &mut slack);
             }
             for (l, ri) in lambda.iter_mut().zip(r.iter()) {
                 *l -= t * ri;
@@ -125,17 +135,22 @@ pub(crate) fn solve(p: &DMatrix<f64>, f: &[f64], rows: &[(Vec<f64>, f64)]) -> Op
             t_p += t;
             match leaves {
                 Some(i) => {
-                    active.remove(i);
+                    is_active[active.remove(i)] = false;
                     lambda.remove(i);
                 }
                 None => {
                     active.push(p_new);
+                    is_active[p_new] = true;
                     lambda.push(t_p);
                     break;
                 }
             }
         }
     }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| a * b).sum()
 }
 
 #[cfg(test)]
