@@ -148,6 +148,7 @@ fn wrong_abi_major_is_refused_before_any_call() {
             stop: None,
             replay: Default::default(),
             record: false,
+            profile: false,
         },
         |_| {},
     );
@@ -253,6 +254,7 @@ fn the_c_example_plugin_drives_the_arm() {
             stop: None,
             replay: Default::default(),
             record: false,
+            profile: false,
         },
         |_| {},
     );

@@ -38,6 +38,10 @@ fn run_input_workspace(name: &str, tag: &str) -> (RunReport, std::path::PathBuf,
 }
 
 fn run_main(dir: &Path) -> RunReport {
+    run_main_with(dir, false)
+}
+
+fn run_main_with(dir: &Path, profile: bool) -> RunReport {
     let _ = built_plugins_dir();
     let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
     let prepared =
@@ -50,9 +54,42 @@ fn run_main(dir: &Path) -> RunReport {
             stop: None,
             replay: Default::default(),
             record: false,
+            profile,
         },
         |_| {},
     )
+}
+
+/// `--profile` times every node of the schedule and changes nothing the
+/// run computes: the same metrics, the same CSV rows.
+#[test]
+fn profiling_times_every_node_and_changes_nothing() {
+    let (a, b) = (temp_dir("main-plain"), temp_dir("main-profiled"));
+    let plain = run_main_with(&a, false);
+    let profiled = run_main_with(&b, true);
+    assert!(plain.profile().is_empty() && plain.step_ns.is_empty());
+    assert_eq!(plain.metrics, profiled.metrics);
+    let csv = "camera_arm_driver.joint_state.csv";
+    assert_eq!(
+        std::fs::read(a.join(csv)).unwrap(),
+        std::fs::read(b.join(csv)).unwrap()
+    );
+    let p = profiled.profile();
+    let nodes: Vec<&str> = p.iter().map(|(n, _)| n.as_str()).collect();
+    let mut want: Vec<&str> = profiled.order.iter().map(String::as_str).collect();
+    want.push("(runtime)");
+    assert_eq!(nodes, want);
+    assert!(
+        p.iter().take(want.len() - 1).all(|(_, ns)| *ns > 0.0),
+        "{p:?}"
+    );
+    let total: f64 = p.iter().map(|(_, ns)| ns).sum();
+    let cycle = profiled.wall_s * 1e9 / profiled.cycles as f64;
+    assert!(
+        (total - cycle).abs() <= 1e-6 * cycle,
+        "{total} vs {cycle} ns"
+    );
+    println!("profile (ns per cycle): {p:?}");
 }
 
 fn metric(r: &RunReport, key: &str, name: &str) -> f64 {
@@ -204,6 +241,7 @@ fn the_wall_clock_paces_the_loop() {
             stop: None,
             replay: Default::default(),
             record: false,
+            profile: false,
         },
         |_| {},
     );

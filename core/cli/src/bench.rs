@@ -3,7 +3,7 @@
 //! comparing with DQ Robotics and Pinocchio (`benches/compare/`).
 
 use std::hint::black_box;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -14,9 +14,7 @@ use trocar_control::{
 };
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{Matrix8xX, load_robot};
-use trocar_runtime::{
-    PluginInstance, PluginLibrary, RunOptions, Workspace, check, plugin_search_path, prepare,
-};
+use trocar_runtime::{PluginInstance, PluginLibrary, plugin_search_path};
 
 use crate::error::{CliError, CliResult};
 
@@ -33,18 +31,23 @@ pub(crate) struct BenchArgs {
     /// Zenoh (loopback), next to raw Zenoh hops between the same processes.
     #[arg(long)]
     zenoh: bool,
+    /// Time only the main workspace's cycle, with and without its logger
+    /// (for profiling: `perf record -g trocar bench --cycle`).
+    #[arg(long)]
+    cycle: bool,
 }
 
 /// One measured figure.
 #[derive(Debug, Serialize)]
 pub(crate) struct Figure {
-    name: String,
+    pub(crate) name: String,
     /// Median time per operation, ns.
-    median_ns: f64,
-    /// 99th percentile of the per-batch mean, ns.
-    p99_ns: f64,
+    pub(crate) median_ns: f64,
+    /// 99th percentile of the per-batch mean, ns (of a few whole runs:
+    /// the worst).
+    pub(crate) p99_ns: f64,
     /// Operations timed.
-    samples: u64,
+    pub(crate) samples: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -141,6 +144,25 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
             "{e} (run from the repository root after cargo build --release --workspace)"
         ))
     };
+    if a.cycle {
+        let (cycles, runs) = if a.quick { (1000, 3) } else { (20_000, 5) };
+        for f in crate::bench_cycle::cycle_figures(cycles, runs).map_err(fail)? {
+            println!(
+                "{:<58} {:>9.3} µs median {:>9.3} µs worst of {runs} runs of {cycles} cycles",
+                f.name,
+                f.median_ns / 1e3,
+                f.p99_ns / 1e3
+            );
+        }
+        let [with, without] = crate::bench_cycle::cycle_profile(cycles).map_err(fail)?;
+        for (label, p) in [("with the logger", with), ("without", without)] {
+            println!("one profiled run {label} (mean per cycle; timing adds ~50 ns a node):");
+            for (node, ns) in p {
+                println!("    {node:<24} {:>9.3} µs", ns / 1e3);
+            }
+        }
+        return Ok(());
+    }
     let lwa3 = load_robot(&repo_file("workspaces/robots/schunk-lwa3.toml"), None, None)
         .map_err(|e| fail(e.to_string()))?;
     let endo = load_robot(
@@ -447,29 +469,10 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
     ));
 
     // The main workspace, end to end.
-    let cycles = if a.quick { 1000.0 } else { 5000.0 };
-    let dir = std::env::temp_dir().join(format!("trocar-bench-{}", std::process::id()));
-    let mut ws = Workspace::load(Path::new("workspaces/lwa3-camera.toml"))
-        .map_err(|p| fail(p.to_string()))?;
-    // Without the endoscope: on the simulated clock the loop waits for its
-    // frames (its own figures are below).
-    ws.instances.retain(|i| i.name != "endoscope");
-    ws.bindings
-        .retain(|b| b.from.0 != "endoscope" && b.to.0 != "endoscope");
-    let prepared = prepare(check(ws).map_err(|p| fail(p.to_string()))?, &dir)
-        .map_err(|p| fail(p.to_string()))?;
-    let mut opts = RunOptions::new(dir.clone());
-    opts.duration_s = Some(cycles); // 1 Hz: one cycle per second of simulated time
-    let report = prepared.run(&opts, |_| {});
-    let _ = std::fs::remove_dir_all(&dir);
-    #[allow(clippy::cast_precision_loss)]
-    let per_cycle_ns = report.wall_s * 1e9 / report.cycles.max(1) as f64;
-    figures.push(Figure {
-        name: "main workspace cycle (5 plugins, MCAP + CSV logging)".into(),
-        median_ns: per_cycle_ns,
-        p99_ns: per_cycle_ns,
-        samples: report.cycles,
-    });
+    let (cycles, runs) = if a.quick { (1000, 3) } else { (5000, 7) };
+    let cycle = crate::bench_cycle::cycle_figures(cycles, runs).map_err(fail)?;
+    let per_cycle_ns = cycle[0].median_ns;
+    figures.extend(cycle);
     let cps = 1e9 / per_cycle_ns;
     let input_to_driver =
         crate::bench_latency::input_to_driver_cycles(&repo_file("workspaces/lwa3-camera.toml"))

@@ -3,6 +3,7 @@
 
 mod bench;
 mod bench_camera;
+mod bench_cycle;
 mod bench_latency;
 mod bench_loops;
 mod bench_qp;

@@ -48,6 +48,10 @@ pub(crate) struct RunArgs {
     /// notes before it go to stderr.
     #[arg(long)]
     json: bool,
+    /// Time every node's steps and print each one's mean (two clock
+    /// readings per node and cycle: off unless asked).
+    #[arg(long)]
+    profile: bool,
 }
 
 /// Which bus a run uses.
@@ -268,6 +272,7 @@ pub(crate) fn run_run(a: &RunArgs) -> CliResult {
         stop: Some(stop),
         replay: Default::default(),
         record: false,
+        profile: a.profile,
     };
     // A live progress line on a terminal; nothing in pipes and logs.
     let live = !a.quiet && std::io::stderr().is_terminal();
@@ -375,6 +380,13 @@ fn print_summary(name: &str, wall: bool, zenoh: bool, report: &trocar_runtime::R
             String::new()
         }
     );
+    let profile = report.profile();
+    if !profile.is_empty() {
+        println!("time per cycle, by node (--profile):");
+        for (node, ns) in &profile {
+            println!("    {node:<24} {:>10.3} µs", ns / 1e3);
+        }
+    }
     for (key, values) in &report.metrics {
         println!("{key}:");
         for (k, v) in values {
@@ -474,6 +486,7 @@ fn summary_json(
         "cycles": report.cycles,
         "time_s": report.time_s,
         "wall_s": report.wall_s,
+        "profile": report.profile().into_iter().map(|(node, ns)| json!({"node": node, "mean_ns": ns})).collect::<Vec<_>>(),
         "cycles_over_period": wall.then_some(report.overruns),
         "stopped_by_signal": report.stopped,
         "metrics": metrics,

@@ -95,6 +95,7 @@ fn bench(c: &mut Criterion) {
                         stop: None,
                         replay: Default::default(),
                         record: false,
+                        profile: false,
                     },
                     |_| {},
                 );

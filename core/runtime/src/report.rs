@@ -24,6 +24,9 @@ pub struct RunOptions {
     pub replay: BTreeMap<String, Vec<(u64, String, Vec<u8>)>>,
     /// Keep every publication in [`RunReport::recorded`].
     pub record: bool,
+    /// Time every node's steps ([`RunReport::step_ns`]); two clock readings
+    /// per node and cycle, so off by default.
+    pub profile: bool,
 }
 
 impl RunOptions {
@@ -37,6 +40,7 @@ impl RunOptions {
             stop: None,
             replay: BTreeMap::new(),
             record: false,
+            profile: false,
         }
     }
 }
@@ -92,9 +96,36 @@ pub struct RunReport {
     pub tolerated: Vec<String>,
     /// The schedule the run stepped, by node name.
     pub order: Vec<String>,
+    /// With [`RunOptions::profile`]: the wall time spent in each node of
+    /// [`RunReport::order`] over the run, ns (host side included: its
+    /// inputs copied in, its writes checked and published).
+    pub step_ns: Vec<u64>,
 }
 
 impl RunReport {
+    /// With [`RunOptions::profile`]: each node's mean step time, ns, in
+    /// schedule order, then `"(runtime)"`: the rest of the loop per cycle
+    /// (taking in the network, latching feedback, events, progress).
+    #[must_use]
+    pub fn profile(&self) -> Vec<(String, f64)> {
+        if self.step_ns.is_empty() || self.cycles == 0 {
+            return Vec::new();
+        }
+        #[allow(clippy::cast_precision_loss, reason = "a mean")]
+        let per_cycle = |ns: u64| ns as f64 / self.cycles as f64;
+        let mut out: Vec<(String, f64)> = self
+            .order
+            .iter()
+            .cloned()
+            .zip(self.step_ns.iter().map(|n| per_cycle(*n)))
+            .collect();
+        let nodes: f64 = out.iter().map(|(_, t)| t).sum();
+        #[allow(clippy::cast_precision_loss, reason = "a mean")]
+        let cycle = self.wall_s * 1e9 / self.cycles as f64;
+        out.push(("(runtime)".to_string(), (cycle - nodes).max(0.0)));
+        out
+    }
+
     pub(crate) fn note_drop(&mut self, key: &str, reason: String) {
         let e = self
             .dropped
