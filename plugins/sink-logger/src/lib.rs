@@ -89,8 +89,8 @@ pub struct Logger {
     mcap: Option<McapSink>,
     /// Port → its topic's index in `keys` order.
     topics: BTreeMap<u32, u32>,
-    /// Steps since the CSV files were last flushed.
-    unflushed: u32,
+    /// When the CSV files were last flushed.
+    flushed_at: std::time::Instant,
     /// Bytes written to the CSV files so far.
     csv_bytes: u64,
     /// The size past which the logger warns, once (`u64::MAX`: warned).
@@ -110,10 +110,14 @@ pub struct Logger {
     epoch_ns: u64,
 }
 
-/// The CSV files are flushed every this many steps: a killed run loses no
-/// more of them than of its MCAP (whose 64 KiB chunks hold some 30 cycles
-/// of the camera workspace).
-const CSV_FLUSH_STEPS: u32 = 25;
+/// The CSV files are flushed when this much wall time has passed since
+/// the last flush (checked every step): a killed run loses at most the
+/// last 50 ms of them, and a fast simulated run makes 20 flushes a second,
+/// not one every few cycles.
+const CSV_FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Each CSV file's buffer: a write system call per 64 KiB, not per 8.
+const CSV_BUFFER: usize = 64 * 1024;
 
 /// After this many steps the logger estimates the CSV files' size at the
 /// end of the run (and warns then if it passes `csv_warn_mb`).
@@ -265,7 +269,7 @@ impl Plugin for Logger {
             csv: c.csv.unwrap_or(true),
             mcap,
             topics,
-            unflushed: 0,
+            flushed_at: std::time::Instant::now(),
             csv_bytes: 0,
             csv_warn_bytes: csv_warn_bytes(c.csv_warn_mb)?,
             steps: 0,
@@ -367,7 +371,7 @@ impl Plugin for Logger {
                     let file = File::create(&path)
                         .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
                     self.files.entry(*port).or_insert(Port {
-                        file: BufWriter::new(file),
+                        file: BufWriter::with_capacity(CSV_BUFFER, file),
                         header: false,
                     })
                 }
@@ -423,9 +427,8 @@ impl Plugin for Logger {
             ));
             self.csv_warn_bytes = u64::MAX;
         }
-        self.unflushed += 1;
-        if self.unflushed >= CSV_FLUSH_STEPS {
-            self.unflushed = 0;
+        if self.flushed_at.elapsed() >= CSV_FLUSH_EVERY {
+            self.flushed_at = std::time::Instant::now();
             let flushed: std::io::Result<()> =
                 self.files.values_mut().try_for_each(|p| p.file.flush());
             if let Err(e) = flushed {
