@@ -150,6 +150,12 @@ fn a_forged_logs_plugin_is_not_loaded_and_nothing_is_written_outside() {
 /// `required = true` when asked) under a 100 KiB file-size limit (as a full
 /// disk would: writes past it fail); returns the exit status and output.
 fn run_with_full_disk(dir: &Path, required: bool) -> (bool, String) {
+    run_with_file_limit(dir, required, "queue = 1\ncompression = \"none\"", 100)
+}
+
+/// As [`run_with_full_disk`], with `extra` logger configuration and a run
+/// of `duration` cycles.
+fn run_with_file_limit(dir: &Path, required: bool, extra: &str, duration: u32) -> (bool, String) {
     let robots = repo_root().join("workspaces/robots");
     let text = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml"))
         .unwrap()
@@ -163,20 +169,22 @@ fn run_with_full_disk(dir: &Path, required: bool) -> (bool, String) {
             // queue = 1: on the simulated clock the loop then waits for each
             // write, so the failure shows in the step after it, every run;
             // uncompressed, so that the run's log passes the limit.
-            &format!(
-                "frames_from = \"in0\"\nrequired = {required}\nqueue = 1\ncompression = \"none\""
-            ),
+            &format!("frames_from = \"in0\"\nrequired = {required}\n{extra}"),
         );
-    let ws = dir.join(format!("ws-{required}.toml"));
+    let tag = format!("{required}-{}", extra.len());
+    let ws = dir.join(format!("ws-{tag}.toml"));
     std::fs::write(&ws, text).unwrap();
     // SIGXFSZ ignored: a write past the limit fails with EFBIG, as on a
     // full disk, instead of killing the process.
     let o = Command::new("bash")
         .arg("-c")
-        .arg(r#"trap '' XFSZ; ulimit -f 100; exec "$0" run "$1" -q --runs-dir "$2""#)
+        .arg(
+            r#"trap '' XFSZ; ulimit -f 100; exec "$0" run "$1" -q --runs-dir "$2" --duration "$3""#,
+        )
         .arg(trocar())
         .arg(&ws)
-        .arg(dir.join(format!("runs-{required}")))
+        .arg(dir.join(format!("runs-{tag}")))
+        .arg(duration.to_string())
         .output()
         .unwrap();
     let text = format!(
@@ -207,6 +215,31 @@ fn a_required_logger_that_cannot_write_holds_its_robot() {
     assert!(ok_optional, "{out_optional}");
     assert!(
         out_optional.contains("the MCAP log ends here, the run goes on"),
+        "{out_optional}"
+    );
+    assert!(!out_optional.contains("→ HOLD"), "{out_optional}");
+}
+
+/// The CSV files are written by their own thread: when it cannot write
+/// (the file-size limit, as a full disk), a required logger faults and
+/// holds its robot, and an optional one ends its CSV files with a warning.
+#[test]
+fn a_required_logger_whose_csv_cannot_be_written_holds_its_robot() {
+    let dir = temp_dir("full-disk-csv");
+    // No MCAP: only the CSV files (the joint states' passes 100 KiB after
+    // some 400 cycles); a short queue keeps the loop within a few cycles
+    // of the writer, so the failure shows while the run goes on.
+    let csv_only = "mcap = false\nqueue = 16";
+    let (ok, out) = run_with_file_limit(&dir, true, csv_only, 1000);
+    assert!(!ok, "{out}");
+    assert!(
+        out.contains("ENGAGED → HOLD: safety instance logger faulted (cannot write a CSV file"),
+        "{out}"
+    );
+    let (ok_optional, out_optional) = run_with_file_limit(&dir, false, csv_only, 1000);
+    assert!(ok_optional, "{out_optional}");
+    assert!(
+        out_optional.contains("the CSV files end here, the run goes on"),
         "{out_optional}"
     );
     assert!(!out_optional.contains("→ HOLD"), "{out_optional}");

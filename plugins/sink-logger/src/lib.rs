@@ -4,14 +4,16 @@
 //! files, one per port, named after the key it is bound to
 //! (`trocar/ws/arm/joint_state` → `arm.joint_state.csv`), with headers MATLAB
 //! and pandas read directly (`time_s,q1,…`). Sixteen inputs `in0`…`in15`
-//! take any message type; unbound ones are ignored. Numbers are written in
-//! Rust's shortest round-trip form, so two identical runs give identical
-//! files. Numbers are written by ryu in the shortest form that reads
-//! back to the same bits.
+//! take any message type; unbound ones are ignored. Numbers are written by
+//! ryu in the shortest form that reads back to the same bits, so two
+//! identical runs give identical files.
+//!
+//! Nothing is formatted on the control loop: each step's messages are
+//! copied into reused buffers and handed to two writer threads, one for
+//! the MCAP (JSON, compression, the robots' frames) and one for the CSV
+//! files.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use serde::Deserialize;
@@ -52,6 +54,7 @@ struct Config {
 }
 
 mod csv;
+mod csv_writer;
 #[doc(hidden)]
 pub mod foxglove_image;
 #[doc(hidden)]
@@ -67,32 +70,16 @@ use mcap_writer::{McapSink, Payload, Record};
 /// The number of inputs.
 pub const INPUTS: u32 = 16;
 
-#[derive(Debug)]
-struct Port {
-    file: BufWriter<File>,
-    header: bool,
-}
-
 /// The logger.
 #[derive(Debug)]
 pub struct Logger {
     dir: PathBuf,
     keys: BTreeMap<u32, String>,
-    files: BTreeMap<u32, Port>,
-    /// Per Metrics port: the CSV's columns (the first message's names).
-    columns: BTreeMap<u32, Vec<String>>,
-    /// Metrics values left out of a CSV (a name not among its columns).
-    csv_extra: u64,
-    header: Line,
-    row: Line,
-    csv: bool,
+    /// The CSV writer thread (`None`: no CSV, or the files ended).
+    csv: Option<CsvSink>,
     mcap: Option<McapSink>,
     /// Port → its topic's index in `keys` order.
     topics: BTreeMap<u32, u32>,
-    /// When the CSV files were last flushed.
-    flushed_at: std::time::Instant,
-    /// Bytes written to the CSV files so far.
-    csv_bytes: u64,
     /// The size past which the logger warns, once (`u64::MAX`: warned).
     csv_warn_bytes: u64,
     /// Steps so far, and the run's planned steps (for the CSV estimate).
@@ -110,20 +97,11 @@ pub struct Logger {
     epoch_ns: u64,
 }
 
-/// The CSV files are flushed when this much wall time has passed since
-/// the last flush (checked every step): a killed run loses at most the
-/// last 50 ms of them, and a fast simulated run makes 20 flushes a second,
-/// not one every few cycles.
-const CSV_FLUSH_EVERY: std::time::Duration = std::time::Duration::from_millis(50);
-
-/// Each CSV file's buffer: a write system call per 64 KiB, not per 8.
-const CSV_BUFFER: usize = 64 * 1024;
-
 /// After this many steps the logger estimates the CSV files' size at the
 /// end of the run (and warns then if it passes `csv_warn_mb`).
 const CSV_ESTIMATE_STEPS: u64 = 20;
 
-use csv::{Line, csv};
+use csv_writer::CsvSink;
 
 /// `csv_warn_mb` in bytes (default 100 MB).
 fn csv_warn_bytes(mb: Option<f64>) -> Result<u64, String> {
@@ -159,7 +137,6 @@ impl Logger {
         eprintln!(
             "sink-logger: cannot write a CSV file: {why}; the CSV files end here, the run goes on"
         );
-        self.csv = false;
         Ok(())
     }
 }
@@ -258,19 +235,19 @@ impl Plugin for Logger {
             .enumerate()
             .map(|(i, p)| (*p, u32::try_from(i).unwrap_or(u32::MAX - 1)))
             .collect();
+        let csv = if c.csv.unwrap_or(true) {
+            let mut sink = CsvSink::start(dir.clone(), keys.clone(), c.queue.unwrap_or(65_536))?;
+            sink.wait_when_full = c.run.simulated();
+            Some(sink)
+        } else {
+            None
+        };
         Ok(Self {
             dir,
             keys,
-            files: BTreeMap::new(),
-            columns: BTreeMap::new(),
-            csv_extra: 0,
-            header: Line::default(),
-            row: Line::default(),
-            csv: c.csv.unwrap_or(true),
+            csv,
             mcap,
             topics,
-            flushed_at: std::time::Instant::now(),
-            csv_bytes: 0,
             csv_warn_bytes: csv_warn_bytes(c.csv_warn_mb)?,
             steps: 0,
             planned_steps: c
@@ -302,8 +279,7 @@ impl Plugin for Logger {
                 m.set_start_epoch(self.epoch_ns);
             }
         }
-        let mut failed = None;
-        for (port, key) in &self.keys {
+        for port in self.keys.keys() {
             let Some((bytes, true)) = ctx.read_bytes(*port)? else {
                 continue;
             };
@@ -354,52 +330,39 @@ impl Plugin for Logger {
                 }
                 bytes
             };
-            if !self.csv {
-                continue;
-            }
-            let needs_header = !self.files.get(port).is_some_and(|p| p.header);
-            let header = needs_header.then_some(&mut self.header);
-            let columns = self.columns.entry(*port).or_default();
-            csv(bytes, header, &mut self.row, columns, &mut self.csv_extra)
-                .map_err(|e| format!("{key}: {e}"))?;
-            let p = match self.files.get_mut(port) {
-                Some(p) => p,
-                None => {
-                    // trocar/<ws>/<instance>/<port> → <instance>.<port>.csv
-                    let name = key.splitn(3, '/').nth(2).unwrap_or(key).replace('/', ".");
-                    let path = self.dir.join(format!("{name}.csv"));
-                    let file = File::create(&path)
-                        .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-                    self.files.entry(*port).or_insert(Port {
-                        file: BufWriter::with_capacity(CSV_BUFFER, file),
-                        header: false,
-                    })
-                }
-            };
-            let mut wrote = Ok(());
-            if !p.header {
-                wrote = p.file.write_all(self.header.buf.as_bytes());
-                self.csv_bytes += self.header.buf.len() as u64;
-                p.header = true;
-            }
-            let wrote = wrote.and_then(|()| p.file.write_all(self.row.buf.as_bytes()));
-            self.csv_bytes += self.row.buf.len() as u64;
-            if let Err(e) = wrote {
-                failed = Some(format!("{key}: {e}"));
-                break;
+            if let Some(c) = &mut self.csv {
+                c.send(*port, bytes);
             }
         }
-        if let Some(why) = failed {
+        if let Some(c) = &mut self.csv {
+            c.flush();
+        }
+        if self.csv.as_ref().is_some_and(CsvSink::stopped)
+            && let Some(mut c) = self.csv.take()
+        {
+            let why = c
+                .close()
+                .err()
+                .unwrap_or_else(|| "the CSV writer stopped".into());
             self.csv_failed(&why)?;
         }
         self.steps += 1;
+        if self
+            .planned_steps
+            .is_some_and(|total| self.steps == CSV_ESTIMATE_STEPS.min(total))
+            && let Some(c) = &mut self.csv
+        {
+            // Once a run: what the first steps wrote, to estimate from.
+            c.sync();
+        }
+        let csv_bytes = self.csv.as_ref().map_or(0, CsvSink::bytes);
         if let Some(total) = self.planned_steps
             && self.steps == CSV_ESTIMATE_STEPS.min(total)
             && self.csv_warn_bytes != u64::MAX
         {
             // The size at the end if every cycle writes what these did.
             #[allow(clippy::cast_precision_loss, reason = "an estimate")]
-            let estimate = self.csv_bytes as f64 * total as f64 / self.steps as f64;
+            let estimate = csv_bytes as f64 * total as f64 / self.steps as f64;
             #[allow(clippy::cast_precision_loss, reason = "an estimate")]
             if estimate > self.csv_warn_bytes as f64 {
                 ctx.warn(&format!(
@@ -409,14 +372,14 @@ impl Plugin for Logger {
                      now {} MB)",
                     self.dir.display(),
                     estimate / 1e6,
-                    self.csv_bytes as f64 / 1e6,
+                    csv_bytes as f64 / 1e6,
                     self.steps,
                     self.csv_warn_bytes as f64 / 1e6,
                 ));
                 self.csv_warn_bytes = u64::MAX;
             }
         }
-        if self.csv_bytes > self.csv_warn_bytes {
+        if csv_bytes > self.csv_warn_bytes {
             ctx.warn(&format!(
                 "the CSV files in {} passed {} MB at t = {:.1} s and grow with every cycle; \
                  set csv = false in this logger's config to write run.mcap only \
@@ -426,14 +389,6 @@ impl Plugin for Logger {
                 ctx.now_ns() as f64 * 1e-9
             ));
             self.csv_warn_bytes = u64::MAX;
-        }
-        if self.flushed_at.elapsed() >= CSV_FLUSH_EVERY {
-            self.flushed_at = std::time::Instant::now();
-            let flushed: std::io::Result<()> =
-                self.files.values_mut().try_for_each(|p| p.file.flush());
-            if let Err(e) = flushed {
-                self.csv_failed(&e.to_string())?;
-            }
         }
         if self.mcap.as_ref().is_some_and(McapSink::stopped)
             && let Some(mut m) = self.mcap.take()
@@ -466,7 +421,14 @@ impl Plugin for Logger {
             ("mcap_queued".to_string(), queued as f64),
             ("mcap_written".to_string(), written as f64),
             ("mcap_dropped".to_string(), dropped as f64),
-            ("csv_values_left_out".to_string(), self.csv_extra as f64),
+            (
+                "csv_values_left_out".to_string(),
+                self.csv.as_ref().map_or(0, CsvSink::left_out) as f64,
+            ),
+            (
+                "csv_dropped".to_string(),
+                self.csv.as_ref().map_or(0, |c| c.dropped) as f64,
+            ),
         ];
         ctx.write(
             ports::metrics,
@@ -544,8 +506,16 @@ fn msg_time(bytes: &[u8]) -> (u8, u64) {
 
 impl Drop for Logger {
     fn drop(&mut self) {
-        for p in self.files.values_mut() {
-            let _ = p.file.flush();
+        if let Some(c) = &mut self.csv {
+            if let Err(e) = c.close() {
+                eprintln!("sink-logger: the CSV files: {e}");
+            }
+            if c.dropped > 0 {
+                eprintln!(
+                    "sink-logger: the CSV files lack {} rows (DROPPED: the queue was full)",
+                    c.dropped
+                );
+            }
         }
         if let Some(m) = &mut self.mcap {
             // Drop cannot report: the summary goes to stderr for people.
