@@ -143,6 +143,16 @@ def main():
     cmd = ["target/release/trocar", "bench", "--json", "--zenoh"] + (["--quick"] if args.quick else [])
     ours = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
     fig = {f["name"]: f for f in ours["figures"]}
+    # The machine's noise: the same figures from a few more (quick) runs,
+    # their spread between runs next to each figure in BENCHMARKS.md.
+    noise_runs = 1 if args.quick else 3
+    spread = {name: [f["median_ns"]] for name, f in fig.items()}
+    for _ in range(noise_runs):
+        again = json.loads(subprocess.run(["target/release/trocar", "bench", "--json", "--quick"],
+                                          check=True, capture_output=True, text=True).stdout)
+        for f in again["figures"]:
+            spread.setdefault(f["name"], []).append(f["median_ns"])
+    noise = {name: {"min_ns": min(v), "max_ns": max(v), "runs": len(v)} for name, v in spread.items()}
     check = ours["qp"]
     qp_step = dq_qp_controller(robot, check)
     q_qp = np.array(check["q"])
@@ -174,6 +184,7 @@ def main():
         r = theirs[b]["median_ns"] / fig[a]["median_ns"]
         ratios.append({"comparison": label, "trocar_ns": fig[a]["median_ns"], "other": b, "other_ns": theirs[b]["median_ns"], "ratio": r, "goal": goal})
     out = {"machine": ours["machine"], "trocar": ours, "others": theirs, "ratios": ratios, "qp_agreement": qp_agreement,
+           "noise": noise,
            "versions": {"dqrobotics": metadata.version("dqrobotics"), "pinocchio": pin.__version__, "numpy": np.__version__}}
     print(f"QP step solutions: trocar {np.round(check['solution'], 6).tolist()} vs DQ Robotics {np.round(theirs_qdot, 6).tolist()}: "
           f"max |Δq̇| {qp_agreement['max_abs_diff']:.2e} rad/s (trocar's exact check kept {check['step_scale']:.3f} of its step)")

@@ -48,6 +48,26 @@ def zenoh_lines(t):
     ]
 
 
+def within_lines(t):
+    """Ratios among trocar's own figures that the issues set goals for."""
+    fig = {f["name"]: f["median_ns"] for f in t["figures"]}
+    rows = []
+
+    def ratio(label, a, b, goal):
+        if a in fig and b in fig:
+            rows.append(f"| {label} | {fmt(fig[a])} | {fmt(fig[b])} | {fig[a] / fig[b]:.2f}× | {goal} |")
+
+    ratio("evasion step / pinv step", "nullspace singularity-evasion step (closed-form ∇(1/κ))",
+          "pinv pose step (FKM + J + N + Moore–Penrose + update)", "≤ 3×")
+    ratio("main cycle with logger / without", "main workspace cycle (5 plugins, MCAP + CSV logging)",
+          "main workspace cycle (4 plugins, no logger)", "")
+    if not rows:
+        return []
+    return ["", "### Within trocar", "", "| ratio | a | b | a / b | goal |", "|---|---|---|---|---|", *rows,
+            "", "The main cycle's goal (issue 27) is at most 8 µs with logging; `trocar bench --cycle`",
+            "and `trocar run --profile` split it by node ([docs/performance.md](docs/performance.md))."]
+
+
 def fmt(ns):
     if ns >= 1e6:
         return f"{ns / 1e6:.3f} ms"
@@ -67,7 +87,7 @@ def main(src, dst):
         "`benches/compare/compare.py`, then this file's renderer) — do not edit by hand.",
         "",
         f"- date: {datetime.date.today().isoformat()}",
-        f"- machine: {m['cpu']}, {m['cores']} cores, {m['os']} (a shared VM: figures move by ±10 % between runs)",
+        f"- machine: {m['cpu']}, {m['cores']} cores, {m['os']} (a shared VM: the last column gives each figure's spread between runs)",
         f"- trocar {t['version']}; " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()),
         "",
         "## Method",
@@ -80,13 +100,21 @@ def main(src, dst):
         "`updateFramePlacements` + `computeFrameJacobian` of the Panda URDF. Pinocchio through",
         "Python pays about 1 µs of call overhead; its C++ core alone is faster than that.",
         "",
+        "The noise: `trocar bench` runs again (quick) after the timed run; \"between runs\" is",
+        "each figure's (max − min) / 2 over the runs, relative to this run's median. A figure",
+        "that moves by less than that from one version to the next has not moved.",
+        "",
         "## trocar",
         "",
-        "| figure | median | p99 | samples |",
-        "|---|---|---|---|",
+        "| figure | median | p99 | samples | between runs |",
+        "|---|---|---|---|---|",
     ]
+    noise = d.get("noise", {})
     for f in t["figures"]:
-        lines.append(f"| {f['name']} | {fmt(f['median_ns'])} | {fmt(f['p99_ns'])} | {f['samples']} |")
+        n = noise.get(f["name"])
+        between = (f"±{50 * (n['max_ns'] - n['min_ns']) / f['median_ns']:.0f} % ({n['runs']} runs)"
+                   if n and n["runs"] > 1 else "")
+        lines.append(f"| {f['name']} | {fmt(f['median_ns'])} | {fmt(f['p99_ns'])} | {f['samples']} | {between} |")
     lines += [
         "",
         f"Main workspace: {t['main_workspace_cycles_per_s']:.0f} simulated cycles/s = "
@@ -102,6 +130,15 @@ def main(src, dst):
     for r in d["ratios"]:
         goal = f"≥ {r['goal']:.0f}×" if r["goal"] else "stretch anchor"
         lines.append(f"| {r['comparison']} | {fmt(r['trocar_ns'])} | {r['other']}: {fmt(r['other_ns'])} | {r['ratio']:.1f}× | {goal} |")
+    qa = d.get("qp_agreement")
+    if qa:
+        lines += [
+            "",
+            f"The QP step's solutions: trocar's program and DQ Robotics' agree to {qa['max_abs_diff']:.1e} rad/s "
+            f"(max |Δq̇| over the 7 joints, the same state, target and constraints); trocar's exact one-period "
+            f"check then keeps {qa['trocar_step_scale']:.3f} of its step, which DQ Robotics does not check.",
+        ]
+    lines += within_lines(t)
     lines += [
         "",
         "## Reproduce",
