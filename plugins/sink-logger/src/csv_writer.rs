@@ -120,23 +120,36 @@ impl Files {
     }
 }
 
+/// A writer thread's next batch: what the loop queued, swapped into
+/// `batch` (empty when nothing was). Both writer threads take theirs so.
+///
+/// # Errors
+/// A poisoned lock (the loop panicked while holding it).
+pub(crate) fn take_batch<T>(
+    queue: &Mutex<Vec<T>>,
+    batch: &mut Vec<T>,
+    what: &str,
+) -> Result<(), String> {
+    let mut q = queue
+        .lock()
+        .map_err(|_| format!("the {what} queue's lock is poisoned"))?;
+    std::mem::swap(&mut *q, batch);
+    Ok(())
+}
+
+/// Whether a writer thread is done: closed and nothing left (the loop
+/// hands over its last batch before it sets `closed`).
+pub(crate) fn drained<T>(closed: &AtomicBool, queue: &Mutex<Vec<T>>) -> bool {
+    closed.load(Ordering::Acquire) && queue.lock().is_ok_and(|q| q.is_empty())
+}
+
 fn write_loop(mut files: Files, shared: &Shared) -> Result<(), String> {
     let mut batch = Vec::new();
     let mut flushed_at = Instant::now();
     loop {
-        {
-            let mut q = shared
-                .queue
-                .lock()
-                .map_err(|_| "the CSV queue's lock is poisoned".to_string())?;
-            std::mem::swap(&mut *q, &mut batch);
-        }
+        take_batch(&shared.queue, &mut batch, "CSV")?;
         if batch.is_empty() {
-            if shared.closed.load(Ordering::Acquire)
-                && shared.queue.lock().is_ok_and(|q| q.is_empty())
-            {
-                // Closed and drained (close() handed over its last batch
-                // before setting the flag).
+            if drained(&shared.closed, &shared.queue) {
                 break;
             }
             std::thread::sleep(POLL);

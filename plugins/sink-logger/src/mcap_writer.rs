@@ -182,24 +182,10 @@ fn write_loop(
     let err = |e: mcap::McapError| e.to_string();
     let mut batch = Vec::new();
     loop {
-        {
-            let mut q = shared
-                .queue
-                .lock()
-                .map_err(|_| "the log queue's lock is poisoned".to_string())?;
-            std::mem::swap(&mut *q, &mut batch);
-        }
+        crate::csv_writer::take_batch(&shared.queue, &mut batch, "log")?;
         if batch.is_empty() {
-            if shared.closed.load(Ordering::Acquire) {
-                // Closed and drained (close() flushed before setting the flag).
-                let q = shared
-                    .queue
-                    .lock()
-                    .map_err(|_| "the log queue's lock is poisoned".to_string())?;
-                if q.is_empty() {
-                    break;
-                }
-                continue;
+            if crate::csv_writer::drained(&shared.closed, &shared.queue) {
+                break;
             }
             std::thread::sleep(POLL);
             continue;
