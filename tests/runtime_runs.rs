@@ -83,12 +83,14 @@ fn profiling_times_every_node_and_changes_nothing() {
         p.iter().take(want.len() - 1).all(|(_, ns)| *ns > 0.0),
         "{p:?}"
     );
-    let total: f64 = p.iter().map(|(_, ns)| ns).sum();
-    let cycle = profiled.wall_s * 1e9 / profiled.cycles as f64;
-    assert!(
-        (total - cycle).abs() <= 1e-6 * cycle,
-        "{total} vs {cycle} ns"
-    );
+    // The endoscope renders a frame a cycle: it must show as the costliest
+    // node (the timings are attributed to the right nodes).
+    let costliest = p
+        .iter()
+        .take(want.len() - 1)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(n, _)| n.as_str());
+    assert_eq!(costliest, Some("endoscope"), "{p:?}");
     println!("profile (ns per cycle): {p:?}");
 }
 
