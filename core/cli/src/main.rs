@@ -17,6 +17,7 @@ mod introspect;
 mod kinematics;
 mod msgref;
 mod network;
+mod plan;
 mod register;
 mod replay;
 mod runtime;
@@ -73,6 +74,10 @@ enum Command {
     Secure(network::SecureCommand),
     /// Check a workspace file: robots, plugins, bindings; every problem with its line.
     Check(inspect::CheckArgs),
+    /// Plan an operating room before anything moves: does each arm reach
+    /// its trocar and the cone its task needs, with margins to its limits
+    /// and singularities, clear of the other arms? (ok, warn or fail)
+    Plan(plan::PlanArgs),
     /// Show a workspace's runtime graph: nodes (supervisors included),
     /// typed edges, the schedule; as text, JSON or Graphviz DOT.
     Graph(inspect::GraphArgs),
@@ -156,6 +161,7 @@ fn main() -> ExitCode {
         Command::Run(a) => runtime::run_run(&a),
         Command::Check(a) => inspect::run_check(&a),
         Command::Graph(a) => inspect::run_graph(&a),
+        Command::Plan(a) => plan::run_plan(&a),
         Command::Router(a) => network::run_router(&a),
         Command::Safety(a) => network::run_safety(&a),
         Command::Secure(c) => network::run_secure(&c),

@@ -57,7 +57,9 @@ pub struct PlotError {
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-pub(crate) fn register_font() {
+/// Registers the embedded font as plotters' `sans-serif` (once per
+/// process); call it before drawing text with plotters yourself.
+pub fn register_font() {
     REGISTER.call_once(|| {
         // The font is compiled in and known to parse; a failure would only
         // leave labels out, never break a plot.
@@ -65,7 +67,9 @@ pub(crate) fn register_font() {
     });
 }
 
-fn color(i: usize) -> RGBColor {
+/// The `i`-th colour of the plots' palette (matplotlib's tab10 order).
+#[must_use]
+pub fn color(i: usize) -> RGBColor {
     const C: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),

@@ -15,6 +15,7 @@ mod instance_config;
 pub mod live_view;
 pub mod net;
 pub mod paths;
+pub mod plan_spec;
 mod plugin_log;
 mod prepare;
 pub mod report;

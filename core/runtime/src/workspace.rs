@@ -41,6 +41,7 @@ struct RobotSpec {
     base: Option<toml::Table>,
     trocar: Option<toml::Table>,
     safety: Option<Spanned<SafetySpec>>,
+    plan: Option<Spanned<crate::plan_spec::PlanSpec>>,
 }
 
 /// The RCM setting as written: `"start"`, `"off"` or `[x, y, z]`.
@@ -164,6 +165,8 @@ pub struct Robot {
     pub safety: SafetySpec,
     /// Where the safety table is (or the robot, without one).
     pub safety_at: Location,
+    /// Its `[robots.plan]` table as written (`trocar plan`'s task).
+    pub plan: crate::plan_spec::PlanSpec,
     /// Where it is declared.
     pub at: Location,
 }
@@ -364,6 +367,13 @@ impl Workspace {
                     format!("a second robot named `{rname}`"),
                 ));
             }
+            if let Some(p) = &rs.plan
+                && let Err(e) = p.get_ref().resolve()
+            {
+                for m in e {
+                    problems.push(problem(p.span(), format!("robot `{rname}`: {m}")));
+                }
+            }
             robots.push(Robot {
                 name: rname,
                 model: dir.join(rs.model.get_ref()),
@@ -381,6 +391,11 @@ impl Workspace {
                     .safety
                     .as_ref()
                     .map_or_else(|| at(r.span()), |t| at(t.span())),
+                plan: rs
+                    .plan
+                    .as_ref()
+                    .map(|t| t.get_ref().clone())
+                    .unwrap_or_default(),
                 at: at(r.span()),
             });
         }
