@@ -237,8 +237,8 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
 
     // The same motion without the check.
     let open = workspace_text().replace(
-        "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]",
-        "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]\nsafety = { shaft_margin_mm = 0 }",
+        "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]",
+        "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]\nsafety = { shaft_margin_mm = 0 }",
     );
     let (r2, ws2) = run(&open, "or3-open");
     let s2 = summarize(&ws2, &states(&r2));

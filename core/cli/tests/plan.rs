@@ -152,6 +152,9 @@ fn the_three_arm_room_is_planned_in_seconds_and_its_findings_name_robot_and_plac
             r["max_rcm_error_mm"].as_f64().unwrap()
         );
         assert_eq!(r["samples"].as_array().unwrap().len(), 225);
+        // Every arm reaches its whole task, with room to its limits.
+        assert_eq!(r["reachable_fraction"], 1.0, "{}", r["name"]);
+        assert!(r["min_joint_margin_rad"].as_f64().unwrap() > 0.1);
     }
     for p in v["pairs"].as_array().unwrap() {
         println!(
@@ -162,18 +165,70 @@ fn the_three_arm_room_is_planned_in_seconds_and_its_findings_name_robot_and_plac
             p["min_distance_mm"].as_f64().unwrap(),
             p["min_shaft_distance_mm"].as_f64().unwrap()
         );
+        assert!(p["min_distance_mm"].as_f64().unwrap() > 0.0, "{p}");
     }
     println!(
-        "verdict {} in {:.2} s ({} steps)\n{}",
-        v["verdict"], v["time_s"], v["steps"], stderr
+        "verdict {} in {:.2} s ({} steps)\n{:#?}\n{stderr}",
+        v["verdict"],
+        v["time_s"],
+        v["steps"],
+        reasons(&v)
     );
-    // The room as written: its modules were placed for the shafts only.
-    // As set up, the camera arm's wrist housing overlaps each instrument
-    // arm's (ports 10 cm apart, wrists 0.3–0.4 m above them); and tilting
-    // the camera toward −y stretches the LWA3's elbow into its singularity.
-    assert_eq!(v["verdict"], "fail");
+    // Its task fits, with little to spare: the instruments' wrists pass
+    // the camera arm's within 5 cm, the xArm's σ_min(N) stays within a
+    // decade of the halt. Warnings, not failures: exit status 0.
+    assert_eq!(v["verdict"], "warn");
+    assert_eq!(code, Some(0));
+    assert_eq!(robot(&v, "camera_arm")["verdict"], "ok");
+    assert!(reasons(&v).iter().all(|r| !r.contains("fail")));
+    assert!(v["steps"].as_u64().unwrap() > 50_000);
+}
+
+#[test]
+fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() {
+    let dir = scratch("defaults");
+    // The default task (±30°, 20–120 mm): the instruments' wrists meet the
+    // camera arm's.
+    let f = room_variant(&dir, "defaults.toml", |s| {
+        s.lines()
+            .filter(|l| !l.starts_with("plan = "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    });
+    let (code, v, _) = plan(&[f.to_str().unwrap()]);
+    assert_eq!(code, Some(1));
+    let r = reasons(&v);
+    println!("{r:#?}");
+    assert!(
+        r.iter().any(|r| r.starts_with(
+            "fail: camera_arm and tool_left: their bodies collide while tool_left moves to tilt 30°"
+        )),
+        "{r:?}"
+    );
+    // As the room was first placed (the thesis' start on the room's
+    // origin, the instruments straight down): the wrists' housings overlap
+    // as set up, and tilting the view up straightens the LWA3's elbow.
+    let f = room_variant(&dir, "first.toml", |s| {
+        s.replace(
+            "initial_joints = [-0.302807, -0.059424, 0.285852, 1.875838, 0.020582, 1.181250, -0.022712]\nbase = { translation = [0.25, 0.0, 0.0] }",
+            "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]",
+        )
+        .replace(
+            "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]",
+            "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]",
+        )
+        .lines()
+        .filter(|l| !l.starts_with("plan = "))
+        .collect::<Vec<_>>()
+        .join("\n")
+    });
+    let (code, v, _) = plan(&[f.to_str().unwrap()]);
     assert_eq!(code, Some(1));
     let cam_left = pair(&v, "camera_arm", "tool_left");
+    println!(
+        "first placement: camera–tool_left bodies {:.1} mm as set up",
+        cam_left["start_distance_mm"].as_f64().unwrap()
+    );
     assert!(
         cam_left["start_distance_mm"].as_f64().unwrap() < 0.0,
         "{cam_left}"
@@ -181,12 +236,12 @@ fn the_three_arm_room_is_planned_in_seconds_and_its_findings_name_robot_and_plac
     assert_eq!(cam_left["min_distance_at"]["parts"][0], "joint housing");
     let cam = robot(&v, "camera_arm");
     assert!(cam["reachable_fraction"].as_f64().unwrap() < 0.9);
-    let missed = cam["samples"]
+    let missed: Vec<&Value> = cam["samples"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|s| s["reached"] == false)
-        .collect::<Vec<_>>();
+        .collect();
     assert!(
         missed
             .iter()
@@ -196,15 +251,6 @@ fn the_three_arm_room_is_planned_in_seconds_and_its_findings_name_robot_and_plac
     // The elbow (joint 4) is what straightens.
     let q = cam["min_sigma_at"]["q"].as_array().unwrap();
     assert!(q[3].as_f64().unwrap().abs() < 0.1, "{q:?}");
-    assert!(
-        reasons(&v)
-            .iter()
-            .any(|r| r.starts_with("camera_arm: fail: reaches")),
-        "{:?}",
-        reasons(&v)
-    );
-    // Three arms, 225 samples each, well under a second of work.
-    assert!(v["steps"].as_u64().unwrap() > 50_000);
 }
 
 #[test]
@@ -212,8 +258,8 @@ fn a_camera_arm_moved_away_from_its_trocar_fails_and_says_which_and_why() {
     let dir = scratch("moved");
     let f = room_variant(&dir, "moved.toml", |s| {
         s.replace(
-            "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\n",
-            "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]\nbase = { translation = [-1.5, 0.0, 0.0] }\ntrocar = { point = [0.5529116961407823, 0.0, 0.18404863129118407] }\n",
+            "base = { translation = [0.25, 0.0, 0.0] }\n",
+            "base = { translation = [-1.25, 0.0, 0.0] }\ntrocar = { point = [0.5529116961407823, 0.0, 0.18404863129118407] }\n",
         )
     });
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
@@ -229,7 +275,7 @@ fn a_camera_arm_moved_away_from_its_trocar_fails_and_says_which_and_why() {
         .find(|r| r.starts_with("camera_arm: fail: cannot reach its trocar"))
         .unwrap_or_else(|| panic!("{r:?}"));
     println!("{why}");
-    assert!(why.contains("base 2.06 m from the trocar point"), "{why}");
+    assert!(why.contains("base 1.81 m from the trocar point"), "{why}");
     // The other arms are planned as before.
     assert_eq!(
         robot(&v, "tool_left")["samples"].as_array().unwrap().len(),
