@@ -19,6 +19,10 @@ pub const PLANNED_CONTROLLERS: [&str; 3] = [
     "controller-camera-qp",
 ];
 
+/// Without a `plan.time_s`, each sample gets at least this many control
+/// periods (and at least the default 5 s).
+pub const MIN_PERIODS: f64 = 500.0;
+
 /// One robot to plan.
 #[derive(Debug, Clone)]
 pub struct Arm {
@@ -144,7 +148,12 @@ pub fn arms(ws: &Workspace) -> Result<(Vec<Arm>, Vec<Skipped>)> {
         };
         let control = controller_config(&inst.config, ws.rate_hz)
             .map_err(|m| bad(format!("instance `{}`: {m}", inst.name)))?;
-        let task = r.plan.resolve().map_err(|e| bad(e.join("; ")))?;
+        let mut task = r.plan.resolve().map_err(|e| bad(e.join("; ")))?;
+        if r.plan.time_s.is_none() {
+            // A slow loop (the thesis' §3.3 counts iterations at 1 Hz) gets
+            // as many periods as a fast one gets in the default time.
+            task.time_s = task.time_s.max(MIN_PERIODS * control.period);
+        }
         arms.push(Arm {
             name: r.name.clone(),
             index,

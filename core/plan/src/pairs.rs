@@ -265,3 +265,32 @@ pub fn pair(arms: [&Arm; 2], bodies: [&Body; 2], visits: [&Visits<'_>; 2]) -> Pa
         shaft_margin_m: a.safety.shaft_margin_m.max(b.safety.shaft_margin_m),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cap(a: [f64; 3], b: [f64; 3], radius: f64) -> Capsule {
+        Capsule {
+            axis: Segment { a, b },
+            radius,
+            role: Role::Link,
+        }
+    }
+
+    #[test]
+    fn clearance_is_the_surface_distance_and_negative_when_capsules_overlap() {
+        let a = [cap([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.05)];
+        let apart = [cap([0.2, 0.0, 0.5], [0.2, 0.0, 2.0], 0.05)];
+        let (d, [pa, pb], parts) = clearance(&a, &apart);
+        assert!((d - 0.1).abs() < 1e-12, "{d}");
+        assert!((pa[0] - 0.0).abs() < 1e-12 && (pb[0] - 0.2).abs() < 1e-12);
+        assert_eq!(parts, ["link", "link"]);
+        let touching = [cap([0.08, -1.0, 0.5], [0.08, 1.0, 0.5], 0.05)];
+        let (d, _, _) = clearance(&a, &touching);
+        assert!((d + 0.02).abs() < 1e-12, "{d}");
+        // The nearest of several counts.
+        let (d, _, _) = clearance(&a, &[apart[0], touching[0]]);
+        assert!((d + 0.02).abs() < 1e-12, "{d}");
+    }
+}

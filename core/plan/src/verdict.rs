@@ -85,3 +85,23 @@ impl Findings {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_verdict_is_the_worst_finding_and_reasons_come_worst_first() {
+        let mut f = Findings::default();
+        assert_eq!(f.verdict(), Verdict::Ok);
+        f.add(Verdict::Warn, "close".into());
+        assert_eq!(f.verdict(), Verdict::Warn);
+        f.add(Verdict::Fail, "collides".into());
+        f.add(Verdict::Warn, "tight".into());
+        assert_eq!(f.verdict(), Verdict::Fail);
+        assert_eq!(
+            f.reasons(),
+            ["fail: collides", "warn: close", "warn: tight"]
+        );
+    }
+}

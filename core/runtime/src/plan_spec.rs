@@ -30,7 +30,8 @@ pub struct PlanSpec {
     /// A sample is reached when the tip is this close to it (and its
     /// orientation within 1°), mm.
     pub tolerance_mm: Option<f64>,
-    /// Simulated time the controller gets to reach one sample, s.
+    /// Simulated time the controller gets to reach one sample, s (default
+    /// 5 s, and at least 500 control periods: 500 s at 1 Hz).
     pub time_s: Option<f64>,
     /// Where `trocar plan --suggest` may put the base on the floor: the
     /// room-frame rectangle `[[x_min, y_min], [x_max, y_max]]`, m (default:
