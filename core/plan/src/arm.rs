@@ -207,46 +207,26 @@ impl Arm {
 }
 
 /// The RCM controller settings of a controller instance's `[config]`, as
-/// its plugin resolves them (`trocar_plugin_support::RcmSettings`): gain
-/// per second (0.3 × rate by default), N, e_a, step tolerance, singularity
-/// threshold and evasion gain.
+/// its plugin resolves them (`trocar_plugin_support::RcmSettings`, plus the
+/// camera controller's `evasion_gain`).
 fn controller_config(config: &toml::Table, rate_hz: f64) -> std::result::Result<RcmConfig, String> {
-    let d = RcmConfig::default();
-    let period = 1.0 / rate_hz;
-    let float = |key: &str| -> std::result::Result<Option<f64>, String> {
-        match config.get(key) {
-            None => Ok(None),
-            Some(toml::Value::Float(f)) => Ok(Some(*f)),
-            #[allow(clippy::cast_precision_loss)]
-            Some(toml::Value::Integer(i)) => Ok(Some(*i as f64)),
-            Some(v) => Err(format!("{key} = {v}: give a number")),
-        }
-    };
-    let points = match config.get("interpolation_points") {
-        None => d.interpolation_points,
-        Some(toml::Value::Integer(i)) if *i >= 0 => usize::try_from(*i).unwrap_or(usize::MAX),
-        Some(v) => {
-            return Err(format!(
-                "interpolation_points = {v}: give a whole number ≥ 0"
-            ));
-        }
+    let settings: trocar_plugin_support::RcmSettings = toml::Value::Table(config.clone())
+        .try_into()
+        .map_err(|e: toml::de::Error| e.message().to_string())?;
+    let evasion_gain = match config.get("evasion_gain") {
+        None => None,
+        Some(toml::Value::Float(f)) => Some(*f),
+        #[allow(clippy::cast_precision_loss)]
+        Some(toml::Value::Integer(i)) => Some(*i as f64),
+        Some(v) => return Err(format!("evasion_gain = {v}: give a number")),
     };
     Ok(RcmConfig {
-        gain: float("gain")?.unwrap_or(0.3 / period),
-        period,
-        interpolation_points: points,
-        interpolation_threshold: float("interpolation_threshold")?
-            .unwrap_or(d.interpolation_threshold),
-        step_tolerance: float("step_tolerance")?.unwrap_or(d.step_tolerance),
-        singularity_threshold: float("singularity_threshold")?.unwrap_or(d.singularity_threshold),
-        evasion: float("evasion_gain")?
-            .filter(|g| *g > 0.0)
-            .map(|gain| Evasion {
-                measure: Measure::InverseKappa,
-                gradient: Gradient::Analytic,
-                desired: 1.0,
-                gain,
-            }),
-        ..d
+        evasion: evasion_gain.filter(|g| *g > 0.0).map(|gain| Evasion {
+            measure: Measure::InverseKappa,
+            gradient: Gradient::Analytic,
+            desired: 1.0,
+            gain,
+        }),
+        ..settings.config_at(1.0 / rate_hz)
     })
 }

@@ -95,8 +95,16 @@ impl RcmSettings {
     /// (no singularity evasion).
     #[must_use]
     pub fn config(&self, run: &RunConfig) -> RcmConfig {
+        self.config_at(run.period())
+    }
+
+    /// The controller configuration at control period `period` (s),
+    /// defaults filled in (no singularity evasion): what
+    /// [`RcmSettings::config`] gives a plugin, for tools that read a
+    /// workspace without running it (`trocar plan`).
+    #[must_use]
+    pub fn config_at(&self, period: f64) -> RcmConfig {
         let d = RcmConfig::default();
-        let period = run.period();
         RcmConfig {
             gain: self.gain.unwrap_or(0.3 / period),
             period,
