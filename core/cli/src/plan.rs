@@ -61,6 +61,8 @@ pub(crate) fn run_plan(a: &PlanArgs) -> CliResult {
     let src = std::fs::read_to_string(&a.file)
         .map_err(|e| CliError(format!("cannot read {}: {e}", a.file.display())))?;
     let (plan, arms) = plan_text(&a.file, &src, false)?;
+    // With --write, the file's verdict is the one it plans to now.
+    let mut verdict = plan.verdict();
     if a.json {
         let mut out = plan.to_json();
         if let Some(dir) = &a.plot {
@@ -68,7 +70,9 @@ pub(crate) fn run_plan(a: &PlanArgs) -> CliResult {
             out["plots"] = files.iter().map(|f| f.display().to_string()).collect();
         }
         if a.suggest {
-            out["suggestion"] = suggestion(a, &src, &arms, &plan)?;
+            let s = suggestion(a, &src, &arms, &plan)?;
+            verdict = written_verdict(a, &s, verdict);
+            out["suggestion"] = s;
         }
         let text = serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?;
         println!("{text}");
@@ -80,17 +84,35 @@ pub(crate) fn run_plan(a: &PlanArgs) -> CliResult {
             }
         }
         if a.suggest {
-            suggestion(a, &src, &arms, &plan)?;
+            let s = suggestion(a, &src, &arms, &plan)?;
+            verdict = written_verdict(a, &s, verdict);
         }
     }
-    if plan.verdict() == Verdict::Fail && !(a.suggest && a.write) {
+    if verdict == Verdict::Fail {
         return Err(CliError(format!(
-            "{}: the room fails its plan ({} reason(s) above)",
+            "{}: the room fails its plan{}",
             a.file.display(),
-            plan.reasons().len()
+            if a.write {
+                " as written by --write"
+            } else {
+                " (the reasons above)"
+            }
         )));
     }
     Ok(())
+}
+
+/// The verdict the file has after `--write` (the suggestion's), else
+/// `before`.
+fn written_verdict(a: &PlanArgs, s: &serde_json::Value, before: Verdict) -> Verdict {
+    if !a.write || s["written"] != true {
+        return before;
+    }
+    match s["verdict"].as_str() {
+        Some("ok") => Verdict::Ok,
+        Some("warn") => Verdict::Warn,
+        _ => Verdict::Fail,
+    }
 }
 
 /// Prints the suggestion (a diff and the new plan's verdict; JSON with
