@@ -60,6 +60,22 @@ fn reasons(v: &Value) -> Vec<String> {
         .collect()
 }
 
+/// `s` with `from` replaced by `to`; `from` must be there: an edit that
+/// silently did nothing would test the unedited room.
+fn edit(s: &str, from: &str, to: &str) -> String {
+    assert!(s.contains(from), "the room no longer has {from:?}");
+    s.replace(from, to)
+}
+
+/// `s` without its `plan = …` lines: each robot's default task.
+fn without_plan_tables(s: &str) -> String {
+    assert!(s.contains("\nplan = "), "the room has no plan tables");
+    s.lines()
+        .filter(|l| !l.starts_with("plan = "))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// `workspaces/or-three-arms.toml` edited by `edit`, written next to it
 /// (its model paths are relative) under `dir`.
 fn room_variant(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
@@ -189,12 +205,7 @@ fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() 
     let dir = scratch("defaults");
     // The default task (±30°, 20–120 mm): the instruments' wrists meet the
     // camera arm's.
-    let f = room_variant(&dir, "defaults.toml", |s| {
-        s.lines()
-            .filter(|l| !l.starts_with("plan = "))
-            .collect::<Vec<_>>()
-            .join("\n")
-    });
+    let f = room_variant(&dir, "defaults.toml", |s| without_plan_tables(&s));
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
     assert_eq!(code, Some(1));
     let r = reasons(&v);
@@ -209,18 +220,17 @@ fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() 
     // origin, the instruments straight down): the wrists' housings overlap
     // as set up, and tilting the view up straightens the LWA3's elbow.
     let f = room_variant(&dir, "first.toml", |s| {
-        s.replace(
+        let s = edit(
+            &s,
             "initial_joints = [-0.302807, -0.059424, 0.285852, 1.875838, 0.020582, 1.181250, -0.022712]\nbase = { translation = [0.25, 0.0, 0.0] }",
             "initial_joints = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]",
-        )
-        .replace(
+        );
+        let s = edit(
+            &s,
             "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]",
             "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]",
-        )
-        .lines()
-        .filter(|l| !l.starts_with("plan = "))
-        .collect::<Vec<_>>()
-        .join("\n")
+        );
+        without_plan_tables(&s)
     });
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
     assert_eq!(code, Some(1));
@@ -257,7 +267,8 @@ fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() 
 fn a_camera_arm_moved_away_from_its_trocar_fails_and_says_which_and_why() {
     let dir = scratch("moved");
     let f = room_variant(&dir, "moved.toml", |s| {
-        s.replace(
+        edit(
+            &s,
             "base = { translation = [0.25, 0.0, 0.0] }\n",
             "base = { translation = [-1.25, 0.0, 0.0] }\ntrocar = { point = [0.5529116961407823, 0.0, 0.18404863129118407] }\n",
         )
@@ -289,7 +300,8 @@ fn two_arms_whose_shafts_cross_are_under_the_shaft_limit_and_the_verdict_says_so
     // tool_right 0.2 m toward tool_left: its trocar lands on tool_left's,
     // both shafts along the same line.
     let f = room_variant(&dir, "cross.toml", |s| {
-        s.replace(
+        edit(
+            &s,
             "translation = [0.5529, -0.6330, 0.0891]",
             "translation = [0.5529, -0.4330, 0.0891]",
         )
