@@ -133,7 +133,7 @@ fn suggestion(
                 if plan.verdict() == Verdict::Ok {
                     "nothing to change: the room plans ok"
                 } else {
-                    "no base placement in the search area reaches the trocar; widen plan.area_m or move the trocar"
+                    "no base placement in the search area does better than where the robots stand (each robot's line above says how many reach its trocar); widen plan.area_m, move the trocar or ease the task"
                 }
             );
         }

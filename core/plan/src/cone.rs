@@ -90,10 +90,51 @@ pub fn samples(task: &PlanTask) -> Vec<Sample> {
     out
 }
 
+/// A few samples of `task` that bound it: the cone's edge (its
+/// [`AZIMUTHS`] directions) at the nearest and the farthest depth, and the
+/// axis at the farthest, unrolled. `--suggest` drives these to rank
+/// placements before planning the best in full.
+#[must_use]
+pub fn preview(task: &PlanTask) -> Vec<Sample> {
+    let edge = 1 + (RINGS - 1) * AZIMUTHS..1 + RINGS * AZIMUTHS;
+    let unrolled = ROLLS / 2;
+    samples(task)
+        .into_iter()
+        .enumerate()
+        .filter(|(n, _)| {
+            let (dir, depth, roll) = (n / (DEPTHS * ROLLS), n / ROLLS % DEPTHS, n % ROLLS);
+            let extreme = depth == 0 || depth == DEPTHS - 1;
+            roll == unrolled
+                && ((dir == 0 && depth == DEPTHS - 1) || (edge.contains(&dir) && extreme))
+        })
+        .map(|(_, s)| s)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use trocar_dq::UnitDualQuaternion;
+
+    #[test]
+    fn the_preview_is_among_the_samples_at_the_cone_edge_and_the_extreme_depths() {
+        let task = trocar_runtime::plan_spec::PlanSpec::default()
+            .resolve()
+            .unwrap();
+        let all = samples(&task);
+        let few = preview(&task);
+        assert_eq!(few.len(), 1 + 2 * AZIMUTHS);
+        assert_eq!(few.iter().filter(|s| s.tilt_rad == 0.0).count(), 1);
+        for s in &few {
+            assert!(all.contains(s), "{s:?} is not a sample of the task");
+            assert!(s.tilt_rad == 0.0 || (s.tilt_rad - task.cone_rad).abs() < 1e-12);
+            assert!(
+                (s.depth_m - task.depth_m[0]).abs() < 1e-12
+                    || (s.depth_m - task.depth_m[1]).abs() < 1e-12
+            );
+            assert!(s.roll_rad == 0.0);
+        }
+    }
 
     #[test]
     fn the_command_points_the_shaft_along_the_sample() {

@@ -220,10 +220,16 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// of its task.
 #[must_use]
 pub fn plan_arm(arm: &Arm) -> ArmPlan {
+    plan_arm_on(arm, &cone::samples(&arm.task))
+}
+
+/// Plans one arm on `samples` of its task (all of them: [`plan_arm`]).
+#[must_use]
+pub fn plan_arm_on(arm: &Arm, samples: &[cone::Sample]) -> ArmPlan {
     let mut findings = Findings::default();
     let start = start_of(arm, &mut findings);
     let outcomes: Vec<Outcome> = if start.at_trocar {
-        cone::samples(&arm.task)
+        samples
             .iter()
             .map(|s| drive::drive(arm, &start.q, s))
             .collect()

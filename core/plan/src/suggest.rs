@@ -8,17 +8,21 @@
 //! turned every 30° about the vertical, inside the robot's `plan.area_m`
 //! (default: 1 m around the trocar). Each candidate is docked onto the
 //! trocar (joints that put the effector there); the docked ones are
-//! ranked by their start's joint margin and clearance to the other arms,
-//! and the best few are planned in full. The winner is the one with the
-//! best verdict, then the largest worst margin.
+//! driven through a preview of the task (the cone's edge at both ends of
+//! the depths, [`crate::cone::preview`]) and ranked by its worst margin and
+//! their start's clearance to the other arms; the best few are planned in
+//! full. The winner is the one with the best verdict, then the largest
+//! worst margin.
 
 use trocar_dq::Quaternion;
 
 use crate::arm::Arm;
 use crate::drive::{dock_within, joint_margin};
-use crate::pairs::{Body, clearance, shaft};
-use crate::verdict::{CLEARANCE_WARN_M, MARGIN_WARN, SIGMA_WARN_FACTOR, Verdict};
-use crate::{ArmPlan, Error, Plan, Result, plan_arm};
+use crate::pairs::{Body, Visits, pair};
+use crate::verdict::{
+    CLEARANCE_WARN_M, MARGIN_WARN, RCM_WARN_FRACTION, SIGMA_WARN_FACTOR, Verdict,
+};
+use crate::{ArmPlan, Error, Plan, Result, cone, plan_arm, plan_arm_on};
 
 /// Candidates planned in full per robot.
 const FINALISTS: usize = 6;
@@ -104,11 +108,52 @@ fn spare(p: &ArmPlan, arm: &Arm) -> f64 {
     let reach = 10.0 * (p.reachable_fraction - 1.0);
     let margin = p.min_joint_margin.0.value / MARGIN_WARN;
     let sigma = p.min_sigma.value / (SIGMA_WARN_FACTOR * arm.control.singularity_threshold);
+    let rcm = RCM_WARN_FRACTION * arm.safety.rcm_bound_m / p.max_rcm_error.value.max(1e-12);
     if reach < 0.0 {
         reach
     } else {
-        margin.min(sigma)
+        margin.min(sigma).min(rcm)
     }
+}
+
+/// `f` of each of `items`, on as many threads as the machine has cores.
+fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let chunk = items.len().div_ceil(threads).max(1);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = items
+            .chunks(chunk)
+            .map(|c| s.spawn(|| c.iter().map(&f).collect::<Vec<R>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    })
+}
+
+/// The spare of `arm` (at its start) on its task's preview
+/// ([`cone::preview`]), its bodies and shaft moving through it clear of
+/// the `others` at their starts.
+fn preview_spare(arm: &Arm, body: &Body, others: &[(&Arm, Body, &[f64])]) -> f64 {
+    let plan = plan_arm_on(arm, &cone::preview(&arm.task));
+    let mut s = spare(&plan, arm);
+    let path: Vec<(usize, &[f64])> = plan
+        .outcomes
+        .iter()
+        .enumerate()
+        .flat_map(|(i, o)| o.path.iter().map(move |q| (i, q.as_slice())))
+        .collect();
+    let visits: Visits<'_> = (plan.start.q.as_slice(), path);
+    for (other, other_body, start) in others {
+        let still: Visits<'_> = (start, Vec::new());
+        let p = pair([arm, other], [body, other_body], [&visits, &still]);
+        s = s.min(p.bodies.distance_m / CLEARANCE_WARN_M);
+        if let Some(sh) = &p.shafts {
+            s = s.min(sh.distance_m / p.shaft_margin_m.max(1e-9));
+        }
+    }
+    s
 }
 
 /// The room's verdict and spare for robot `i`: its own plan and every
@@ -156,17 +201,11 @@ fn place(
         .area_m
         .unwrap_or([[p[0] - 1.0, p[1] - 1.0], [p[0] + 1.0, p[1] + 1.0]]);
     let body = Body::of(arm);
-    let other_bodies: Vec<_> = arms
+    let others: Vec<(&Arm, Body, &[f64])> = arms
         .iter()
         .zip(plans)
         .filter(|(a, _)| a.name != arm.name)
-        .map(|(a, pl)| {
-            (
-                Body::of(a).at(a, &pl.start.q),
-                shaft(a, &pl.start.q),
-                a.safety.shaft_margin_m,
-            )
-        })
+        .map(|(a, pl)| (a, Body::of(a), pl.start.q.as_slice()))
         .collect();
     let mut docked = Vec::new();
     let mut tried = 0usize;
@@ -194,28 +233,25 @@ fn place(
                 if !d.docked() {
                     continue;
                 }
-                let caps = body.at(&moved, &d.q);
-                let own_shaft = shaft(&moved, &d.q);
-                let mut clear = f64::INFINITY;
-                for (ob, os, margin) in &other_bodies {
-                    clear = clear.min(clearance(&caps, ob).0 / CLEARANCE_WARN_M);
-                    if let (Some(a), Some(b)) = (&own_shaft, os) {
-                        let m = margin.max(arm.safety.shaft_margin_m);
-                        clear = clear
-                            .min(trocar_control::geometry::segment_distance(a, b).0 / m.max(1e-9));
-                    }
-                }
-                let score = (joint_margin(&moved.chain, &d.q).0 / MARGIN_WARN).min(clear);
+                let score = joint_margin(&moved.chain, &d.q).0 / MARGIN_WARN;
                 docked.push((score, table, moved, d.q));
             }
         }
     }
     progress(&format!(
-        "{}: {} base placements tried, {} reach the trocar; planning the best {FINALISTS}",
+        "{}: {} base placements tried, {} reach the trocar; previewing their task, planning the best {FINALISTS}",
         arm.name,
         tried,
         docked.len()
     ));
+    let previews = par_map(&docked, |(_, _, moved, q)| {
+        let mut m = moved.clone();
+        m.initial_joints.clone_from(q);
+        preview_spare(&m, &body, &others)
+    });
+    for (d, p) in docked.iter_mut().zip(previews) {
+        d.0 = d.0.min(p);
+    }
     docked.sort_by(|a, b| b.0.total_cmp(&a.0));
     docked.truncate(FINALISTS);
     // Where it stands now is the mark to beat.
