@@ -236,9 +236,19 @@ fn the_handover_holds_both_arms_before_the_shafts_come_too_close() {
     }
 
     // The same motion without the check.
-    let open = workspace_text().replace(
-        "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]",
-        "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]\nsafety = { shaft_margin_mm = 0 }",
+    // (Both instrument arms start with these joints; the edit must find
+    // them, or this would run the checked room again.)
+    let tools_start =
+        "initial_joints = [0.000000, 0.412993, 0.000000, 1.067553, 0.000000, 0.130960, 0.000000]";
+    let text = workspace_text();
+    assert_eq!(
+        text.matches(tools_start).count(),
+        2,
+        "the tools' start joints"
+    );
+    let open = text.replace(
+        tools_start,
+        &format!("{tools_start}\nsafety = {{ shaft_margin_mm = 0 }}"),
     );
     let (r2, ws2) = run(&open, "or3-open");
     let s2 = summarize(&ws2, &states(&r2));

@@ -190,30 +190,41 @@ fn the_three_arm_room_is_planned_in_seconds_and_its_findings_name_robot_and_plac
         v["steps"],
         reasons(&v)
     );
-    // Its task fits, with little to spare: the instruments' wrists pass
-    // the camera arm's within 5 cm, the xArm's σ_min(N) stays within a
-    // decade of the halt. Warnings, not failures: exit status 0.
-    assert_eq!(v["verdict"], "warn");
+    // Its task fits with room to spare everywhere: nothing warns.
+    assert_eq!(v["verdict"], "ok", "{:?}", reasons(&v));
     assert_eq!(code, Some(0));
-    assert_eq!(robot(&v, "camera_arm")["verdict"], "ok");
-    assert!(reasons(&v).iter().all(|r| !r.contains("fail")));
+    for r in v["robots"].as_array().unwrap() {
+        assert_eq!(r["verdict"], "ok", "{}", r["name"]);
+    }
+    assert!(reasons(&v).is_empty(), "{:?}", reasons(&v));
+    for p in v["pairs"].as_array().unwrap() {
+        assert!(p["min_distance_mm"].as_f64().unwrap() >= 50.0, "{p}");
+    }
     assert!(v["steps"].as_u64().unwrap() > 50_000);
 }
 
 #[test]
-fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() {
+fn the_three_arm_room_warns_at_the_default_cone_and_fails_as_first_placed_naming_why() {
     let dir = scratch("defaults");
-    // The default task (±30°, 20–120 mm): the instruments' wrists meet the
-    // camera arm's.
+    // The default task (±30°, 20–120 mm): the instruments' wrists pass
+    // within 5 cm of the camera arm's, and the camera's σ_min(N) comes
+    // within a decade of its halt. Warnings: exit status 0.
     let f = room_variant(&dir, "defaults.toml", |s| without_plan_tables(&s));
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
-    assert_eq!(code, Some(1));
     let r = reasons(&v);
     println!("{r:#?}");
+    assert_eq!(v["verdict"], "warn");
+    assert_eq!(code, Some(0));
     assert!(
-        r.iter().any(|r| r.starts_with(
-            "fail: camera_arm and tool_left: their bodies collide while tool_left moves to tilt 30°"
-        )),
+        r.iter().any(
+            |r| r.starts_with("warn: camera_arm and tool_left: their bodies come within")
+                && r.contains("tilt 30°")
+        ),
+        "{r:?}"
+    );
+    assert!(
+        r.iter()
+            .any(|r| r.starts_with("camera_arm: warn: σ_min(N) falls to")),
         "{r:?}"
     );
     // As the room was first placed (the thesis' start on the room's
@@ -227,9 +238,11 @@ fn the_three_arm_room_at_the_default_cone_or_as_first_placed_fails_naming_why() 
         );
         let s = edit(
             &s,
-            "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]",
+            "initial_joints = [0.000000, 0.412993, 0.000000, 1.067553, 0.000000, 0.130960, 0.000000]",
             "initial_joints = [0.0, 0.2, 0.0, 1.4, 0.0, 1.2, 0.0]",
         );
+        let s = edit(&s, "[0.5529, 0.8600, 0.2]", "[0.5529, 0.6330, 0.0891]");
+        let s = edit(&s, "[0.5529, -0.8600, 0.2]", "[0.5529, -0.6330, 0.0891]");
         without_plan_tables(&s)
     });
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
@@ -297,13 +310,13 @@ fn a_camera_arm_moved_away_from_its_trocar_fails_and_says_which_and_why() {
 #[test]
 fn two_arms_whose_shafts_cross_are_under_the_shaft_limit_and_the_verdict_says_so() {
     let dir = scratch("cross");
-    // tool_right 0.2 m toward tool_left: its trocar lands on tool_left's,
-    // both shafts along the same line.
+    // tool_right 0.32 m toward tool_left: its trocar lands on tool_left's,
+    // the shafts leaning across each other through it.
     let f = room_variant(&dir, "cross.toml", |s| {
         edit(
             &s,
-            "translation = [0.5529, -0.6330, 0.0891]",
-            "translation = [0.5529, -0.4330, 0.0891]",
+            "translation = [0.5529, -0.8600, 0.2]",
+            "translation = [0.5529, -0.5400, 0.2]",
         )
     });
     let (code, v, _) = plan(&[f.to_str().unwrap()]);
@@ -363,6 +376,64 @@ fn suggest_places_a_misplaced_arm_within_reach_and_the_room_then_plans_ok() {
     assert_eq!(code, Some(0), "{v}");
     assert_eq!(v["verdict"], "ok", "{:?}", reasons(&v));
     assert_eq!(robot(&v, "camera_arm")["reachable_fraction"], 1.0);
+}
+
+#[test]
+fn suggest_moves_a_warning_instrument_arm_to_where_it_plans_ok_keeping_its_trocar() {
+    let dir = scratch("suggest-warn");
+    // tool_left as the room had it before `trocar plan`: on its trocar,
+    // but 0.53 m out at 0.09 m high, its elbow near straight at full
+    // insertion.
+    let f = room_variant(&dir, "warn.toml", |s| {
+        let s = edit(
+            &s,
+            "initial_joints = [0.000000, 0.412993, 0.000000, 1.067553, 0.000000, 0.130960, 0.000000]\n# The instruments",
+            "initial_joints = [0.0, -0.324056, 0.0, 0.548565, 0.0, 0.349021, 0.0]\n# The instruments",
+        );
+        edit(&s, "[0.5529, 0.8600, 0.2]", "[0.5529, 0.6930, 0.0891]")
+    });
+    let (code, v, stderr) = plan(&[f.to_str().unwrap(), "--suggest"]);
+    println!("{stderr}");
+    let left = robot(&v, "tool_left");
+    assert_eq!(left["verdict"], "warn", "{:?}", reasons(&v));
+    assert!(
+        reasons(&v)
+            .iter()
+            .any(|r| r.starts_with("tool_left: warn: σ_min(N) falls to")),
+        "{:?}",
+        reasons(&v)
+    );
+    assert_eq!(code, Some(0));
+    let s = &v["suggestion"];
+    println!("{}", s["diff"].as_str().unwrap());
+    assert_eq!(s["verdict"], "ok", "{s}");
+    let changes = s["changes"].as_array().unwrap();
+    assert_eq!(changes.len(), 1, "only the arm that warns moves: {s}");
+    assert_eq!(changes[0]["robot"], "tool_left");
+    // The new joints put the instrument on the same trocar.
+    let q: Vec<String> = changes[0]["initial_joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+    let out = trocar(&["plan", f.to_str().unwrap(), "--suggest", "--write"]);
+    assert!(out.status.success());
+    let after = std::fs::read_to_string(&f).unwrap();
+    assert!(
+        after.contains(&format!("initial_joints = [{}]", q.join(", "))),
+        "{after}"
+    );
+    let (code, v, _) = plan(&[f.to_str().unwrap()]);
+    assert_eq!(
+        (code, &v["verdict"]),
+        (Some(0), &Value::from("ok")),
+        "{:?}",
+        reasons(&v)
+    );
+    let start = &robot(&v, "tool_left")["start"];
+    assert_eq!(start["at_trocar"], true, "{start}");
+    assert!(start["offset_mm"].as_f64().unwrap() < 1.0, "{start}");
 }
 
 /// Runs the camera room with `u` and returns the tracker's last tip
