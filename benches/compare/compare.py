@@ -105,6 +105,40 @@ def dq_qp_controller(robot, check):
     return step
 
 
+def through_python(robot, q, model, data, frame, qp, n, repeats):
+    """`fkm` + `pose_jacobian` of a 7-DOF robot, each library through its
+    Python interface in this process: trocar's package (`pip install
+    ./python`), DQ Robotics, Pinocchio. None when trocar's package is not
+    installed."""
+    try:
+        import trocar
+    except ImportError:
+        return None
+    ours = trocar.Robot.load("workspaces/robots/schunk-lwa3.toml")
+
+    def trocar_separate():
+        ours.fkm(q)
+        ours.pose_jacobian(q)
+
+    def dq():
+        robot.fkm(q)
+        robot.pose_jacobian(q)
+
+    def pinocchio():
+        pin.forwardKinematics(model, data, qp)
+        pin.updateFramePlacements(model, data)
+        pin.computeFrameJacobian(model, data, qp, frame, pin.LOCAL_WORLD_ALIGNED)
+
+    # The same numbers from both DQ libraries, or the timing means nothing.
+    assert np.allclose(ours.pose_jacobian(q), robot.pose_jacobian(q), rtol=0, atol=1e-12)
+    return {
+        "trocar fkm + pose_jacobian, LWA3 (DH)": timeit(trocar_separate, n, repeats),
+        "trocar fkm_and_pose_jacobian, LWA3 (DH)": timeit(lambda: ours.fkm_and_pose_jacobian(q), n, repeats),
+        "dqrobotics fkm + pose_jacobian, LWA3 (DH)": timeit(dq, n, repeats),
+        "pinocchio FK + frame Jacobian, Panda (URDF)": timeit(pinocchio, n, repeats),
+    }
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--json")
@@ -179,18 +213,23 @@ def main():
         ("QP camera step (RCM VFI + joint limits)", "QP camera step, pose objective (DQ_ClassicQPController's program)",
          "dqrobotics DQ_ClassicQPController + DQ_QuadprogSolver step, LWA3 (RCM VFI + joint limits)", 20.0),
     ]
+    python = through_python(robot, q, model, data, frame, qp, n, repeats)
     ratios = []
     for label, a, b, goal in pairs:
         r = theirs[b]["median_ns"] / fig[a]["median_ns"]
         ratios.append({"comparison": label, "trocar_ns": fig[a]["median_ns"], "other": b, "other_ns": theirs[b]["median_ns"], "ratio": r, "goal": goal})
     out = {"machine": ours["machine"], "trocar": ours, "others": theirs, "ratios": ratios, "qp_agreement": qp_agreement,
-           "noise": noise,
+           "noise": noise, "python": python,
            "versions": {"dqrobotics": metadata.version("dqrobotics"), "pinocchio": pin.__version__, "numpy": np.__version__}}
     print(f"QP step solutions: trocar {np.round(check['solution'], 6).tolist()} vs DQ Robotics {np.round(theirs_qdot, 6).tolist()}: "
           f"max |Δq̇| {qp_agreement['max_abs_diff']:.2e} rad/s (trocar's exact check kept {check['step_scale']:.3f} of its step)")
     for r in ratios:
         goal = f" (goal ≥ {r['goal']:.0f}×)" if r["goal"] else " (stretch anchor)"
         print(f"{r['comparison']:<36} trocar {r['trocar_ns']:9.1f} ns   {r['other']}: {r['other_ns']:9.1f} ns   → {r['ratio']:.1f}× faster{goal}")
+    for name, f in (python or {}).items():
+        print(f"from Python: {name:<48} {f['median_ns']:9.1f} ns")
+    if python is None:
+        print("from Python: trocar's package is not installed (pip install ./python); skipped")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

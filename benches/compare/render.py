@@ -68,6 +68,18 @@ def within_lines(t):
             "and `trocar run --profile` split it by node ([docs/performance.md](docs/performance.md))."]
 
 
+def python_lines(py):
+    """The Python package against DQ Robotics and Pinocchio, all through Python."""
+    if not py:
+        return []
+    rows = [f"| {name} | {fmt(f['median_ns'])} | {fmt(f['p99_ns'])} |" for name, f in py.items()]
+    return ["", "### From Python", "",
+            "Each library through its Python interface, in one process: trocar's package",
+            "(`pip install ./python`, [docs/python.md](docs/python.md)), DQ Robotics, Pinocchio.",
+            "Goal (issue 23): trocar the fastest of the three.", "",
+            "| call | median | p99 |", "|---|---|---|", *rows]
+
+
 def fmt(ns):
     if ns >= 1e6:
         return f"{ns / 1e6:.3f} ms"
@@ -138,6 +150,7 @@ def main(src, dst):
             f"(max |Δq̇| over the 7 joints, the same state, target and constraints); trocar's exact one-period "
             f"check then keeps {qa['trocar_step_scale']:.3f} of its step, which DQ Robotics does not check.",
         ]
+    lines += python_lines(d.get("python"))
     lines += within_lines(t)
     lines += [
         "",
