@@ -33,7 +33,7 @@ where
 
 /// The `trocar` module: dual quaternions ([`dq::Dq`]) and robots
 /// ([`robot::Robot`]).
-#[pymodule]
+#[pymodule(name = "trocar")]
 fn trocar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TrocarError", m.py().get_type::<TrocarError>())?;
