@@ -140,3 +140,53 @@ class Robot:
     def rotation_jacobian(self, q: ArrayLike) -> npt.NDArray[np.float64]: ...
     def frame_invariant_jacobian(self, q: ArrayLike, xd: DQ) -> npt.NDArray[np.float64]: ...
     def manipulability(self, q: ArrayLike) -> Manipulability: ...
+
+
+class StepReport(TypedDict):
+    error: float
+    error_to_commanded: float
+    sigma_min: float
+    kappa: float
+    rcm_error: float
+    new_reference: bool
+    path_position: Optional[Tuple[int, int]]
+    limit_scale: float
+    fault: Optional[str]
+
+
+class RcmCameraController:
+    """The RCM camera controller of thesis §3.2: u = [u_α, u_β, u_γ, u_z]
+    about the trocar, constrained interpolation over N poses, a halt near
+    singularities."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        q0: ArrayLike,
+        gain: float = 0.3,
+        period: float = 1.0,
+        interpolation_points: int = 5,
+        interpolation_threshold: float = 0.01,
+        step_tolerance: float = 1e-3,
+        singularity_threshold: float = 1e-3,
+        rcm_point: Optional[Sequence[float]] = None,
+        max_offset: float = 0.002,
+    ) -> None: ...
+    def step(self, q: ArrayLike, u: ArrayLike) -> npt.NDArray[np.float64]:
+        """The next joint values; q unchanged when the controller halts."""
+    def reference(self, u: ArrayLike) -> DQ: ...
+    @property
+    def rcm_pose(self) -> DQ: ...
+    @property
+    def fault(self) -> Optional[str]: ...
+    def reset(self) -> None: ...
+    @property
+    def last(self) -> Optional[StepReport]: ...
+
+
+def camera_error(x: DQ, xd: DQ) -> float:
+    """e(k) = ‖vec8(1 − x* x_d)‖."""
+def rcm_error(x: DQ, p: Sequence[float]) -> float:
+    """Distance from p to the effector's z axis, m."""
+def experiment(name: str, robot: Optional[Robot] = None, n: Optional[Sequence[int]] = None) -> dict:
+    """The data `trocar experiment NAME --json` prints ("rcm-interpolation")."""

@@ -2,6 +2,7 @@
 
 use pyo3::prelude::*;
 
+mod control;
 mod dq;
 mod robot;
 
@@ -39,5 +40,6 @@ fn trocar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TrocarError", m.py().get_type::<TrocarError>())?;
     dq::register(m)?;
     robot::register(m)?;
+    control::register(m)?;
     Ok(())
 }

@@ -16,7 +16,7 @@ use crate::{TrocarError, to_array1, to_array2};
 /// robot file. `Robot.load(path)` or `Robot(path)`.
 #[pyclass(name = "Robot", module = "trocar", frozen)]
 pub struct Robot {
-    chain: SerialChain,
+    pub(crate) chain: SerialChain,
     path: PathBuf,
 }
 

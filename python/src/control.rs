@@ -1,0 +1,252 @@
+//! `trocar.RcmCameraController`: the thesis' RCM camera controller (§3.2,
+//! with constrained interpolation), stepped from Python; its error
+//! measures; and `trocar.experiment`, the thesis experiments with the data
+//! `trocar experiment … --json` prints.
+
+use std::sync::Mutex;
+
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use trocar_control::rcm::{CameraCommand, RcmConfig, RcmController, RcmStep};
+use trocar_dq::UnitDualQuaternion;
+
+use crate::dq::Dq;
+use crate::robot::Robot;
+use crate::{TrocarError, to_array1};
+
+/// The thesis' LWA3 with its endoscope (Tables 3.1/3.2), the §3.3 robot
+/// `trocar experiment` uses by default, built into the package.
+const LWA3_ENDOSCOPE: &str = include_str!("../../workspaces/robots/schunk-lwa3-endoscope.toml");
+
+fn refused(e: &impl std::fmt::Display) -> PyErr {
+    TrocarError::new_err(e.to_string())
+}
+
+fn pose(x: &Dq, what: &str) -> PyResult<UnitDualQuaternion> {
+    UnitDualQuaternion::try_new(x.0, 1e-10)
+        .map_err(|e| TrocarError::new_err(format!("{what} is not a pose: {e}")))
+}
+
+fn numbers<'a>(a: &'a PyArrayLike1<'_, f64, AllowTypeChange>, what: &str) -> PyResult<&'a [f64]> {
+    a.as_slice()
+        .map_err(|e| TrocarError::new_err(format!("{what}: not a flat array of numbers: {e}")))
+}
+
+fn command(u: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<CameraCommand> {
+    match *numbers(u, "u")? {
+        [a, b, g, z] if [a, b, g, z].iter().all(|v| v.is_finite()) => Ok(CameraCommand {
+            u_alpha: a,
+            u_beta: b,
+            u_gamma: g,
+            u_z: z,
+        }),
+        [_, _, _, _] => Err(TrocarError::new_err(
+            "u: NaN or infinite command; nothing moved",
+        )),
+        ref other => Err(TrocarError::new_err(format!(
+            "u = [u_alpha, u_beta, u_gamma, u_z] has 4 numbers, not {}",
+            other.len()
+        ))),
+    }
+}
+
+/// The RCM camera controller of thesis §3.2: the camera command
+/// `u = [u_α, u_β, u_γ, u_z]` (rad, rad, rad, m) about the trocar, the arm
+/// pivoting about it, with constrained interpolation over `N` poses and a
+/// halt near singularities.
+#[pyclass(name = "RcmCameraController", module = "trocar", frozen)]
+pub struct RcmCameraController {
+    // Python may call from several threads; the controller is stepped by
+    // one at a time.
+    state: Mutex<State>,
+}
+
+struct State {
+    ctrl: RcmController,
+    last: Option<RcmStep>,
+}
+
+impl RcmCameraController {
+    fn state(&self) -> PyResult<std::sync::MutexGuard<'_, State>> {
+        self.state.lock().map_err(|_| {
+            TrocarError::new_err("the controller failed in another thread; make a new one")
+        })
+    }
+}
+
+#[pymethods]
+impl RcmCameraController {
+    /// `RcmCameraController(robot, q0, gain=0.3, period=1.0, ...)`: the
+    /// trocar is the effector at `q0` (or `rcm_point`, within
+    /// `max_offset` m of it). `gain` is K per second; with the default
+    /// `period = 1` it is per iteration, as in §3.3.
+    #[new]
+    #[pyo3(signature = (
+        robot, q0, gain = 0.3, period = 1.0, interpolation_points = 5,
+        interpolation_threshold = 0.01, step_tolerance = 1e-3,
+        singularity_threshold = 1e-3, rcm_point = None, max_offset = 0.002
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn py_new(
+        robot: &Robot,
+        q0: PyArrayLike1<'_, f64, AllowTypeChange>,
+        gain: f64,
+        period: f64,
+        interpolation_points: usize,
+        interpolation_threshold: f64,
+        step_tolerance: f64,
+        singularity_threshold: f64,
+        rcm_point: Option<[f64; 3]>,
+        max_offset: f64,
+    ) -> PyResult<Self> {
+        let config = RcmConfig {
+            gain,
+            period,
+            interpolation_points,
+            interpolation_threshold,
+            step_tolerance,
+            singularity_threshold,
+            ..RcmConfig::default()
+        };
+        let q0 = numbers(&q0, "q0")?;
+        let mut ctrl =
+            RcmController::new(robot.chain.clone(), q0, config).map_err(|e| refused(&e))?;
+        if let Some(p) = rcm_point {
+            ctrl = ctrl
+                .with_rcm_point(p, max_offset)
+                .map_err(|e| refused(&e))?;
+        }
+        Ok(Self {
+            state: Mutex::new(State { ctrl, last: None }),
+        })
+    }
+
+    /// One control step from `q` toward the command `u`: the next joint
+    /// values. When the controller halts (a singularity, a joint limit) it
+    /// returns `q` unchanged and `fault` says why.
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike1<'_, f64, AllowTypeChange>,
+        u: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = numbers(&q, "q")?;
+        let cmd = command(&u)?;
+        let mut next = vec![0.0; q.len()];
+        let mut st = self.state()?;
+        let step = st.ctrl.step(q, &cmd, &mut next).map_err(|e| refused(&e))?;
+        st.last = Some(step);
+        Ok(to_array1(py, &next))
+    }
+
+    /// The pose `x_d = x_rcm r_x(u_α) r_y(u_β) r_z(u_γ) t_z(u_z)` the
+    /// command `u` asks for (Eq. 3.1).
+    fn reference(&self, u: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Dq> {
+        Ok(Dq(self.state()?.ctrl.reference(&command(&u)?).into_inner()))
+    }
+
+    /// The trocar frame `x_rcm`.
+    #[getter]
+    fn rcm_pose(&self) -> PyResult<Dq> {
+        Ok(Dq(self.state()?.ctrl.rcm_pose().into_inner()))
+    }
+
+    /// Why the controller halted (latched until `reset()`), or None.
+    #[getter]
+    fn fault(&self) -> PyResult<Option<String>> {
+        Ok(self.state()?.ctrl.fault().map(ToString::to_string))
+    }
+
+    /// Clears a halt and the interpolation in progress.
+    fn reset(&self) -> PyResult<()> {
+        self.state()?.ctrl.reset();
+        Ok(())
+    }
+
+    /// What the last step did, or None before the first: `error` (e(k)
+    /// toward the pose tracked), `error_to_commanded`, `sigma_min`,
+    /// `kappa`, `rcm_error` (m, of the pose the step started from),
+    /// `new_reference`, `path_position` ((m, N + 1) or None), `limit_scale`,
+    /// `fault` (str or None).
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let st = self.state()?;
+        let Some(s) = &st.last else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("error", s.report.error_norm)?;
+        d.set_item("error_to_commanded", s.error_to_commanded)?;
+        d.set_item("sigma_min", s.report.sigma_min)?;
+        d.set_item("kappa", s.report.kappa)?;
+        d.set_item("rcm_error", s.rcm_error)?;
+        d.set_item("new_reference", s.new_reference)?;
+        d.set_item("path_position", s.path_position)?;
+        d.set_item("limit_scale", s.report.limit_scale)?;
+        d.set_item("fault", s.fault.as_ref().map(ToString::to_string))?;
+        Ok(Some(d))
+    }
+}
+
+/// `e(k) = ‖vec8(1 − x* x_d)‖` (Eq. 3.2's error, on the nearest cover).
+#[pyfunction]
+fn camera_error(x: &Dq, xd: &Dq) -> PyResult<f64> {
+    Ok(trocar_control::rcm::camera_error(
+        &pose(x, "x")?,
+        &pose(xd, "xd")?,
+    ))
+}
+
+/// The distance from the point `p` (m) to the effector's z axis (the
+/// shaft) of the pose `x`: the RCM error.
+#[pyfunction]
+fn rcm_error(x: &Dq, p: [f64; 3]) -> PyResult<f64> {
+    Ok(trocar_control::rcm::rcm_error(&pose(x, "x")?, p))
+}
+
+/// The thesis experiments, with the data `trocar experiment NAME --json`
+/// prints, as dicts and lists. `"rcm-interpolation"` (§3.3): `robot` (a
+/// robot file with the endoscope frame; default the LWA3 of Tables
+/// 3.1/3.2) and `n` (the N values).
+#[pyfunction]
+#[pyo3(signature = (name, robot = None, n = None))]
+fn experiment<'py>(
+    py: Python<'py>,
+    name: &str,
+    robot: Option<&Robot>,
+    n: Option<Vec<usize>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    use trocar_experiments::rcm;
+    let json = match name {
+        "rcm-interpolation" => {
+            let chain = match robot {
+                Some(r) => r.chain.clone(),
+                None => trocar_kinematics::parse_robot_file(
+                    std::path::Path::new("schunk-lwa3-endoscope.toml (built in)"),
+                    LWA3_ENDOSCOPE,
+                )
+                .map_err(|e| refused(&e))?,
+            };
+            let ns = n.unwrap_or_else(|| rcm::SECTION_3_3_N.to_vec());
+            let outcome = rcm::interpolation(&chain, &rcm::LWA3_START, &ns, 200_000)
+                .map_err(|e| refused(&e))?;
+            serde_json::to_string(&outcome).map_err(|e| refused(&e))?
+        }
+        other => {
+            return Err(TrocarError::new_err(format!(
+                "no experiment {other:?} in the package yet; there is \"rcm-interpolation\" \
+                 (the others: `trocar experiment --help`)"
+            )));
+        }
+    };
+    py.import("json")?.call_method1("loads", (json,))
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<RcmCameraController>()?;
+    m.add_function(wrap_pyfunction!(camera_error, m)?)?;
+    m.add_function(wrap_pyfunction!(rcm_error, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,128 @@
+"""trocar.RcmCameraController stepped from Python reproduces `trocar
+experiment rcm-interpolation --json` (thesis §3.3) exactly, its RCM error
+checked with DQ Robotics' LWA3; a halt and bad input change nothing."""
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+import dqrobotics as dqr
+import trocar
+from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
+
+START = np.array([0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
+U = [0.0872, 0.61, 0.0, 0.05]  # §3.3: 5° about x, 35° about y, 5 cm in
+NS = [0, 5, 10, 20]
+
+
+def lwa3_endoscope_dq_robotics():
+    dh = np.array(
+        [
+            [0.0] * 7,
+            [0.3, 0.0, 0.328, 0.0, 0.2765, 0.0, 0.1793],
+            [0.0] * 7,
+            [-math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, 0.0],
+            [0.0] * 7,
+        ]
+    )
+    robot = DQ_SerialManipulatorDH(dh)
+    rz = np.cos(math.pi / 4) + dqr.k_ * np.sin(math.pi / 4)
+    robot.set_effector(rz * (1 + 0.5 * dqr.E_ * dqr.k_ * 0.2))
+    return robot
+
+
+def shaft_distance(x, p):
+    """Distance from p to the z axis of pose x (numpy, DQ Robotics' pose)."""
+    t = dqr.vec3(dqr.translation(x))
+    z = dqr.vec3(dqr.rotation(x) * dqr.k_ * dqr.conj(dqr.rotation(x)))
+    d = p - t
+    return np.linalg.norm(d - np.dot(d, z) * z)
+
+
+def section_3_3(robot, n, reference):
+    """The §3.3 loop of core/experiments, written here against the package."""
+    ctrl = trocar.RcmCameraController(robot, START, gain=0.3, interpolation_points=n)
+    xd = ctrl.reference(U)
+    p = trocar.vec3(trocar.translation(ctrl.rcm_pose))
+    q = START.copy()
+    max_rcm = max_rcm_dq = max_e = max_ef = 0.0
+    iterations, converged = 0, False
+    for k in range(200_000):
+        x = robot.fkm(q)
+        ef = trocar.camera_error(x, xd)
+        max_rcm = max(max_rcm, trocar.rcm_error(x, p))
+        max_rcm_dq = max(max_rcm_dq, shaft_distance(reference.fkm(q), p))
+        max_ef = max(max_ef, ef)
+        if ef < 1e-3:
+            converged, iterations = True, k
+            break
+        q = ctrl.step(q, U)
+        assert ctrl.last["fault"] is None
+        max_e = max(max_e, ctrl.last["error"])
+        iterations = k + 1
+    return {
+        "n": n,
+        "iterations": iterations,
+        "max_error": max_e,
+        "max_error_final": max_ef,
+        "max_rcm_error_mm": max_rcm * 1e3,
+        "final_error": trocar.camera_error(robot.fkm(q), xd),
+        "converged": converged,
+    }, max_rcm_dq * 1e3
+
+
+def test_the_section_3_3_loop_in_python_equals_the_experiment_and_the_cli(root):
+    robot = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
+    reference = lwa3_endoscope_dq_robotics()
+    ours = trocar.experiment("rcm-interpolation", n=NS)
+    cli = json.loads(
+        subprocess.run(
+            [str(root / "target" / "release" / "trocar"), "experiment", "rcm-interpolation",
+             "--json", "--n", ",".join(map(str, NS))],
+            check=True, capture_output=True, text=True, cwd=root,
+        ).stdout
+    )
+    assert ours == cli
+    for n, row in zip(NS, cli["rows"]):
+        mine, rcm_dq = section_3_3(robot, n, reference)
+        print(f"N = {n}: {mine['iterations']} iterations, max RCM {mine['max_rcm_error_mm']:.6f} mm "
+              f"(DQ Robotics' fkm: {rcm_dq:.6f} mm)")
+        assert mine == row, (mine, row)
+        assert abs(rcm_dq - row["max_rcm_error_mm"]) < 1e-9
+    # Interpolating keeps the RCM: the more points, the smaller the error.
+    rcm = [r["max_rcm_error_mm"] for r in cli["rows"]]
+    assert rcm == sorted(rcm, reverse=True) and rcm[-1] < rcm[0] / 10
+
+
+def test_a_singular_start_halts_and_moves_nothing(root):
+    robot = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
+    q = np.zeros(7)  # the LWA3 stretched up: σ_min(N) = 0
+    ctrl = trocar.RcmCameraController(robot, q)
+    q1 = ctrl.step(q, U)
+    np.testing.assert_array_equal(q1, q)
+    assert "near a singularity" in ctrl.fault
+    assert "near a singularity" in ctrl.last["fault"]
+    ctrl.reset()
+    assert ctrl.fault is None
+
+
+def test_bad_commands_raise_and_change_nothing(root):
+    robot = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
+    ctrl = trocar.RcmCameraController(robot, START)
+    q1 = ctrl.step(START, U)
+    before = dict(ctrl.last)
+    with pytest.raises(trocar.TrocarError, match="4 numbers, not 3"):
+        ctrl.step(q1, [0.1, 0.2, 0.3])
+    with pytest.raises(trocar.TrocarError, match="NaN or infinite command"):
+        ctrl.step(q1, [0.1, float("nan"), 0.0, 0.0])
+    with pytest.raises(trocar.TrocarError, match="expected 7 joint values, got 6"):
+        ctrl.step(q1[:6], U)
+    assert ctrl.last == before
+    with pytest.raises(trocar.TrocarError, match="gain K"):
+        trocar.RcmCameraController(robot, START, gain=-1.0)
+    with pytest.raises(trocar.TrocarError, match="outside its limits"):
+        trocar.RcmCameraController(robot, [4.0, 0, 0, 0, 0, 0, 0])
+    with pytest.raises(trocar.TrocarError, match="no experiment"):
+        trocar.experiment("nope")
