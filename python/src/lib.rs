@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 mod control;
 mod dq;
 mod robot;
+mod workspace;
 
 pyo3::create_exception!(
     trocar,
@@ -41,5 +42,6 @@ fn trocar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dq::register(m)?;
     robot::register(m)?;
     control::register(m)?;
+    workspace::register(m)?;
     Ok(())
 }

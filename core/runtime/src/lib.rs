@@ -36,4 +36,5 @@ pub use ffi::{PluginInfo, PluginInstance, PluginLibrary, PortInfo};
 pub use graph::Graph;
 pub use prepare::{Prepared, create_problem_at, prepare, prepare_node};
 pub use report::{InstanceFault, Progress, RefusedWrites, RunOptions, RunReport, SafetySummary};
+pub use run::Session;
 pub use workspace::{ClockMode, Location, Workspace};

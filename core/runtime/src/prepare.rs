@@ -30,8 +30,8 @@ pub(crate) enum Step {
 pub(crate) struct Local {
     pub(crate) name: String,
     pub(crate) plugin: PluginInstance,
-    /// Output port name → bus slot.
-    pub(crate) outputs: BTreeMap<String, usize>,
+    /// Output port name → bus slot and message type.
+    pub(crate) outputs: BTreeMap<String, (usize, u8)>,
     /// The supervisor it watches (`safety = true`), local index.
     pub(crate) guards: Option<usize>,
     pub(crate) tolerate: bool,
@@ -149,7 +149,7 @@ fn prepare_inner(
             } else {
                 let key = ws.key(&inst.name, &p.name);
                 let slot = bus.slot(&key);
-                outs.insert(p.name.clone(), slot);
+                outs.insert(p.name.clone(), (slot, p.msg_type));
                 if p.msg_type == Metrics::TYPE_ID {
                     metrics_keys.push((key, slot));
                 }

@@ -76,6 +76,229 @@ impl Events {
     }
 }
 
+/// A run in progress ([`Prepared::start`]): stepped a cycle at a time,
+/// exactly as [`Prepared::run`] steps it.
+pub struct Session {
+    prepared: Prepared,
+    profile: bool,
+    stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    wall: bool,
+    total: u64,
+    dt_ns: u64,
+    start: Instant,
+    events: Events,
+    faulted: Vec<bool>,
+    report: RunReport,
+    replay: Vec<Option<ReplayQueue>>,
+    step_every: u64,
+    /// Cycles run so far (the next cycle's index).
+    cycle: u64,
+    step_ns: Vec<u64>,
+}
+
+impl std::fmt::Debug for Session {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Session")
+            .field("workspace", &self.prepared.workspace.name)
+            .field("cycle", &self.cycle)
+            .field("total", &self.total)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Session {
+    /// Runs the next cycle; `false`, running nothing, once the run is over
+    /// (its length reached, or stopped from outside).
+    pub fn step(&mut self, progress: &mut impl FnMut(Progress)) -> bool {
+        let cycle = self.cycle;
+        if cycle >= self.total {
+            return false;
+        }
+        if self
+            .stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            self.report.stopped = true;
+            return false;
+        }
+        self.cycle = cycle + 1;
+        let now = cycle * self.dt_ns;
+        let p = &mut self.prepared;
+        p.bus.set_time(now);
+        p.plugin_log.start_cycle(cycle);
+        p.receive(now, &mut self.report, &mut self.events);
+        self.events.next(&mut p.bus);
+        p.plugin_log.publish(&mut p.bus, now);
+        p.bus.latch();
+        for i in 0..p.steps.len() {
+            let t0 = self.profile.then(Instant::now);
+            match p.steps[i] {
+                Step::Supervisor(s) => {
+                    let t = p.supervisors[s].step(&mut p.bus, now);
+                    self.events.transitions(now, t);
+                }
+                Step::Instance(k) => {
+                    if let Some(queue) = &mut self.replay[k] {
+                        while queue.front().is_some_and(|(t, _, _)| *t <= now) {
+                            if let Some((_, slot, bytes)) = queue.pop_front() {
+                                p.bus.publish(slot, &bytes);
+                            }
+                        }
+                        continue;
+                    }
+                    if !self.faulted[k] {
+                        self.faulted[k] =
+                            p.step_instance(k, now, &mut self.report, &mut self.events);
+                    }
+                }
+            }
+            if let (Some(t0), Some(total)) = (t0, self.step_ns.get_mut(i)) {
+                *total += u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            }
+        }
+        if self.wall {
+            let deadline = self.start + Duration::from_nanos((cycle + 1) * self.dt_ns);
+            let now = Instant::now();
+            if now > deadline {
+                self.report.overruns += 1;
+            } else {
+                std::thread::sleep(deadline - now);
+            }
+        }
+        if cycle.is_multiple_of(self.step_every) || cycle + 1 == self.total {
+            progress(Progress {
+                cycle: cycle + 1,
+                total: self.total,
+            });
+        }
+        true
+    }
+
+    /// Cycles run so far.
+    #[must_use]
+    pub fn cycles(&self) -> u64 {
+        self.cycle
+    }
+
+    /// The run's length in cycles.
+    #[must_use]
+    pub fn total_cycles(&self) -> u64 {
+        self.total
+    }
+
+    /// The control period, ns.
+    #[must_use]
+    pub fn period_ns(&self) -> u64 {
+        self.dt_ns
+    }
+
+    /// The workspace being run.
+    #[must_use]
+    pub fn workspace(&self) -> &crate::Workspace {
+        &self.prepared.workspace
+    }
+
+    /// The latest message on `key` (a full bus key) and how many were
+    /// published on it, or `None` for a key this process has no slot for.
+    #[must_use]
+    pub fn latest(&self, key: &str) -> Option<(&[u8], u64)> {
+        let bus = &self.prepared.bus;
+        bus.find(key).map(|slot| bus.latest(slot))
+    }
+
+    /// Every key of this process's bus.
+    #[must_use]
+    pub fn keys(&self) -> Vec<String> {
+        self.prepared
+            .bus
+            .counts()
+            .into_iter()
+            .map(|(k, _)| k)
+            .collect()
+    }
+
+    /// The message type of `instance`'s output `port`, when it has one.
+    #[must_use]
+    pub fn output_type(&self, instance: &str, port: &str) -> Option<u8> {
+        self.prepared
+            .instances
+            .iter()
+            .find(|l| l.name == instance)
+            .and_then(|l| l.outputs.get(port))
+            .map(|(_, t)| *t)
+    }
+
+    /// Publishes `bytes` (a message of the port's type, encoded) on the
+    /// output `port` of `instance` when that instance's turn comes in the
+    /// next cycle. Only for an instance the run was started to replay
+    /// ([`RunOptions::replay`]): its messages stand in for its steps, so
+    /// the supervisors see them as from the source the workspace binds.
+    ///
+    /// # Errors
+    /// A message saying why nothing was queued: no such instance, it is
+    /// stepped by its plugin, no such output, or the bytes are not a
+    /// message of the port's type.
+    pub fn inject(&mut self, instance: &str, port: &str, bytes: Vec<u8>) -> Result<(), String> {
+        let Some(k) = self
+            .prepared
+            .instances
+            .iter()
+            .position(|l| l.name == instance)
+        else {
+            return Err(format!("no instance `{instance}` in this process"));
+        };
+        let Some(queue) = self.replay[k].as_mut() else {
+            return Err(format!(
+                "`{instance}` is stepped by its plugin; drive it from outside to publish for it"
+            ));
+        };
+        let Some((slot, msg_type)) = self.prepared.instances[k].outputs.get(port) else {
+            let ports: Vec<&String> = self.prepared.instances[k].outputs.keys().collect();
+            return Err(format!(
+                "`{instance}` has no output `{port}` (its outputs: {ports:?})"
+            ));
+        };
+        match trocar_msg::validate(&bytes) {
+            Ok(t) if t == *msg_type => {}
+            Ok(t) => {
+                return Err(format!(
+                    "`{instance}/{port}` carries {}, not {}",
+                    trocar_msg::type_name(*msg_type),
+                    trocar_msg::type_name(t)
+                ));
+            }
+            Err(e) => return Err(format!("not a message for `{instance}/{port}`: {e}")),
+        }
+        queue.push_back((self.cycle * self.dt_ns, *slot, bytes));
+        Ok(())
+    }
+
+    /// Each robot's supervisor state, by robot name.
+    #[must_use]
+    pub fn safety_states(&self) -> Vec<(String, crate::safety::State)> {
+        self.prepared
+            .supervisors
+            .iter()
+            .map(|s| (s.sup.robot().to_string(), s.sup.state()))
+            .collect()
+    }
+
+    /// Ends the run as [`Prepared::run`] ends it: every instance destroyed
+    /// in schedule order, the report filled in.
+    #[must_use]
+    pub fn finish(mut self) -> RunReport {
+        let done = self.cycle;
+        self.report.cycles = done;
+        self.report.time_s = secs(done * self.dt_ns);
+        self.report.wall_s = self.start.elapsed().as_secs_f64();
+        self.report.step_ns = self.step_ns;
+        let mut report = self.report;
+        self.prepared.finish(&mut report, self.events.csv);
+        report
+    }
+}
+
 impl Prepared {
     /// Takes in what the network brought, and tells the supervisors about
     /// lost or returning instances.
@@ -134,7 +357,17 @@ impl Prepared {
     /// published before the next node runs. A faulting instance is not
     /// stepped again (what it wrote in the faulting step is dropped); the
     /// others go on, and a `safety = true` instance's fault holds its robot.
-    pub fn run(mut self, opts: &RunOptions, mut progress: impl FnMut(Progress)) -> RunReport {
+    pub fn run(self, opts: &RunOptions, mut progress: impl FnMut(Progress)) -> RunReport {
+        let mut session = self.start(opts);
+        while session.step(&mut progress) {}
+        session.finish()
+    }
+
+    /// The run of [`Prepared::run`], started but not stepped: the caller
+    /// steps it a cycle at a time ([`Session::step`]) and may look at the
+    /// bus in between; [`Session::finish`] ends it as `run` does.
+    #[must_use]
+    pub fn start(mut self, opts: &RunOptions) -> Session {
         let rate = self.workspace.rate_hz;
         let duration = opts
             .duration_s
@@ -145,14 +378,12 @@ impl Prepared {
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let dt_ns = (1e9 / rate).round() as u64;
         let wall = opts.realtime || self.workspace.clock == ClockMode::Wall;
-        let start = Instant::now();
-        let mut events = Events {
+        let events = Events {
             csv: String::from("time_s,instance,event,reason\n"),
             slot: self.events_slot,
             pending: std::collections::VecDeque::new(),
         };
-        let mut faulted = vec![false; self.instances.len()];
-        let mut report = RunReport {
+        let report = RunReport {
             run_dir: self.run_dir.clone(),
             order: self.order.clone(),
             tolerated: self
@@ -163,90 +394,39 @@ impl Prepared {
                 .collect(),
             ..RunReport::default()
         };
-        let step_every = (total / 100).max(1);
         if opts.record {
             self.bus.record();
         }
         // Replayed instances: their messages by time, consumed in order.
-        let mut replay: Vec<Option<ReplayQueue>> = self
+        let replay: Vec<Option<ReplayQueue>> = self
             .instances
             .iter()
             .map(|l| {
                 opts.replay.get(&l.name).map(|msgs| {
                     msgs.iter()
                         .filter_map(|(t, port, b)| {
-                            l.outputs.get(port).map(|slot| (*t, *slot, b.clone()))
+                            l.outputs.get(port).map(|(slot, _)| (*t, *slot, b.clone()))
                         })
                         .collect()
                 })
             })
             .collect();
-        let mut done = 0;
-        let mut step_ns = vec![0u64; if opts.profile { self.steps.len() } else { 0 }];
-        for cycle in 0..total {
-            if opts
-                .stop
-                .as_ref()
-                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
-            {
-                report.stopped = true;
-                break;
-            }
-            done = cycle + 1;
-            let now = cycle * dt_ns;
-            self.bus.set_time(now);
-            self.plugin_log.start_cycle(cycle);
-            self.receive(now, &mut report, &mut events);
-            events.next(&mut self.bus);
-            self.plugin_log.publish(&mut self.bus, now);
-            self.bus.latch();
-            for i in 0..self.steps.len() {
-                let t0 = opts.profile.then(Instant::now);
-                match self.steps[i] {
-                    Step::Supervisor(s) => {
-                        let t = self.supervisors[s].step(&mut self.bus, now);
-                        events.transitions(now, t);
-                    }
-                    Step::Instance(k) => {
-                        if let Some(queue) = &mut replay[k] {
-                            while queue.front().is_some_and(|(t, _, _)| *t <= now) {
-                                if let Some((_, slot, bytes)) = queue.pop_front() {
-                                    self.bus.publish(slot, &bytes);
-                                }
-                            }
-                            continue;
-                        }
-                        if !faulted[k] {
-                            faulted[k] = self.step_instance(k, now, &mut report, &mut events);
-                        }
-                    }
-                }
-                if let (Some(t0), Some(total)) = (t0, step_ns.get_mut(i)) {
-                    *total += u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
-                }
-            }
-            if wall {
-                let deadline = start + Duration::from_nanos((cycle + 1) * dt_ns);
-                let now = Instant::now();
-                if now > deadline {
-                    report.overruns += 1;
-                } else {
-                    std::thread::sleep(deadline - now);
-                }
-            }
-            if cycle % step_every == 0 || cycle + 1 == total {
-                progress(Progress {
-                    cycle: cycle + 1,
-                    total,
-                });
-            }
+        Session {
+            faulted: vec![false; self.instances.len()],
+            step_ns: vec![0u64; if opts.profile { self.steps.len() } else { 0 }],
+            profile: opts.profile,
+            stop: opts.stop.clone(),
+            prepared: self,
+            wall,
+            total,
+            dt_ns,
+            start: Instant::now(),
+            events,
+            report,
+            replay,
+            step_every: (total / 100).max(1),
+            cycle: 0,
         }
-        report.cycles = done;
-        report.time_s = secs(done * dt_ns);
-        report.wall_s = start.elapsed().as_secs_f64();
-        report.step_ns = step_ns;
-        self.finish(&mut report, events.csv);
-        report
     }
 
     /// Steps instance `k`; true when it faulted.
