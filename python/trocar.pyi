@@ -238,3 +238,32 @@ class Workspace:
     def close(self) -> Summary: ...
     def __enter__(self) -> "Workspace": ...
     def __exit__(self, *args: object) -> bool: ...
+
+
+class PoseReport(TypedDict):
+    error: float
+    sigma_min: float
+    kappa: float
+    damping_active: bool
+    peak_velocity: float
+    limit_scale: float
+
+
+class PoseController:
+    """A pose controller of thesis chapter 2: θ̇ = K A^inv e."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        gain: float = 1.0,
+        error: str = "invariant",
+        inverse: str = "pinv",
+        damping: float = 0.01,
+        alpha_max2: float = 0.1,
+        beta2: float = 0.01,
+        threshold: float = 0.1,
+    ) -> None: ...
+    def velocity(self, q: ArrayLike, xd: DQ) -> npt.NDArray[np.float64]: ...
+    def step(self, q: ArrayLike, xd: DQ, period: float = 1.0) -> npt.NDArray[np.float64]: ...
+    @property
+    def last(self) -> Optional[PoseReport]: ...

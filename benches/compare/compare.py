@@ -160,7 +160,9 @@ def main():
         x = robot.fkm(q0)
         jac = robot.pose_jacobian(q0)
         nmat = haminus8(xd) @ C8() @ jac
-        e = vec8(1 - x.conj() * xd)
+        # DQ(1) - …: dqrobotics' `1 - h` computes h − 1 (its reflected
+        # subtraction swaps the operands).
+        e = vec8(DQ([1]) - x.conj() * xd)
         return q0 + 0.01 * 30.0 * (np.linalg.pinv(nmat) @ e)
 
     model = pin.buildModelFromUrdf("workspaces/robots/panda/panda.urdf")

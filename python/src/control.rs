@@ -189,6 +189,145 @@ impl RcmCameraController {
     }
 }
 
+/// The singular-value inverse a pose controller uses: `"pinv"`
+/// (Moore–Penrose), `"damped"` (`damping` = α², Eq. 2.23) or `"filtered"`
+/// (`alpha_max2`, `beta2`, `threshold`, Eqs. 2.24–2.25).
+fn inverse(
+    kind: &str,
+    damping: f64,
+    filtered: (f64, f64, f64),
+) -> PyResult<Box<dyn trocar_control::Inverse>> {
+    use trocar_control::{Damped, Filtered, MoorePenrose};
+    Ok(match kind {
+        "pinv" => Box::new(MoorePenrose),
+        "damped" => Box::new(Damped::new(damping).map_err(|e| refused(&e))?),
+        "filtered" => {
+            Box::new(Filtered::new(filtered.0, filtered.1, filtered.2).map_err(|e| refused(&e))?)
+        }
+        other => {
+            return Err(TrocarError::new_err(format!(
+                "inverse = {other:?}: \"pinv\", \"damped\" or \"filtered\""
+            )));
+        }
+    })
+}
+
+/// A pose controller of thesis chapter 2: `θ̇ = K A^inv e` with
+/// `error = "subtractive"` (`A = J`, `e = vec8(x_d − x)`, Eqs. 2.18/2.19)
+/// or `"invariant"` (`A = N = H⁻(x_d) C8 J`, `e = vec8(1 − x* x_d)`), and
+/// the inverse `"pinv"`, `"damped"` or `"filtered"`.
+#[pyclass(name = "PoseController", module = "trocar", frozen)]
+pub struct PoseController {
+    state: Mutex<(
+        trocar_control::PoseController,
+        Option<trocar_control::StepReport>,
+    )>,
+}
+
+#[pymethods]
+impl PoseController {
+    /// `PoseController(robot, gain=1.0, error="invariant", inverse="pinv",
+    /// damping=0.01, alpha_max2=0.1, beta2=0.01, threshold=0.1)`.
+    #[new]
+    #[pyo3(signature = (
+        robot, gain = 1.0, error = "invariant", inverse = "pinv", damping = 0.01,
+        alpha_max2 = 0.1, beta2 = 0.01, threshold = 0.1
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn py_new(
+        robot: &Robot,
+        gain: f64,
+        error: &str,
+        inverse: &str,
+        damping: f64,
+        alpha_max2: f64,
+        beta2: f64,
+        threshold: f64,
+    ) -> PyResult<Self> {
+        use trocar_control::PoseError;
+        let error = match error {
+            "subtractive" => PoseError::Subtractive,
+            "invariant" => PoseError::Invariant,
+            other => {
+                return Err(TrocarError::new_err(format!(
+                    "error = {other:?}: \"subtractive\" or \"invariant\""
+                )));
+            }
+        };
+        let inv = self::inverse(inverse, damping, (alpha_max2, beta2, threshold))?;
+        let c = trocar_control::PoseController::new(robot.chain.clone(), error, gain, inv)
+            .map_err(|e| refused(&e))?;
+        Ok(Self {
+            state: Mutex::new((c, None)),
+        })
+    }
+
+    /// The joint velocity the law asks for at `q` toward the pose `xd` (no
+    /// limits applied).
+    fn velocity<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike1<'_, f64, AllowTypeChange>,
+        xd: &Dq,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        use trocar_control::Controller;
+        let q = numbers(&q, "q")?;
+        let xd = pose(xd, "xd")?;
+        let mut out = vec![0.0; q.len()];
+        let mut st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let r = st.0.velocity(q, &xd, &mut out).map_err(|e| refused(&e))?;
+        st.1 = Some(r);
+        Ok(to_array1(py, &out))
+    }
+
+    /// One step `θ + T θ̇`, the step scaled as a whole to the joints'
+    /// velocity and position limits.
+    #[pyo3(signature = (q, xd, period = 1.0))]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike1<'_, f64, AllowTypeChange>,
+        xd: &Dq,
+        period: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        use trocar_control::Controller;
+        let q = numbers(&q, "q")?;
+        let xd = pose(xd, "xd")?;
+        let mut out = vec![0.0; q.len()];
+        let mut st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let r =
+            st.0.step(q, &xd, period, &mut out)
+                .map_err(|e| refused(&e))?;
+        st.1 = Some(r);
+        Ok(to_array1(py, &out))
+    }
+
+    /// What the last call did: `error`, `sigma_min`, `kappa`,
+    /// `damping_active`, `peak_velocity`, `limit_scale`; None before one.
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let Some(r) = &st.1 else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("error", r.error_norm)?;
+        d.set_item("sigma_min", r.sigma_min)?;
+        d.set_item("kappa", r.kappa)?;
+        d.set_item("damping_active", r.damping_active)?;
+        d.set_item("peak_velocity", r.peak_velocity)?;
+        d.set_item("limit_scale", r.limit_scale)?;
+        Ok(Some(d))
+    }
+}
+
 /// `e(k) = ‖vec8(1 − x* x_d)‖` (Eq. 3.2's error, on the nearest cover).
 #[pyfunction]
 fn camera_error(x: &Dq, xd: &Dq) -> PyResult<f64> {
@@ -245,6 +384,7 @@ fn experiment<'py>(
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RcmCameraController>()?;
+    m.add_class::<PoseController>()?;
     m.add_function(wrap_pyfunction!(camera_error, m)?)?;
     m.add_function(wrap_pyfunction!(rcm_error, m)?)?;
     m.add_function(wrap_pyfunction!(experiment, m)?)?;

@@ -126,3 +126,46 @@ def test_bad_commands_raise_and_change_nothing(root):
         trocar.RcmCameraController(robot, [4.0, 0, 0, 0, 0, 0, 0])
     with pytest.raises(trocar.TrocarError, match="no experiment"):
         trocar.experiment("nope")
+
+
+def test_the_chapter_2_pose_controllers_match_dq_robotics_and_numpy(root, rng):
+    """Subtractive error: DQ Robotics' DQ_PseudoinverseController (pinv,
+    and damped with λ² = damping²). Invariant error: K N† vec8(1 − x* x_d)
+    with N = H⁻(x_d) C8 J built from DQ Robotics' operators and numpy's
+    pinv."""
+    from dqrobotics.robot_control import ControlObjective, DQ_PseudoinverseController
+    from dqrobotics.robots import KukaLw4Robot
+
+    ref = KukaLw4Robot.kinematics()
+    robot = trocar.Robot.load(root / "workspaces" / "robots" / "kuka-lwr4.toml")
+    theirs = DQ_PseudoinverseController(ref)
+    theirs.set_control_objective(ControlObjective.Pose)
+    theirs.set_gain(2.0)
+    pinv = trocar.PoseController(robot, gain=2.0, error="subtractive", inverse="pinv")
+    damped = trocar.PoseController(robot, gain=2.0, error="subtractive", inverse="damped", damping=0.05**2)
+    invariant = trocar.PoseController(robot, gain=2.0, error="invariant", inverse="pinv")
+    for _ in range(50):
+        q = rng.uniform(-1.5, 1.5, size=7)
+        qd = q + rng.uniform(-0.3, 0.3, size=7)
+        xd, xdr = robot.fkm(qd), ref.fkm(qd)
+        theirs.set_damping(0.0)
+        np.testing.assert_allclose(pinv.velocity(q, xd),
+                                   theirs.compute_setpoint_control_signal(q, dqr.vec8(xdr)), atol=1e-10)
+        theirs.set_damping(0.05)
+        np.testing.assert_allclose(damped.velocity(q, xd),
+                                   theirs.compute_setpoint_control_signal(q, dqr.vec8(xdr)), atol=1e-10)
+        x = ref.fkm(q)
+        if dqr.vec4(dqr.P(x)) @ dqr.vec4(dqr.P(xdr)) < 0:
+            xdr = -xdr  # the nearest cover of x_d, as trocar's error takes it
+        n = dqr.haminus8(xdr) @ dqr.C8() @ ref.pose_jacobian(q)
+        # DQ([1]) - …: dqrobotics' `1 - h` computes h − 1 (its reflected
+        # subtraction swaps the operands), trocar's computes 1 − h.
+        e = dqr.vec8(dqr.DQ([1]) - dqr.conj(x) * xdr)
+        np.testing.assert_allclose(invariant.velocity(q, xd), 2.0 * np.linalg.pinv(n) @ e, atol=1e-9)
+        assert invariant.last["sigma_min"] > 0
+    with pytest.raises(trocar.TrocarError, match="inverse"):
+        trocar.PoseController(robot, inverse="magic")
+    with pytest.raises(trocar.TrocarError, match="gain K"):
+        trocar.PoseController(robot, gain=0.0)
+    with pytest.raises(trocar.TrocarError, match="not a pose"):
+        pinv.velocity(np.zeros(7), trocar.DQ([1, 2, 3, 4, 5, 6, 7, 8]))

@@ -41,6 +41,11 @@ def test_arithmetic_and_parts_match_dq_robotics(rng):
         same(s * a, s * ad)
         same(a * s, ad * s)
         same(a + s, ad + s)
+        same(s + a, s + ad)
+        same(a - s, ad - s)
+        # A number minus a DQ: dqrobotics' reflected subtraction gives
+        # h − s (operands swapped); trocar's is s − h, as written.
+        same(s - a, dqr.DQ([s]) - ad)
         same(-a, -ad)
         for f in ["conj", "norm", "inv", "P", "D", "Re", "Im"]:
             same(getattr(trocar, f)(a), getattr(dqr, f)(ad), tol=1e-10 if f == "inv" else TOL)
