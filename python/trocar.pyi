@@ -188,8 +188,11 @@ def camera_error(x: DQ, xd: DQ) -> float:
     """e(k) = ‖vec8(1 − x* x_d)‖."""
 def rcm_error(x: DQ, p: Sequence[float]) -> float:
     """Distance from p to the effector's z axis, m."""
-def experiment(name: str, robot: Optional[Robot] = None, n: Optional[Sequence[int]] = None) -> dict:
-    """The data `trocar experiment NAME --json` prints ("rcm-interpolation")."""
+def experiment(name: str, robots_dir: Union[str, PathLike] = "workspaces/robots", **options: object) -> dict:
+    """The data `trocar experiment NAME --json` prints: "controllers",
+    "rcm-interpolation", "helix", "target-task" or "rcm-qp", with the CLI's
+    options by name (robot, target, limits, max_time, n, gain, evasion,
+    numeric_gradient, singularity_threshold, rate, seed, start)."""
 
 
 class Summary(TypedDict):

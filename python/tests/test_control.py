@@ -73,7 +73,48 @@ def section_3_3(robot, n, reference):
     }, max_rcm_dq * 1e3
 
 
-def test_the_section_3_3_loop_in_python_equals_the_experiment_and_the_cli(root):
+def without_timings(v):
+    """The data without wall-clock timings (`time_per_step_us`)."""
+    if isinstance(v, dict):
+        return {k: without_timings(x) for k, x in v.items() if k != "time_per_step_us"}
+    if isinstance(v, list):
+        return [without_timings(x) for x in v]
+    return v
+
+
+@pytest.mark.parametrize("name", ["controllers", "rcm-interpolation", "helix", "target-task", "rcm-qp"])
+def test_every_experiment_gives_the_clis_json(root, monkeypatch, name):
+    monkeypatch.chdir(root)
+    cli = json.loads(
+        subprocess.run([str(root / "target" / "release" / "trocar"), "experiment", name, "--json"],
+                       check=True, capture_output=True, text=True).stdout
+    )
+    ours = trocar.experiment(name)
+    assert ours["experiment"] == name
+    assert without_timings(ours) == without_timings(cli)
+
+
+def test_experiment_options_are_checked(root, monkeypatch):
+    monkeypatch.chdir(root)
+    with pytest.raises(trocar.TrocarError, match=r'no option "gian" \(its options: \["gain"'):
+        trocar.experiment("helix", gian=1.0)
+    with pytest.raises(trocar.TrocarError, match="gain = -1"):
+        trocar.experiment("target-task", gain=-1.0)
+    with pytest.raises(trocar.TrocarError, match='target = "sideways"'):
+        trocar.experiment("controllers", target="sideways")
+    with pytest.raises(trocar.TrocarError, match="robots_dir"):
+        trocar.experiment("rcm-qp", robots_dir=root / "nowhere")
+    # Options reach the run: a Robot given is used as the default file
+    # would be; with a higher gain the helix's tip follows closer.
+    default = trocar.experiment("rcm-interpolation", n=[5])["rows"][0]["iterations"]
+    lwa3 = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
+    assert trocar.experiment("rcm-interpolation", n=[5], robot=lwa3)["rows"][0]["iterations"] == default
+    fast = trocar.experiment("helix", gain=0.6)["robots"][0]
+    assert fast["max_tip_error_mm"] < trocar.experiment("helix")["robots"][0]["max_tip_error_mm"]
+
+
+def test_the_section_3_3_loop_in_python_equals_the_experiment_and_the_cli(root, monkeypatch):
+    monkeypatch.chdir(root)
     robot = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
     reference = lwa3_endoscope_dq_robotics()
     ours = trocar.experiment("rcm-interpolation", n=NS)

@@ -327,52 +327,33 @@ fn run_helix(a: &HelixArgs) -> CliResult {
             a.evasion
         )));
     }
-    let helix = rcm::Helix::default();
-    let arms: [(&str, &[f64]); 2] = [
-        (
-            "workspaces/robots/schunk-lwa3-endoscope.toml",
-            &rcm::LWA3_START,
-        ),
-        (
-            "workspaces/robots/franka-panda-endoscope.toml",
-            &rcm::PANDA_START,
-        ),
-    ];
-    let mut robots = Vec::new();
-    for (file, q0) in arms {
-        let chain = robot(Path::new(file))?;
-        if !a.out.json {
-            eprintln!(
-                "running §3.4 helix on {} ({} references)…",
-                chain.name(),
-                helix.len()
-            );
-        }
-        let evasion = (a.evasion > 0.0).then_some(trocar_control::Evasion {
-            measure: trocar_control::Measure::InverseKappa,
-            gradient: if a.numeric_gradient {
-                trocar_control::Gradient::Numeric
-            } else {
-                trocar_control::Gradient::Analytic
-            },
-            desired: 1.0,
-            gain: a.evasion,
-        });
-        let settings = rcm::HelixSettings {
-            gain: a.gain,
-            evasion,
-            singularity_threshold: a.singularity_threshold,
-        };
-        robots.push(rcm::helix_run(&chain, q0, &helix, &settings)?);
-    }
-    let outcome = rcm::HelixOutcome {
-        experiment: "helix",
-        helix,
+    let lwa3 = robot(Path::new("workspaces/robots/schunk-lwa3-endoscope.toml"))?;
+    let panda = robot(Path::new("workspaces/robots/franka-panda-endoscope.toml"))?;
+    let evasion = (a.evasion > 0.0).then_some(trocar_control::Evasion {
+        measure: trocar_control::Measure::InverseKappa,
+        gradient: if a.numeric_gradient {
+            trocar_control::Gradient::Numeric
+        } else {
+            trocar_control::Gradient::Analytic
+        },
+        desired: 1.0,
+        gain: a.evasion,
+    });
+    let settings = rcm::HelixSettings {
         gain: a.gain,
-        evasion_gain: a.evasion,
+        evasion,
         singularity_threshold: a.singularity_threshold,
-        robots,
     };
+    if !a.out.json {
+        eprintln!(
+            "running §3.4 helix on {} and {} ({} references)…",
+            lwa3.name(),
+            panda.name(),
+            rcm::Helix::default().len()
+        );
+    }
+    let outcome = rcm::helix_outcome(&lwa3, &panda, &settings)?;
+    let helix = outcome.helix;
     let plots = match &a.out.plot {
         Some(dir) => rcm::plot_helix(&outcome, dir)?,
         None => Vec::new(),
@@ -518,19 +499,7 @@ fn run_rcm_qp(a: &RcmQpArgs) -> CliResult {
     if !a.out.json {
         eprintln!("running §3.3 and the helix with both controllers…");
     }
-    let h = rcm::Helix::default();
-    let mut rows = trocar_experiments::qp::section_3_3(&lwa3, &rcm::LWA3_START)?;
-    rows.extend(trocar_experiments::qp::helix(&lwa3, &rcm::LWA3_START, &h)?);
-    rows.extend(trocar_experiments::qp::helix(
-        &panda,
-        &rcm::PANDA_START,
-        &h,
-    )?);
-    let outcome = trocar_experiments::qp::Outcome {
-        experiment: "rcm-qp",
-        qp_rcm_radius_mm: trocar_experiments::qp::qp_config().rcm_radius * 1e3,
-        rows,
-    };
+    let outcome = trocar_experiments::qp::outcome(&lwa3, &panda)?;
     let plots = match &a.out.plot {
         Some(dir) => trocar_experiments::qp::plot(&outcome, dir)?,
         None => Vec::new(),

@@ -137,6 +137,24 @@ pub fn section_3_3(chain: &SerialChain, q0: &[f64]) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
+/// Both controllers on the §3.3 task (the LWA3) and the helix (the LWA3
+/// and the Panda): what `trocar experiment rcm-qp` prints.
+///
+/// # Errors
+/// As [`section_3_3`] and [`helix`].
+pub fn outcome(lwa3: &SerialChain, panda: &SerialChain) -> Result<Outcome> {
+    use crate::rcm::{Helix, LWA3_START, PANDA_START};
+    let h = Helix::default();
+    let mut rows = section_3_3(lwa3, &LWA3_START)?;
+    rows.extend(helix(lwa3, &LWA3_START, &h)?);
+    rows.extend(helix(panda, &PANDA_START, &h)?);
+    Ok(Outcome {
+        experiment: "rcm-qp",
+        qp_rcm_radius_mm: qp_config().rcm_radius * 1e3,
+        rows,
+    })
+}
+
 /// The helix on one arm with both controllers, one reference per iteration.
 ///
 /// # Errors

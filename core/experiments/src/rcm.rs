@@ -437,6 +437,32 @@ pub fn helix_run(
     })
 }
 
+/// The §3.4 helix on both arms of the thesis' comparison, each from its
+/// start ([`LWA3_START`], [`PANDA_START`]), with `settings`: what `trocar
+/// experiment helix` prints.
+///
+/// # Errors
+/// As [`helix_run`].
+pub fn helix_outcome(
+    lwa3: &SerialChain,
+    panda: &SerialChain,
+    settings: &HelixSettings,
+) -> Result<HelixOutcome> {
+    let helix = Helix::default();
+    let robots = vec![
+        helix_run(lwa3, &LWA3_START, &helix, settings)?,
+        helix_run(panda, &PANDA_START, &helix, settings)?,
+    ];
+    Ok(HelixOutcome {
+        experiment: "helix",
+        helix,
+        gain: settings.gain,
+        evasion_gain: settings.evasion.map_or(0.0, |e| e.gain),
+        singularity_threshold: settings.singularity_threshold,
+        robots,
+    })
+}
+
 /// Writes Fig. 3.11 (the tip path: x–y and x–z projections, desired and
 /// actual, per robot) and Fig. 3.12 (tip and RCM errors) into `dir`.
 ///
