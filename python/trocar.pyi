@@ -270,3 +270,37 @@ class PoseController:
     def step(self, q: ArrayLike, xd: DQ, period: float = 1.0) -> npt.NDArray[np.float64]: ...
     @property
     def last(self) -> Optional[PoseReport]: ...
+
+
+class QpReport(TypedDict):
+    error: float
+    rcm_error: float
+    solution: npt.NDArray[np.float64]
+    iterations: int
+    step_scale: float
+    fault: Optional[str]
+
+
+class QpCameraController:
+    """The constrained camera controller: a QP per step, the RCM as a
+    vector-field inequality, the joint limits."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        q0: ArrayLike,
+        gain: float = 30.0,
+        damping: float = 1e-4,
+        period: float = 0.01,
+        rcm_radius: float = 5e-4,
+        vfi_gain: float = 10.0,
+        objective: str = "invariant",
+        solver: str = "active-set",
+        rcm_point: Optional[Sequence[float]] = None,
+        max_offset: float = 0.002,
+    ) -> None: ...
+    def step(self, q: ArrayLike, xd: DQ) -> npt.NDArray[np.float64]: ...
+    @property
+    def rcm_point(self) -> list[float]: ...
+    @property
+    def last(self) -> Optional[QpReport]: ...

@@ -324,6 +324,165 @@ impl PoseController {
     }
 }
 
+/// The constrained camera controller ([docs/qp.md](../docs/qp.md)): each
+/// step solves a QP for the joint velocity toward a pose, with the RCM as
+/// a vector-field inequality (the shaft within `rcm_radius` of the trocar
+/// point) and the joint limits.
+#[pyclass(name = "QpCameraController", module = "trocar", frozen)]
+pub struct QpCameraController {
+    state: Mutex<(trocar_control::qp::QpController, Option<QpLast>)>,
+}
+
+/// What the last QP step did.
+struct QpLast {
+    error: f64,
+    rcm_error: f64,
+    solution: Vec<f64>,
+    iterations: u32,
+    step_scale: f64,
+    fault: Option<String>,
+}
+
+#[pymethods]
+impl QpCameraController {
+    /// `QpCameraController(robot, q0, gain=30.0, damping=1e-4, period=0.01,
+    /// rcm_radius=5e-4, vfi_gain=10.0, objective="invariant", solver=
+    /// "active-set", rcm_point=None, max_offset=0.002)`; the trocar is the
+    /// effector origin at `q0` (or `rcm_point`). `objective="pose"` is DQ
+    /// Robotics' `DQ_ClassicQPController` program; `solver="clarabel"`
+    /// solves every step with Clarabel.
+    #[new]
+    #[pyo3(signature = (
+        robot, q0, gain = 30.0, damping = 1e-4, period = 0.01, rcm_radius = 5e-4,
+        vfi_gain = 10.0, objective = "invariant", solver = "active-set",
+        rcm_point = None, max_offset = 0.002
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn py_new(
+        robot: &Robot,
+        q0: PyArrayLike1<'_, f64, AllowTypeChange>,
+        gain: f64,
+        damping: f64,
+        period: f64,
+        rcm_radius: f64,
+        vfi_gain: f64,
+        objective: &str,
+        solver: &str,
+        rcm_point: Option<[f64; 3]>,
+        max_offset: f64,
+    ) -> PyResult<Self> {
+        use trocar_control::qp::{QpConfig, QpController, QpObjective, QpSolver};
+        let objective = match objective {
+            "invariant" => QpObjective::Invariant,
+            "pose" => QpObjective::Pose,
+            other => {
+                return Err(TrocarError::new_err(format!(
+                    "objective = {other:?}: \"invariant\" or \"pose\""
+                )));
+            }
+        };
+        let solver = match solver {
+            "active-set" => QpSolver::ActiveSet,
+            "clarabel" => QpSolver::Clarabel,
+            other => {
+                return Err(TrocarError::new_err(format!(
+                    "solver = {other:?}: \"active-set\" or \"clarabel\""
+                )));
+            }
+        };
+        let config = QpConfig {
+            objective,
+            solver,
+            gain,
+            damping,
+            period,
+            rcm_radius,
+            vfi_gain,
+            ..QpConfig::default()
+        };
+        let q0 = numbers(&q0, "q0")?;
+        let mut c = QpController::new(robot.chain.clone(), q0, config).map_err(|e| refused(&e))?;
+        if let Some(p) = rcm_point {
+            c = c.with_rcm_point(p, max_offset).map_err(|e| refused(&e))?;
+        }
+        Ok(Self {
+            state: Mutex::new((c, None)),
+        })
+    }
+
+    /// One step from `q` toward the pose `xd`: the next joint values. When
+    /// the constraints admit no motion the arm holds (`q` back, `fault`
+    /// set in `last`).
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLike1<'_, f64, AllowTypeChange>,
+        xd: &Dq,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = numbers(&q, "q")?;
+        let xd = pose(xd, "xd")?;
+        let mut next = vec![0.0; q.len()];
+        let mut st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        match st.0.step(q, &xd, &mut next) {
+            Ok(s) => {
+                st.1 = Some(QpLast {
+                    error: s.error,
+                    rcm_error: s.rcm_error,
+                    solution: s.solution,
+                    iterations: s.iterations,
+                    step_scale: s.step_scale,
+                    fault: None,
+                });
+            }
+            Err(e @ trocar_control::Error::Infeasible { .. }) => {
+                st.1 = Some(QpLast {
+                    error: f64::NAN,
+                    rcm_error: f64::NAN,
+                    solution: Vec::new(),
+                    iterations: 0,
+                    step_scale: 0.0,
+                    fault: Some(e.to_string()),
+                });
+            }
+            Err(e) => return Err(refused(&e)),
+        }
+        Ok(to_array1(py, &next))
+    }
+
+    /// The trocar point, m.
+    #[getter]
+    fn rcm_point(&self) -> PyResult<[f64; 3]> {
+        let st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        Ok(st.0.rcm_point())
+    }
+
+    /// What the last step did: `error`, `rcm_error` (m), `solution` (the
+    /// program's q̇ before the exact check), `iterations` (Clarabel's; 0 for
+    /// the active-set solver), `step_scale`, `fault`; None before one.
+    #[getter]
+    fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let st = self
+            .state
+            .lock()
+            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let Some(l) = &st.1 else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("error", l.error)?;
+        d.set_item("rcm_error", l.rcm_error)?;
+        d.set_item("solution", to_array1(py, &l.solution))?;
+        d.set_item("iterations", l.iterations)?;
+        d.set_item("step_scale", l.step_scale)?;
+        d.set_item("fault", l.fault.clone())?;
+        Ok(Some(d))
+    }
+}
+
 /// `e(k) = ‖vec8(1 − x* x_d)‖` (Eq. 3.2's error, on the nearest cover).
 #[pyfunction]
 fn camera_error(x: &Dq, xd: &Dq) -> PyResult<f64> {
@@ -340,195 +499,11 @@ fn rcm_error(x: &Dq, p: [f64; 3]) -> PyResult<f64> {
     Ok(trocar_control::rcm::rcm_error(&pose(x, "x")?, p))
 }
 
-/// Options of one experiment, taken from `kwargs` by name; any other
-/// name is an error listing the ones there are.
-struct Options<'a, 'py> {
-    experiment: &'a str,
-    given: Option<&'a Bound<'py, PyDict>>,
-    known: &'a [&'a str],
-}
-
-impl<'py> Options<'_, 'py> {
-    fn check(&self) -> PyResult<()> {
-        let Some(d) = self.given else { return Ok(()) };
-        for k in d.keys() {
-            let k: String = k.extract()?;
-            if !self.known.contains(&k.as_str()) {
-                return Err(TrocarError::new_err(format!(
-                    "experiment {:?} has no option {k:?} (its options: {:?})",
-                    self.experiment, self.known
-                )));
-            }
-        }
-        Ok(())
-    }
-
-    fn get<T: pyo3::conversion::FromPyObjectOwned<'py>>(
-        &self,
-        name: &str,
-        default: T,
-    ) -> PyResult<T> {
-        match self.given.map(|d| d.get_item(name)).transpose()?.flatten() {
-            Some(v) => v.extract::<T>().map_err(|e| {
-                let e: PyErr = e.into();
-                TrocarError::new_err(format!("{}: option {name}: {e}", self.experiment))
-            }),
-            None => Ok(default),
-        }
-    }
-
-    fn positive(&self, name: &str, default: f64, min: f64) -> PyResult<f64> {
-        let v: f64 = self.get(name, default)?;
-        if v.is_finite() && v >= min {
-            Ok(v)
-        } else {
-            Err(TrocarError::new_err(format!(
-                "{}: {name} = {v}: a finite number ≥ {min}",
-                self.experiment
-            )))
-        }
-    }
-}
-
-fn evasion(gain: f64, numeric: bool) -> Option<trocar_control::Evasion> {
-    (gain > 0.0).then_some(trocar_control::Evasion {
-        measure: trocar_control::Measure::InverseKappa,
-        gradient: if numeric {
-            trocar_control::Gradient::Numeric
-        } else {
-            trocar_control::Gradient::Analytic
-        },
-        desired: 1.0,
-        gain,
-    })
-}
-
-/// The thesis experiments, with the data `trocar experiment NAME --json`
-/// prints, as dicts and lists, and the same defaults. Robot files come from
-/// `robots_dir` (run from the repository's root, or give it).
-///
-/// - `"controllers"` (§2.5): `robot`, `target` ("printed"/"stretched"),
-///   `limits`, `max_time`;
-/// - `"rcm-interpolation"` (§3.3): `robot`, `n` (the N values);
-/// - `"helix"` (§3.4): `gain`, `evasion`, `numeric_gradient`,
-///   `singularity_threshold`;
-/// - `"target-task"` (§3.5): `gain`, `evasion`, `numeric_gradient`, `rate`,
-///   `seed`, `start`;
-/// - `"rcm-qp"`: no options.
-#[pyfunction]
-#[pyo3(signature = (name, robots_dir = std::path::PathBuf::from("workspaces/robots"), **options))]
-fn experiment<'py>(
-    py: Python<'py>,
-    name: &str,
-    robots_dir: std::path::PathBuf,
-    options: Option<&Bound<'py, PyDict>>,
-) -> PyResult<Bound<'py, PyAny>> {
-    use trocar_experiments::{controllers, qp, rcm, target_task};
-    let load = |file: &str| {
-        let p = robots_dir.join(file);
-        trocar_kinematics::load_robot(&p, None, None).map_err(|e| {
-            TrocarError::new_err(format!(
-                "{e} (run from the repository's root, or give robots_dir=…)"
-            ))
-        })
-    };
-    let opts = |known: &'static [&'static str]| Options {
-        experiment: name,
-        given: options,
-        known,
-    };
-    let robot_or = |o: &Options<'_, 'py>, file: &str| -> PyResult<trocar_kinematics::SerialChain> {
-        match o.given.map(|d| d.get_item("robot")).transpose()?.flatten() {
-            Some(r) => Ok(r.cast::<Robot>()?.get().chain.clone()),
-            None => load(file),
-        }
-    };
-    let json = match name {
-        "controllers" => {
-            let o = opts(&["robot", "target", "limits", "max_time"]);
-            o.check()?;
-            let chain = robot_or(&o, "schunk-lwa3.toml")?;
-            let target = match o.get("target", "printed".to_string())?.as_str() {
-                "printed" => controllers::Target::Printed,
-                "stretched" => controllers::Target::Stretched,
-                other => {
-                    return Err(TrocarError::new_err(format!(
-                        "controllers: target = {other:?}: \"printed\" or \"stretched\""
-                    )));
-                }
-            };
-            let setup = controllers::Options {
-                target,
-                limits: o.get("limits", true)?,
-                max_time: o.positive("max_time", 60.0, f64::MIN_POSITIVE)?,
-            };
-            serde_json::to_string(&controllers::run(&chain, &setup).map_err(|e| refused(&e))?)
-        }
-        "rcm-interpolation" => {
-            let o = opts(&["robot", "n"]);
-            o.check()?;
-            let chain = robot_or(&o, "schunk-lwa3-endoscope.toml")?;
-            let ns: Vec<usize> = o.get("n", rcm::SECTION_3_3_N.to_vec())?;
-            let outcome = rcm::interpolation(&chain, &rcm::LWA3_START, &ns, 200_000)
-                .map_err(|e| refused(&e))?;
-            serde_json::to_string(&outcome)
-        }
-        "helix" => {
-            let o = opts(&["gain", "evasion", "numeric_gradient", "singularity_threshold"]);
-            o.check()?;
-            let settings = rcm::HelixSettings {
-                gain: o.positive("gain", 0.3, f64::MIN_POSITIVE)?,
-                evasion: evasion(o.positive("evasion", 0.0, 0.0)?, o.get("numeric_gradient", false)?),
-                singularity_threshold: o.positive("singularity_threshold", 1e-3, 0.0)?,
-            };
-            let lwa3 = load("schunk-lwa3-endoscope.toml")?;
-            let panda = load("franka-panda-endoscope.toml")?;
-            serde_json::to_string(
-                &rcm::helix_outcome(&lwa3, &panda, &settings).map_err(|e| refused(&e))?,
-            )
-        }
-        "target-task" => {
-            let o = opts(&["gain", "evasion", "numeric_gradient", "rate", "seed", "start"]);
-            o.check()?;
-            let d = target_task::Setup::default();
-            let setup = target_task::Setup {
-                gain: o.positive("gain", d.gain, f64::MIN_POSITIVE)?,
-                evasion_gain: o.positive("evasion", d.evasion_gain, 0.0)?,
-                numeric_gradient: o.get("numeric_gradient", d.numeric_gradient)?,
-                rate_hz: o.positive("rate", d.rate_hz, f64::MIN_POSITIVE)?,
-                seed: o.get("seed", d.seed)?,
-                ..d
-            };
-            let chain = load("schunk-lwa3-endoscope.toml")?;
-            let start: Vec<f64> = o.get("start", target_task::START.to_vec())?;
-            chain
-                .check_within_limits(&start)
-                .map_err(|e| TrocarError::new_err(format!("target-task: start: {e}")))?;
-            serde_json::to_string(
-                &target_task::run(&chain, &start, &setup).map_err(|e| refused(&e))?,
-            )
-        }
-        "rcm-qp" => {
-            opts(&[]).check()?;
-            let lwa3 = load("schunk-lwa3-endoscope.toml")?;
-            let panda = load("franka-panda-endoscope.toml")?;
-            serde_json::to_string(&qp::outcome(&lwa3, &panda).map_err(|e| refused(&e))?)
-        }
-        other => {
-            return Err(TrocarError::new_err(format!(
-                "no experiment {other:?}: \"controllers\", \"rcm-interpolation\", \"helix\", \"target-task\" or \"rcm-qp\""
-            )));
-        }
-    }
-    .map_err(|e| refused(&e))?;
-    py.import("json")?.call_method1("loads", (json,))
-}
-
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RcmCameraController>()?;
     m.add_class::<PoseController>()?;
+    m.add_class::<QpCameraController>()?;
     m.add_function(wrap_pyfunction!(camera_error, m)?)?;
     m.add_function(wrap_pyfunction!(rcm_error, m)?)?;
-    m.add_function(wrap_pyfunction!(experiment, m)?)?;
     Ok(())
 }

@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 
 mod control;
 mod dq;
+mod experiment;
 mod robot;
 mod workspace;
 
@@ -42,6 +43,7 @@ fn trocar(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dq::register(m)?;
     robot::register(m)?;
     control::register(m)?;
+    experiment::register(m)?;
     workspace::register(m)?;
     Ok(())
 }

@@ -210,3 +210,36 @@ def test_the_chapter_2_pose_controllers_match_dq_robotics_and_numpy(root, rng):
         trocar.PoseController(robot, gain=0.0)
     with pytest.raises(trocar.TrocarError, match="not a pose"):
         pinv.velocity(np.zeros(7), trocar.DQ([1, 2, 3, 4, 5, 6, 7, 8]))
+
+
+def test_the_qp_camera_controller_keeps_the_rcm_within_its_radius_and_solves_dq_robotics_program(root):
+    robot = trocar.Robot.load(root / "workspaces" / "robots" / "schunk-lwa3-endoscope.toml")
+    xd = trocar.RcmCameraController(robot, START).reference(U)
+    for objective in ["invariant", "pose"]:
+        ctrl = trocar.QpCameraController(robot, START, objective=objective)
+        p = ctrl.rcm_point
+        q, worst = START.copy(), 0.0
+        for k in range(2000):
+            x = robot.fkm(q)
+            worst = max(worst, trocar.rcm_error(x, p))
+            if trocar.camera_error(x, xd) < 1e-3:
+                break
+            q = ctrl.step(q, xd)
+            assert ctrl.last["fault"] is None, ctrl.last
+        print(f"QP ({objective}): §3.3 in {k} steps of 10 ms, RCM error at most {worst * 1e3:.4f} mm (radius 0.5 mm)")
+        assert trocar.camera_error(robot.fkm(q), xd) < 1e-3
+        assert worst <= 5e-4 + 1e-9
+    # With no constraint active (a 0.5 mm push in), the pose objective's
+    # solution is DQ_ClassicQPController's unconstrained optimum:
+    # (JᵀJ + λI)⁻¹ η Jᵀ vec8(x_d − x).
+    ctrl = trocar.QpCameraController(robot, START, objective="pose")
+    near = trocar.RcmCameraController(robot, START).reference([0.0, 0.0, 0.0, 0.0005])
+    ctrl.step(START, near)
+    j = robot.pose_jacobian(START)
+    e = trocar.vec8(near) - trocar.vec8(robot.fkm(START))
+    optimum = np.linalg.solve(j.T @ j + 1e-4 * np.eye(7), 30.0 * j.T @ e)
+    np.testing.assert_allclose(ctrl.last["solution"], optimum, atol=1e-12)
+    with pytest.raises(trocar.TrocarError, match="objective"):
+        trocar.QpCameraController(robot, START, objective="best")
+    with pytest.raises(trocar.TrocarError, match="not a pose"):
+        ctrl.step(START, trocar.DQ([2, 0, 0, 0]))
