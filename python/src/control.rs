@@ -24,6 +24,21 @@ fn pose(x: &Dq, what: &str) -> PyResult<UnitDualQuaternion> {
         .map_err(|e| TrocarError::new_err(format!("{what} is not a pose: {e}")))
 }
 
+/// The controller behind a mutex, or why it cannot be used.
+fn lock<T>(m: &Mutex<T>) -> PyResult<std::sync::MutexGuard<'_, T>> {
+    m.lock().map_err(|_| {
+        TrocarError::new_err("the controller failed in another thread; make a new one")
+    })
+}
+
+/// A configuration and a target pose from Python, checked.
+fn q_and_pose<'a>(
+    q: &'a PyArrayLike1<'_, f64, AllowTypeChange>,
+    xd: &Dq,
+) -> PyResult<(&'a [f64], UnitDualQuaternion)> {
+    Ok((numbers(q, "q")?, pose(xd, "xd")?))
+}
+
 fn numbers<'a>(a: &'a PyArrayLike1<'_, f64, AllowTypeChange>, what: &str) -> PyResult<&'a [f64]> {
     a.as_slice()
         .map_err(|e| TrocarError::new_err(format!("{what}: not a flat array of numbers: {e}")))
@@ -65,9 +80,7 @@ struct State {
 
 impl RcmCameraController {
     fn state(&self) -> PyResult<std::sync::MutexGuard<'_, State>> {
-        self.state.lock().map_err(|_| {
-            TrocarError::new_err("the controller failed in another thread; make a new one")
-        })
+        lock(&self.state)
     }
 }
 
@@ -267,13 +280,9 @@ impl PoseController {
         xd: &Dq,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         use trocar_control::Controller;
-        let q = numbers(&q, "q")?;
-        let xd = pose(xd, "xd")?;
+        let (q, xd) = q_and_pose(&q, xd)?;
         let mut out = vec![0.0; q.len()];
-        let mut st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let mut st = lock(&self.state)?;
         let r = st.0.velocity(q, &xd, &mut out).map_err(|e| refused(&e))?;
         st.1 = Some(r);
         Ok(to_array1(py, &out))
@@ -290,13 +299,9 @@ impl PoseController {
         period: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         use trocar_control::Controller;
-        let q = numbers(&q, "q")?;
-        let xd = pose(xd, "xd")?;
+        let (q, xd) = q_and_pose(&q, xd)?;
         let mut out = vec![0.0; q.len()];
-        let mut st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let mut st = lock(&self.state)?;
         let r =
             st.0.step(q, &xd, period, &mut out)
                 .map_err(|e| refused(&e))?;
@@ -308,10 +313,7 @@ impl PoseController {
     /// `damping_active`, `peak_velocity`, `limit_scale`; None before one.
     #[getter]
     fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let st = lock(&self.state)?;
         let Some(r) = &st.1 else { return Ok(None) };
         let d = PyDict::new(py);
         d.set_item("error", r.error_norm)?;
@@ -419,13 +421,9 @@ impl QpCameraController {
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
         xd: &Dq,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = numbers(&q, "q")?;
-        let xd = pose(xd, "xd")?;
+        let (q, xd) = q_and_pose(&q, xd)?;
         let mut next = vec![0.0; q.len()];
-        let mut st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let mut st = lock(&self.state)?;
         match st.0.step(q, &xd, &mut next) {
             Ok(s) => {
                 st.1 = Some(QpLast {
@@ -455,10 +453,7 @@ impl QpCameraController {
     /// The trocar point, m.
     #[getter]
     fn rcm_point(&self) -> PyResult<[f64; 3]> {
-        let st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let st = lock(&self.state)?;
         Ok(st.0.rcm_point())
     }
 
@@ -467,10 +462,7 @@ impl QpCameraController {
     /// the active-set solver), `step_scale`, `fault`; None before one.
     #[getter]
     fn last<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let st = self
-            .state
-            .lock()
-            .map_err(|_| TrocarError::new_err("poisoned"))?;
+        let st = lock(&self.state)?;
         let Some(l) = &st.1 else { return Ok(None) };
         let d = PyDict::new(py);
         d.set_item("error", l.error)?;

@@ -87,6 +87,48 @@ impl Dq {
         }
     }
 
+    /// The pose with rotation `r` (a quaternion DQ, normalised here) and
+    /// translation `t` (3 numbers, m): `r + ½ ε t r`.
+    #[staticmethod]
+    fn from_rotation_translation(r: &Dq, t: [f64; 3]) -> PyResult<Self> {
+        if !(r.0.is_finite() && t.iter().all(|v| v.is_finite())) {
+            return Err(not_finite("from_rotation_translation(r, t)"));
+        }
+        if r.0.p.norm() == 0.0 {
+            return Err(TrocarError::new_err(
+                "from_rotation_translation(r, t): r is zero, not a rotation",
+            ));
+        }
+        Ok(Self(
+            UnitDualQuaternion::from_rotation_translation(r.0.p, t).into_inner(),
+        ))
+    }
+
+    /// The rotation by `angle` (rad) about `axis` (3 numbers, normalised
+    /// here), a unit quaternion DQ.
+    #[staticmethod]
+    fn from_axis_angle(axis: [f64; 3], angle: f64) -> PyResult<Self> {
+        let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        if !(n.is_finite() && n > 0.0 && angle.is_finite()) {
+            return Err(TrocarError::new_err(format!(
+                "from_axis_angle({axis:?}, {angle}): a finite, non-zero axis and a finite angle"
+            )));
+        }
+        let a = [axis[0] / n, axis[1] / n, axis[2] / n];
+        Ok(Self(DualQuaternion::from(Quaternion::from_axis_angle(
+            a, angle,
+        ))))
+    }
+
+    /// The pure translation `1 + ½ ε t` (3 numbers, m).
+    #[staticmethod]
+    fn from_translation(t: [f64; 3]) -> PyResult<Self> {
+        if !t.iter().all(|v| v.is_finite()) {
+            return Err(not_finite("from_translation(t)"));
+        }
+        Ok(Self(UnitDualQuaternion::from_translation(t).into_inner()))
+    }
+
     /// `vec8(x) = [P; D]`, 8 numbers.
     fn vec8<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         to_array1(py, &self.0.to_array())

@@ -33,6 +33,15 @@ impl Robot {
         self.chain.check_configuration(q).map_err(|e| refused(&e))?;
         Ok(q)
     }
+
+    /// The pose and the pose Jacobian at `q`, checked.
+    fn jacobian(
+        &self,
+        q: &PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<(trocar_dq::UnitDualQuaternion, trocar_kinematics::Matrix8xX)> {
+        let q = self.q(q)?;
+        self.chain.pose_jacobian(q).map_err(|e| refused(&e))
+    }
 }
 
 #[pymethods]
@@ -119,8 +128,7 @@ impl Robot {
         py: Python<'py>,
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = self.q(&q)?;
-        let (_, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (_, j) = self.jacobian(&q)?;
         Ok(to_array2(py, &j))
     }
 
@@ -130,8 +138,7 @@ impl Robot {
         py: Python<'py>,
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<(Dq, Bound<'py, PyArray2<f64>>)> {
-        let q = self.q(&q)?;
-        let (x, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (x, j) = self.jacobian(&q)?;
         Ok((Dq(x.into_inner()), to_array2(py, &j)))
     }
 
@@ -142,8 +149,7 @@ impl Robot {
         py: Python<'py>,
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = self.q(&q)?;
-        let (x, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (x, j) = self.jacobian(&q)?;
         Ok(to_array2(
             py,
             &trocar_kinematics::translation_jacobian(&j, &x),
@@ -157,8 +163,7 @@ impl Robot {
         py: Python<'py>,
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = self.q(&q)?;
-        let (_, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (_, j) = self.jacobian(&q)?;
         Ok(to_array2(py, &trocar_kinematics::rotation_jacobian(&j)))
     }
 
@@ -170,11 +175,10 @@ impl Robot {
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
         xd: &Dq,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = self.q(&q)?;
         let xd = trocar_dq::UnitDualQuaternion::try_new(xd.0, 1e-10).map_err(|e| {
             TrocarError::new_err(format!("frame_invariant_jacobian: xd is not a pose: {e}"))
         })?;
-        let (_, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (_, j) = self.jacobian(&q)?;
         Ok(to_array2(
             py,
             &trocar_kinematics::frame_invariant_jacobian(&j, &xd),
@@ -189,8 +193,7 @@ impl Robot {
         py: Python<'py>,
         q: PyArrayLike1<'_, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let q = self.q(&q)?;
-        let (_, j) = self.chain.pose_jacobian(q).map_err(|e| refused(&e))?;
+        let (_, j) = self.jacobian(&q)?;
         let m = Manipulability::of(&j);
         let d = PyDict::new(py);
         d.set_item("singular_values", to_array1(py, &m.singular_values))?;

@@ -10,6 +10,7 @@ import pytest
 
 import dqrobotics as dqr
 import trocar
+from conftest import lwa3_dh
 from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
 
 START = np.array([0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0])
@@ -18,15 +19,7 @@ NS = [0, 5, 10, 20]
 
 
 def lwa3_endoscope_dq_robotics():
-    dh = np.array(
-        [
-            [0.0] * 7,
-            [0.3, 0.0, 0.328, 0.0, 0.2765, 0.0, 0.1793],
-            [0.0] * 7,
-            [-math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, 0.0],
-            [0.0] * 7,
-        ]
-    )
+    dh = lwa3_dh()
     robot = DQ_SerialManipulatorDH(dh)
     rz = np.cos(math.pi / 4) + dqr.k_ * np.sin(math.pi / 4)
     robot.set_effector(rz * (1 + 0.5 * dqr.E_ * dqr.k_ * 0.2))

@@ -98,3 +98,23 @@ def test_bad_input_raises_and_changes_nothing():
     # x is unchanged (the class is immutable) and still usable.
     np.testing.assert_array_equal(trocar.vec8(x), np.arange(1, 9))
     assert isinstance(trocar.TrocarError("m"), ValueError)
+
+
+def test_the_pose_constructors_are_dq_robotics_formulas(rng):
+    for _ in range(N):
+        axis = rng.normal(size=3)
+        phi = float(rng.uniform(-np.pi, np.pi))
+        t = rng.uniform(-1, 1, size=3)
+        n = axis / np.linalg.norm(axis)
+        rd = np.cos(phi / 2) + np.sin(phi / 2) * (n[0] * dqr.i_ + n[1] * dqr.j_ + n[2] * dqr.k_)
+        td = dqr.DQ(t)
+        r = trocar.DQ.from_axis_angle(axis, phi)
+        same(r, rd)
+        same(trocar.DQ.from_translation(t), 1 + 0.5 * dqr.E_ * td)
+        x = trocar.DQ.from_rotation_translation(r, t)
+        same(x, rd + 0.5 * dqr.E_ * td * rd)
+        np.testing.assert_allclose(trocar.vec3(trocar.translation(x)), t, atol=TOL)
+    with pytest.raises(trocar.TrocarError, match="non-zero axis"):
+        trocar.DQ.from_axis_angle([0, 0, 0], 1.0)
+    with pytest.raises(trocar.TrocarError, match="NaN"):
+        trocar.DQ.from_translation([0, float("inf"), 0])

@@ -9,6 +9,7 @@ import pytest
 
 import dqrobotics as dqr
 import trocar
+from conftest import lwa3_dh
 from dqrobotics.robot_modeling import DQ_Kinematics, DQ_SerialManipulatorDH
 from dqrobotics.robots import FrankaEmikaPandaRobot, KukaLw4Robot
 
@@ -16,15 +17,7 @@ TOL = 1e-12
 
 
 def lwa3():
-    dh = np.array(
-        [
-            [0.0] * 7,
-            [0.3, 0.0, 0.328, 0.0, 0.2765, 0.0, 0.1793],
-            [0.0] * 7,
-            [-math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, -math.pi / 2, math.pi / 2, 0.0],
-            [0.0] * 7,
-        ]
-    )
+    dh = lwa3_dh()
     return DQ_SerialManipulatorDH(dh)
 
 
