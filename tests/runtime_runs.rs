@@ -406,3 +406,88 @@ fn the_joystick_workspace_moves_then_holds_on_unplug() {
     let m = &r.metrics["trocar/lwa3-camera-joystick/tracker/metrics"];
     assert!(m.iter().find(|(n, _)| n == "rcm_error_max_m").unwrap().1 < 1e-4);
 }
+
+/// A run stepped from outside ([`trocar_runtime::Session`], what the Python
+/// package drives): `inject` speaks only for an instance the run replays,
+/// on its declared outputs, in their types. Every refused injection —
+/// for a stepped controller or surgeon, a missing instance, a wrong type,
+/// garbage — changes nothing the robot does.
+#[test]
+fn a_session_speaks_only_for_replayed_instances_and_refusals_move_nothing() {
+    use trocar_msg::{CameraCommandMsg, CommandMode, JointCommand, Message};
+    use trocar_runtime::safety::State;
+    let _ = built_plugins_dir();
+    let load = || {
+        let ws = Workspace::load(&repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
+        check(ws).unwrap_or_else(|p| panic!("{p}"))
+    };
+    let dir = temp_dir("session-inject");
+    let reference = prepare(load(), &dir.join("ref"))
+        .unwrap()
+        .run(&RunOptions::new(dir.join("ref")), |_| {});
+    let jump = JointCommand {
+        time_ns: 0,
+        mode: CommandMode::Position,
+        values: vec![1.0; 7],
+    }
+    .encode();
+    let mut s = prepare(load(), &dir.join("attacked"))
+        .unwrap()
+        .start(&RunOptions::new(dir.join("attacked")));
+    let mut refused = 0;
+    loop {
+        for (who, port) in [
+            ("camera_controller", "joint_command"),
+            ("surgeon", "camera_command"),
+        ] {
+            let e = s.inject(who, port, jump.clone()).unwrap_err();
+            assert!(e.contains("stepped by its plugin"), "{e}");
+            refused += 1;
+        }
+        let e = s
+            .inject("intruder", "joint_command", jump.clone())
+            .unwrap_err();
+        assert!(e.contains("no instance `intruder`"), "{e}");
+        if !s.step(&mut |_| {}) {
+            break;
+        }
+    }
+    let attacked = s.finish();
+    assert!(refused > 100);
+    let key = "trocar/lwa3-camera/tracker/metrics";
+    assert_eq!(attacked.metrics[key], reference.metrics[key]);
+    let joints = "camera_arm_driver.joint_state.csv";
+    assert_eq!(
+        std::fs::read(dir.join("attacked").join(joints)).unwrap(),
+        std::fs::read(dir.join("ref").join(joints)).unwrap(),
+        "the robot moved differently"
+    );
+
+    // The surgeon handed over: only well-formed CameraCommands go out.
+    let mut opts = RunOptions::new(dir.join("driven"));
+    opts.replay.insert("surgeon".into(), Vec::new());
+    let mut s = prepare(load(), &dir.join("driven")).unwrap().start(&opts);
+    let e = s.inject("surgeon", "camera_command", jump).unwrap_err();
+    assert!(e.contains("carries CameraCommand, not JointCommand"), "{e}");
+    let e = s
+        .inject("surgeon", "camera_command", vec![1, 2, 3])
+        .unwrap_err();
+    assert!(e.contains("not a message"), "{e}");
+    let e = s.inject("surgeon", "pedal", vec![]).unwrap_err();
+    assert!(e.contains("has no output `pedal`"), "{e}");
+    for _ in 0..5 {
+        assert!(s.step(&mut |_| {}));
+    }
+    assert_eq!(s.safety_states()[0].1, State::Ready, "nothing engaged it");
+    let now = s.cycles() * s.period_ns();
+    let u = CameraCommandMsg::from_u(now, [0.0, 0.0, 0.0, 0.01], 0).encode();
+    s.inject("surgeon", "camera_command", u).unwrap();
+    s.step(&mut |_| {});
+    s.step(&mut |_| {});
+    assert_eq!(
+        s.safety_states()[0].1,
+        State::Engaged,
+        "the handed-over surgeon engages"
+    );
+    let _ = s.finish();
+}
