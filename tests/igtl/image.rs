@@ -218,3 +218,65 @@ to = "navigation_status/safety"
     assert!(message.starts_with("camera_arm: "), "{message}");
     assert!(st.iter().any(|s| s.2 == "ENGAGED" && s.0 == 1), "{st:?}");
 }
+
+/// `image` and `safety` take any type (they are optional, and an unbound
+/// typed input is a workspace error): bound to the wrong messages — the
+/// arm's JointState and the surgeon's CameraCommand — the sink sends no
+/// IMAGE and no STATUS, counts every refused frame, and the run goes on
+/// as without it.
+#[test]
+fn sink_igtl_refuses_and_counts_what_is_not_an_image_or_a_state() {
+    let _ = trocar_integration_tests::plugins::built_plugins_dir();
+    let dir = trocar_integration_tests::plugins::temp_dir("igtl-wrong-types");
+    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
+    let robots = repo_root().join("workspaces/robots");
+    let base = src.replace("\"robots/", &format!("\"{}/", robots.display()));
+    // Nobody listens there: the sink keeps trying, the loop never waits.
+    let text = base.clone()
+        + &format!(
+            r#"
+[[instances]]
+name = "navigation"
+plugin = "sink-igtl"
+robot = "camera_arm"
+[instances.config]
+connect = "127.0.0.1:{}"
+
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "navigation/joint_state"
+[[bindings]]
+from = "camera_arm_driver/joint_state"
+to = "navigation/image"
+[[bindings]]
+from = "surgeon/camera_command"
+to = "navigation/safety"
+"#,
+            free_port()
+        );
+    let run = |name: &str, text: &str| {
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let ws = Workspace::load(&file).unwrap_or_else(|p| panic!("{p}"));
+        let run_dir = dir.join(name);
+        prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &run_dir)
+            .unwrap_or_else(|p| panic!("{p}"))
+            .run(&RunOptions::new(run_dir), |_| {})
+    };
+    let with = run("wrong", &text);
+    let without = run("plain", &base);
+    assert!(with.faults.is_empty(), "{:?}", with.faults);
+    let m: std::collections::BTreeMap<&str, f64> =
+        with.metrics["trocar/lwa3-camera/navigation/status"]
+            .iter()
+            .map(|(k, v)| (k.as_str(), *v))
+            .collect();
+    println!("sink_igtl_wrong_types {m:?} cycles={}", with.cycles);
+    assert_eq!(m["images"], 0.0);
+    assert_eq!(m["statuses"], 0.0);
+    // Every cycle's JointState arrived on `image` and was refused.
+    assert!(m["images_refused"] >= (with.cycles - 1) as f64, "{m:?}");
+    let key = "trocar/lwa3-camera/tracker/metrics";
+    assert_eq!(with.metrics[key], without.metrics[key], "the run changed");
+    assert_eq!(with.safety[0].state, without.safety[0].state);
+}
