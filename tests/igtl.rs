@@ -20,6 +20,19 @@ use std::time::{Duration, Instant};
 use trocar_igtl::{Connection, Content, Error, Header, Image, Limits, Message};
 use trocar_integration_tests::{python, repo_root};
 
+/// The main workspace with `extra` instances and bindings appended.
+pub(crate) fn workspace_with(dir: &std::path::Path, name: &str, extra: &str) -> std::path::PathBuf {
+    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
+    let robots = repo_root().join("workspaces/robots");
+    let text = format!(
+        "{}\n{extra}",
+        src.replace("\"robots/", &format!("\"{}/", robots.display()))
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()

@@ -9,7 +9,7 @@ use trocar_integration_tests::repo_root;
 use trocar_msg::{Image, ImageEncoding, JointState, Message as _};
 use trocar_runtime::{RunOptions, Workspace, check, prepare};
 
-use super::{free_port, peer};
+use super::{free_port, peer, workspace_with};
 
 #[test]
 fn sink_igtl_streams_the_endoscope_image_and_the_supervisor_state() {
@@ -228,12 +228,11 @@ to = "navigation_status/safety"
 fn sink_igtl_refuses_and_counts_what_is_not_an_image_or_a_state() {
     let _ = trocar_integration_tests::plugins::built_plugins_dir();
     let dir = trocar_integration_tests::plugins::temp_dir("igtl-wrong-types");
-    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
-    let robots = repo_root().join("workspaces/robots");
-    let base = src.replace("\"robots/", &format!("\"{}/", robots.display()));
     // Nobody listens there: the sink keeps trying, the loop never waits.
-    let text = base.clone()
-        + &format!(
+    let wrong = workspace_with(
+        &dir,
+        "wrong",
+        &format!(
             r#"
 [[instances]]
 name = "navigation"
@@ -253,18 +252,18 @@ from = "surgeon/camera_command"
 to = "navigation/safety"
 "#,
             free_port()
-        );
-    let run = |name: &str, text: &str| {
-        let file = dir.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let ws = Workspace::load(&file).unwrap_or_else(|p| panic!("{p}"));
+        ),
+    );
+    let plain = workspace_with(&dir, "plain", "");
+    let run = |name: &str, file: &std::path::Path| {
+        let ws = Workspace::load(file).unwrap_or_else(|p| panic!("{p}"));
         let run_dir = dir.join(name);
         prepare(check(ws).unwrap_or_else(|p| panic!("{p}")), &run_dir)
             .unwrap_or_else(|p| panic!("{p}"))
             .run(&RunOptions::new(run_dir), |_| {})
     };
-    let with = run("wrong", &text);
-    let without = run("plain", &base);
+    let with = run("wrong", &wrong);
+    let without = run("plain", &plain);
     assert!(with.faults.is_empty(), "{:?}", with.faults);
     let m: std::collections::BTreeMap<&str, f64> =
         with.metrics["trocar/lwa3-camera/navigation/status"]

@@ -9,20 +9,7 @@ use trocar_igtl::{Content, Message};
 use trocar_integration_tests::repo_root;
 
 use super::register::{numbers, pivoting_csv, trocar_cli};
-use super::{free_port, peer};
-
-/// The main workspace with `extra` instances and bindings appended.
-fn workspace_with(dir: &std::path::Path, name: &str, extra: &str) -> std::path::PathBuf {
-    let src = std::fs::read_to_string(repo_root().join("workspaces/lwa3-camera.toml")).unwrap();
-    let robots = repo_root().join("workspaces/robots");
-    let text = format!(
-        "{}\n{extra}",
-        src.replace("\"robots/", &format!("\"{}/", robots.display()))
-    );
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(&p, text).unwrap();
-    p
-}
+use super::{free_port, peer, workspace_with};
 
 fn run_dir(runs: &std::path::Path) -> std::path::PathBuf {
     std::fs::read_dir(runs)
