@@ -58,6 +58,9 @@ pub struct Guard {
     pub safe_key: String,
     /// The driver's JointState output key.
     pub state_key: String,
+    /// The driver's first Metrics output key, if it has one: where a
+    /// physics driver reports the force on the abdominal wall.
+    pub wall_key: Option<String>,
     /// The robot's jaw, when an instance takes its GripperCommand.
     pub gripper: Option<GripperGuard>,
     /// Keys watched for staleness: the command first, then the

@@ -39,6 +39,9 @@ pub mod supervisor_ports {
     /// The other instrument robots' JointState, for the shaft distance
     /// check (feedback).
     pub const SHAFTS: &str = "shafts";
+    /// The driver's Metrics (a physics driver's `trocar_force_n`, for the
+    /// force limit; feedback).
+    pub const WALL: &str = "wall";
     /// Checked commands out (key `supervisor/<robot>_state` and so on).
     pub const STATE: &str = "state";
     /// Every transition (key `supervisor/events`, shared by all robots).

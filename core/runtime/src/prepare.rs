@@ -285,6 +285,8 @@ fn prepare_inner(
             watched,
             command: (bus.slot(&g.command_key), 0),
             state: (bus.delayed(&g.state_key), 0),
+            wall: g.wall_key.as_ref().map(|k| (bus.delayed(k), 0)),
+            wall_force_max: 0.0,
             upstream: g.sources[1..].iter().map(|k| (bus.delayed(k), 0)).collect(),
             out: bus.slot(&g.safe_key),
             metrics,

@@ -137,6 +137,8 @@ pub(crate) fn guard_actuators(
                 command_key,
                 safe_key,
                 state_key: ws.key(&inst.name, &state_port),
+                wall_key: first_output(lib, trocar_msg::Metrics::TYPE_ID)
+                    .map(|p| ws.key(&inst.name, &p)),
                 gripper: None,
                 sources,
                 safety_instances: Vec::new(),
@@ -391,6 +393,9 @@ pub(crate) fn build_graph(
             }
         };
         add(&x.state_key, sp::JOINT_STATE, JointState::TYPE_ID, &mut g);
+        if let Some(k) = &x.wall_key {
+            add(k, sp::WALL, trocar_msg::Metrics::TYPE_ID, &mut g);
+        }
         if let Some(k) = x.gripper.as_ref().and_then(|gr| gr.state_key.as_deref()) {
             add(k, sp::GRIPPER_STATE, GripperState::TYPE_ID, &mut g);
         }

@@ -60,6 +60,11 @@ pub(crate) struct SupervisorNode {
     pub(crate) command: Watched,
     /// Its driver's JointState, as of the previous cycle.
     pub(crate) state: Watched,
+    /// Its driver's Metrics (the force on the abdominal wall), as of the
+    /// previous cycle, when it has them.
+    pub(crate) wall: Option<Watched>,
+    /// The largest wall force reported so far, N.
+    pub(crate) wall_force_max: f64,
     /// Upstream sources after the command (supervisor source 1, 2, …), as
     /// of the previous cycle.
     pub(crate) upstream: Vec<Watched>,
@@ -110,6 +115,7 @@ impl SupervisorNode {
         if !self.others.is_empty() {
             self.watch_shafts(bus);
         }
+        self.watch_wall(bus, now);
         let state = fresh(bus, &mut self.state).and_then(|b| JointState::decode(b).ok());
         let command = fresh(bus, &mut self.command).and_then(|b| JointCommand::decode(b).ok());
         if let Some(out) = self.sup.cycle(now, state.as_ref(), command.as_ref()) {
@@ -160,6 +166,38 @@ impl SupervisorNode {
             text,
         };
         bus.publish(self.ack, &ack.encode());
+    }
+
+    /// The force limit: a driver reporting `trocar_force_n` above the
+    /// robot's `max_trocar_force_n` holds it (the robot stands where it
+    /// is; the wall relaxes as far as the shaft lets it).
+    fn watch_wall(&mut self, bus: &Bus, now: u64) {
+        let Some(slot) = self.wall.as_mut() else {
+            return;
+        };
+        let Some(force) = fresh(bus, slot)
+            .and_then(|b| Metrics::decode(b).ok())
+            .and_then(|m| {
+                m.values
+                    .iter()
+                    .find(|(k, _)| k == "trocar_force_n")
+                    .map(|(_, v)| *v)
+            })
+        else {
+            return;
+        };
+        self.wall_force_max = self.wall_force_max.max(force);
+        if let Some(limit) = self.sup.params().max_trocar_force_n
+            && (force > limit || force.is_nan())
+            && self.sup.state() == State::Engaged
+        {
+            self.sup.external_hold(
+                now,
+                format!(
+                    "the force on the abdominal wall is {force:.3} N, above the {limit} N limit (max_trocar_force_n)"
+                ),
+            );
+        }
     }
 
     /// Each other shaft where it is and where it will be after this cycle
@@ -266,6 +304,9 @@ impl SupervisorNode {
         if let Some(d) = self.shaft_distance {
             m.push("shaft_distance_m", d);
             m.push("shaft_distance_min_m", self.shaft_distance_min);
+        }
+        if self.wall.is_some() {
+            m.push("trocar_force_max_n", self.wall_force_max);
         }
         if let Some(j) = &self.jaw {
             if let Some(o) = j.measured {

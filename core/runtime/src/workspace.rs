@@ -87,6 +87,9 @@ pub struct SafetySpec {
     pub shaft_margin_mm: Option<f64>,
     /// Fastest jaw opening speed forwarded, fraction per second.
     pub gripper_speed: Option<f64>,
+    /// Largest force on the abdominal wall a physics driver may report, N
+    /// (0: off).
+    pub max_trocar_force_n: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

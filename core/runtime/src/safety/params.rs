@@ -64,12 +64,19 @@ pub struct SafetyParams {
     pub shaft_margin_m: f64,
     /// Fastest jaw opening speed forwarded, fraction per second.
     pub gripper_speed: f64,
+    /// Largest lateral force on the abdominal wall, N, when the driver
+    /// reports one (`trocar_force_n`, e.g. `driver-mujoco`); above it the
+    /// robot holds. `None`: off.
+    pub max_trocar_force_n: Option<f64>,
 }
 
 /// Default shaft length, m.
 pub const DEFAULT_SHAFT_LENGTH_M: f64 = 0.3;
 /// Default shaft margin, m.
 pub const DEFAULT_SHAFT_MARGIN_M: f64 = 0.01;
+
+/// Default largest force on the abdominal wall, N (docs/physics.md).
+pub const DEFAULT_MAX_TROCAR_FORCE_N: f64 = 10.0;
 
 /// Default fastest jaw speed, opening fraction per second.
 pub const DEFAULT_GRIPPER_SPEED: f64 = 2.0;
@@ -241,6 +248,12 @@ pub fn resolve(
         DEFAULT_GRIPPER_SPEED,
         true,
     );
+    let max_force = positive(
+        "max_trocar_force_n",
+        spec.max_trocar_force_n,
+        DEFAULT_MAX_TROCAR_FORCE_N,
+        true,
+    );
     let rcm = match &spec.rcm {
         None => RcmSetting::Start,
         Some(crate::workspace::RcmSpec::Word(w)) if w == "start" => RcmSetting::Start,
@@ -288,6 +301,7 @@ pub fn resolve(
         shaft_length_m: shaft_length * 1e-3,
         shaft_margin_m: shaft_margin * 1e-3,
         gripper_speed,
+        max_trocar_force_n: (max_force > 0.0).then_some(max_force),
     })
 }
 
@@ -355,6 +369,13 @@ impl std::fmt::Display for SafetyParams {
             "jaw speed at most {} opening per second",
             self.gripper_speed
         )?;
+        match self.max_trocar_force_n {
+            Some(n) => writeln!(
+                f,
+                "abdominal wall force at most {n} N (where the driver reports it)"
+            )?,
+            None => writeln!(f, "abdominal wall force unlimited")?,
+        }
         write!(
             f,
             "engage {}",
