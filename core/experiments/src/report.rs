@@ -281,6 +281,38 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
         )?;
         files.push(f);
     }
+    // A physics driver's abdominal wall: the force on it and how far the
+    // shaft pushed it.
+    let walls: Vec<(&String, &Vec<(f64, Value)>)> = log
+        .topics
+        .iter()
+        .filter(|(_, v)| {
+            v.first()
+                .is_some_and(|(_, m)| m["values"]["trocar_displacement_m"].is_number())
+        })
+        .collect();
+    if !walls.is_empty() {
+        let force = walls
+            .iter()
+            .map(|(k, v)| series_of(v, metric("trocar_force_n"), 1.0, &short(k)))
+            .collect();
+        let shift = walls
+            .iter()
+            .map(|(k, v)| series_of(v, metric("trocar_displacement_m"), 1e3, &short(k)))
+            .collect();
+        let f = dir.join("trocar-force.png");
+        write_panels(
+            &f,
+            "the abdominal wall at the trocar",
+            &[
+                panel("lateral force on the wall", "[N]", force),
+                panel("wall displacement at the trocar", "[mm]", shift),
+            ],
+            1,
+            (1000, 360),
+        )?;
+        files.push(f);
+    }
     for (k, v) in log
         .topics
         .iter()

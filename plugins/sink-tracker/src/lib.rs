@@ -13,6 +13,10 @@
 //! times the loop from its own steps (period mean/max, jitter RMS/max,
 //! late periods: periods over 1.5× the nominal). `rate_hz` sets how often it
 //! publishes (default: every cycle); the statistics take every cycle.
+//!
+//! With its optional input `wall` bound to a physics driver's Metrics
+//! (`driver-mujoco`'s `wall`), it also reports the force on the abdominal
+//! wall: `trocar_force_n`, its maximum and RMS over the run.
 
 use serde::Deserialize;
 use trocar_control::MoorePenrose;
@@ -21,6 +25,7 @@ use trocar_control::rcm::{CameraCommand, rcm_error, tip_error};
 use trocar_dq::UnitDualQuaternion;
 use trocar_kinematics::{Matrix6xX, SerialChain};
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
+use trocar_plugin_api::msg::Message;
 use trocar_plugin_api::msg::{CameraCommandMsg, JointState, Metrics};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
@@ -88,6 +93,8 @@ pub struct Tracker {
     timing: Option<Timing>,
     /// The metrics message, refilled every cycle.
     metrics: Metrics,
+    /// The wall force, when `wall` is bound.
+    wall: Option<Stat>,
 }
 
 impl Plugin for Tracker {
@@ -112,6 +119,7 @@ impl Plugin for Tracker {
             overruns: 0,
         });
         Ok(Self {
+            wall: c.run.inputs.contains_key("wall").then(Stat::default),
             every,
             cycle: 0,
             timing,
@@ -218,6 +226,28 @@ impl Plugin for Tracker {
         m.push("sigma_min_n_min", finite(self.min_sigma));
         #[allow(clippy::cast_precision_loss)]
         m.push("samples", self.rcm.n as f64);
+        if let Some(w) = &mut self.wall {
+            // Any-typed, so that it may stay unbound: a Metrics, or a fault.
+            let wall = match ctx.read_bytes(ports::wall)? {
+                Some((b, _)) => Some(Metrics::decode(b).map_err(|e| {
+                    format!("input wall: not a physics driver's Metrics ({e}); bind it to e.g. driver-mujoco's `wall`")
+                })?),
+                None => None,
+            };
+            if let Some(f) = wall.and_then(|m| {
+                m.values
+                    .iter()
+                    .find(|(k, _)| k == "trocar_force_n")
+                    .map(|(_, v)| *v)
+            }) {
+                w.add(f);
+                m.push("trocar_force_n", f);
+            } else {
+                m.push("trocar_force_n", 0.0);
+            }
+            m.push("trocar_force_max_n", w.max);
+            m.push("trocar_force_rms_n", w.rms());
+        }
         if let Some(t) = &self.timing {
             #[allow(clippy::cast_precision_loss)]
             let mean = if t.period.n > 0 {
@@ -244,7 +274,7 @@ export_plugin! {
     plugin: Tracker,
     name: "sink-tracker",
     kind: Sink,
-    ports: [input joint_state: JointState, input camera_command: CameraCommandMsg, output metrics: Metrics],
+    ports: [input joint_state: JointState, input camera_command: CameraCommandMsg, input wall: Any, output metrics: Metrics],
     config: [
         rate_hz: float, "how often to publish (default: every cycle; statistics take every cycle)", unit "Hz";
     ],
