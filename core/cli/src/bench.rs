@@ -267,6 +267,10 @@ pub(crate) fn run_bench(a: &BenchArgs) -> CliResult {
     }
     let (qp_figures, qp) = crate::bench_qp::qp_figures(&lwa3, batches, scale).map_err(fail)?;
     figures.extend(qp_figures);
+    match crate::bench_mujoco::mujoco_figures(&endo, batches, scale) {
+        Ok(f) => figures.extend(f),
+        Err(e) => eprintln!("driver-mujoco's figures left out: {e}"),
+    }
     let start = [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0];
     let mut rcm = RcmController::new(endo.clone(), &start, RcmConfig::default())
         .map_err(|e| fail(e.to_string()))?;

@@ -25,7 +25,7 @@ pub(crate) struct Args {
 pub(crate) struct RobotArgs {
     /// Robot model: a trocar robot file (.toml: DH, MDH or URDF-based) or a URDF (.urdf).
     #[arg(long, value_name = "FILE")]
-    robot: PathBuf,
+    pub(crate) robot: PathBuf,
     /// URDF only: the link the chain starts from (default: the root link).
     #[arg(long, value_name = "LINK")]
     base: Option<String>,
@@ -35,7 +35,7 @@ pub(crate) struct RobotArgs {
 }
 
 impl RobotArgs {
-    fn load(&self) -> CliResult<trocar_kinematics::SerialChain> {
+    pub(crate) fn load(&self) -> CliResult<trocar_kinematics::SerialChain> {
         Ok(load_robot(
             &self.robot,
             self.base.as_deref(),
@@ -45,7 +45,7 @@ impl RobotArgs {
 }
 
 /// Parses `--q`: comma-separated finite numbers.
-fn parse_q(s: &str) -> CliResult<Vec<f64>> {
+pub(crate) fn parse_q(s: &str) -> CliResult<Vec<f64>> {
     s.split(',')
         .enumerate()
         .map(|(i, v)| {

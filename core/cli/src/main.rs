@@ -6,6 +6,7 @@ mod bench_camera;
 mod bench_cycle;
 mod bench_latency;
 mod bench_loops;
+mod bench_mujoco;
 mod bench_qp;
 mod bench_zenoh;
 mod error;
@@ -15,6 +16,7 @@ mod info;
 mod inspect;
 mod introspect;
 mod kinematics;
+mod mjcf;
 mod msgref;
 mod network;
 mod plan;
@@ -56,6 +58,8 @@ enum Command {
     Kinematics(kinematics::Args),
     /// Write any robot file as a URDF (for RViz and Foxglove's URDF layer).
     Urdf(kinematics::UrdfArgs),
+    /// Write a robot file as the MuJoCo model driver-mujoco builds (MJCF, with the abdominal wall at its trocar).
+    Mjcf(mjcf::MjcfArgs),
     /// Run a workspace: load its robots and plugins, wire them, run the loop.
     Run(runtime::RunArgs),
     /// Send an order to the safety supervisors of a running workspace over
@@ -155,6 +159,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Kinematics(args) => kinematics::run(&args),
         Command::Urdf(args) => kinematics::run_urdf(&args),
+        Command::Mjcf(args) => mjcf::run(&args),
         Command::Experiment(cmd) => experiment::run(&cmd),
         Command::Fmu(cmd) => fmu::run(&cmd),
         Command::Register(cmd) => register::run(&cmd),
