@@ -224,6 +224,8 @@ fn every_shipped_plugin_passes_validate() {
         ),
         ("driver-sim", String::new(), vec![]),
         ("driver-fmu", driver_fmu, vec![]),
+        // MuJoCo's library from the `mujoco` package the tests install.
+        ("driver-mujoco", String::new(), vec![]),
         ("fmu", fmu, vec![]),
         ("sink-tracker", String::new(), vec![]),
         ("sink-logger", String::new(), vec![]),
