@@ -73,7 +73,7 @@ fn the_main_task_on_mujoco_completes_and_python_mujoco_reproduces_it() {
         let t = edit(&t, "plugin = \"driver-mujoco\"", "plugin = \"driver-sim\"");
         let t = edit(
             &t,
-            "[instances.config]\ntimestep = 0.001                   # 10 physics steps per control cycle\nwall_stiffness = 500.0             # N/m (docs/physics.md)\nwall_damping = 5.0                 # N·s/m\n",
+            "[instances.config]\ntimestep = 0.001                   # 10 physics steps per control cycle\nwall_stiffness = 1000.0            # N/m (docs/physics.md)\nwall_damping = 5.0                 # N·s/m\n",
             "",
         );
         let t = edit(
@@ -226,7 +226,7 @@ fn the_exported_model_loads_in_python_mujoco_with_the_same_joints_and_limits() {
 fn a_wall_force_above_the_limit_holds_the_robot() {
     let _ = built_plugins_dir();
     let dir = temp_dir("mujoco-force");
-    // The main task peaks at about 0.06 N: a 0.03 N limit is passed early.
+    // The main task peaks at about 0.1 N: a 0.03 N limit is passed early.
     let ws = workspace(&dir, "ws.toml", |t| {
         edit(
             &t,

@@ -35,7 +35,7 @@ pub const SHAFT_SLIDE: &str = "trocar_shaft_slide";
 pub const WALL_JOINTS: [&str; 2] = ["trocar_wall_x", "trocar_wall_y"];
 
 /// Default abdominal wall stiffness, N/m (see `docs/physics.md`).
-pub const DEFAULT_WALL_STIFFNESS: f64 = 500.0;
+pub const DEFAULT_WALL_STIFFNESS: f64 = 1000.0;
 /// Default abdominal wall damping, N·s/m.
 pub const DEFAULT_WALL_DAMPING: f64 = 5.0;
 

@@ -323,7 +323,7 @@ export_plugin! {
         joint_damping: float = 0.5, "viscous friction of every joint", unit "N·m·s/rad";
         gravity_compensation: bool = true, "the arm's controller compensates gravity";
         wall: bool = true, "the abdominal wall at the trocar (registered, else the start pose's effector)";
-        wall_stiffness: float = 500.0, "the wall's lateral stiffness", unit "N/m";
+        wall_stiffness: float = 1000.0, "the wall's lateral stiffness", unit "N/m";
         wall_damping: float = 5.0, "the wall's lateral damping", unit "N·s/m";
     ],
 }
