@@ -443,3 +443,58 @@ fn forged_wall_forces_from_the_network_neither_hold_nor_hide() {
     assert_eq!(states(&attacked), states(&quiet), "moved exactly alike");
     assert_eq!(attacked.received, quiet.received, "no forgery accepted");
 }
+
+/// A URDF robot's model carries the URDF's own inertials: its joint-space
+/// mass matrix (MuJoCo's `mj_fullM`, armature aside) equals Pinocchio's
+/// CRBA on the URDF itself, the hand's fingers locked at zero, at 20
+/// configurations across the limits.
+#[test]
+fn a_urdf_robots_mass_matrix_on_mujoco_equals_pinocchios() {
+    use rand::{Rng, SeedableRng};
+    let dir = temp_dir("mujoco-inertia");
+    let file = repo_root().join("workspaces/robots/franka-panda-urdf.toml");
+    let out = dir.join("panda.xml");
+    let st = Command::new(built_plugins_dir().join("trocar"))
+        .args([
+            "mjcf",
+            "--no-wall",
+            "--q",
+            "0,-0.3,0,-2.0,0,1.8,0.8",
+            "--robot",
+        ])
+        .arg(&file)
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .expect("trocar runs");
+    assert!(st.success());
+    let chain = trocar_kinematics::load_robot(&file, None, None).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(0x28);
+    let configurations: Vec<Vec<f64>> = (0..20)
+        .map(|_| {
+            chain
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits.lower..=j.limits.upper))
+                .collect()
+        })
+        .collect();
+    let names: Vec<&str> = chain.joints().iter().map(|j| j.name.as_str()).collect();
+    let reply = run_python(
+        "mujoco_mass_matrix.py",
+        &json!({
+            "model": out,
+            "urdf": repo_root().join("workspaces/robots/panda/panda.urdf"),
+            "joints": names,
+            "configurations": configurations,
+        }),
+    );
+    let worst = reply["worst"].as_f64().unwrap();
+    let largest = reply["largest"].as_f64().unwrap();
+    println!(
+        "Panda URDF on MuJoCo vs Pinocchio: mass matrices differ by at most {worst:e} (largest entry {largest:.3} kg·m²); moving mass {:.3} kg",
+        reply["total_mass"]
+    );
+    assert!(largest > 0.1, "{reply}");
+    assert!(worst < 1e-10, "{reply}");
+}

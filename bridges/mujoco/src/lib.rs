@@ -7,12 +7,14 @@
 pub mod ffi;
 pub mod find;
 pub mod mjcf;
+pub mod urdf;
 
 use std::path::PathBuf;
 
 pub use ffi::{Library, Sim};
 pub use find::{LIBRARY_ENV, find_library, install_hint};
 pub use mjcf::{Generated, ModelOptions, Wall, generate};
+pub use urdf::{Inertial, urdf_inertials};
 
 /// Why a model could not be generated, loaded or stepped.
 #[derive(Debug, thiserror::Error)]

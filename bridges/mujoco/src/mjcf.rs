@@ -27,6 +27,7 @@ use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::{JointKind, SerialChain};
 
+use crate::urdf::Inertial;
 use crate::{Error, Result};
 
 /// The joint that lets the shaft slide through the port.
@@ -71,6 +72,10 @@ pub struct ModelOptions {
     pub gravity_compensation: bool,
     /// The abdominal wall, when the robot holds a shaft through a trocar.
     pub wall: Option<Wall>,
+    /// The robot's own mass properties per link (a URDF's,
+    /// [`crate::urdf::urdf_inertials`]), instead of the capsules' masses;
+    /// a link without one keeps its capsule's.
+    pub inertials: Option<Vec<Option<Inertial>>>,
 }
 
 impl ModelOptions {
@@ -90,6 +95,7 @@ impl ModelOptions {
             joint_damping: 0.5,
             gravity_compensation: true,
             wall: None,
+            inertials: None,
         }
     }
 
@@ -127,6 +133,11 @@ impl ModelOptions {
             if !(x.is_finite() && x >= 0.0) || name == "link_radius" && x == 0.0 {
                 return bad(name, format!("{x}: must be a positive number"));
             }
+        }
+        if let Some(v) = &self.inertials
+            && v.len() != n
+        {
+            return bad("inertials", format!("{} for a {n}-joint robot", v.len()));
         }
         if let Some(w) = &self.wall {
             if !(w.stiffness.is_finite() && w.stiffness > 0.0) {
@@ -315,7 +326,24 @@ fn write(
             j.after * chain.effector()
         };
         let end = to.translation();
-        let mass = num(opts.link_masses[i]);
+        let own = opts.inertials.as_ref().and_then(|v| v[i].as_ref());
+        if let Some(m) = own {
+            // The link's own mass properties; the capsule is only drawn.
+            let full = list(&m.inertia);
+            x.empty(
+                "inertial",
+                &[
+                    ("pos", &vec3(m.com)),
+                    ("mass", &num(m.mass)),
+                    ("fullinertia", &full),
+                ],
+            )?;
+        }
+        let mass = num(if own.is_some() {
+            0.0
+        } else {
+            opts.link_masses[i]
+        });
         let r = num(opts.link_radius);
         if end.iter().map(|v| v * v).sum::<f64>().sqrt() < 1e-6 {
             x.empty("geom", &[("type", "sphere"), ("size", &r), ("mass", &mass)])?;

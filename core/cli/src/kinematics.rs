@@ -28,10 +28,10 @@ pub(crate) struct RobotArgs {
     pub(crate) robot: PathBuf,
     /// URDF only: the link the chain starts from (default: the root link).
     #[arg(long, value_name = "LINK")]
-    base: Option<String>,
+    pub(crate) base: Option<String>,
     /// URDF only: the link the chain ends at (default: the only leaf).
     #[arg(long, value_name = "LINK")]
-    tip: Option<String>,
+    pub(crate) tip: Option<String>,
 }
 
 impl RobotArgs {

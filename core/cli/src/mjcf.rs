@@ -34,6 +34,9 @@ pub(crate) struct MjcfArgs {
     /// No gravity compensation (the arm sags on its servos).
     #[arg(long)]
     no_gravity_compensation: bool,
+    /// A URDF robot's links as capsules of 2 kg too, not its own inertials.
+    #[arg(long)]
+    capsules: bool,
     /// Where to write the MJCF (`-` or absent: standard output). An
     /// existing file is not overwritten unless --force.
     #[arg(short, long, value_name = "OUT.xml")]
@@ -74,6 +77,17 @@ pub(crate) fn run(args: &MjcfArgs) -> CliResult {
     let mut opts = ModelOptions::defaults(n);
     opts.timestep = args.timestep;
     opts.gravity_compensation = !args.no_gravity_compensation;
+    let urdf = trocar_kinematics::urdf_source(
+        &args.model.robot,
+        args.model.base.as_deref(),
+        args.model.tip.as_deref(),
+    )?;
+    if let Some(src) = urdf.as_ref().filter(|_| !args.capsules) {
+        opts.inertials = Some(
+            trocar_mujoco::urdf_inertials(&chain, src)
+                .map_err(|e| CliError(format!("{}: {e}", args.model.robot.display())))?,
+        );
+    }
     if !args.no_wall {
         let point = chain
             .fkm(&q)
@@ -93,9 +107,14 @@ pub(crate) fn run(args: &MjcfArgs) -> CliResult {
             std::fs::write(p, &model.xml)
                 .map_err(|e| CliError(format!("cannot write {}: {e}", p.display())))?;
             eprintln!(
-                "{}: {} joints{}, keyframe `initial`; load it with mujoco.MjModel.from_xml_path",
+                "{}: {} joints{}{}, keyframe `initial`; load it with mujoco.MjModel.from_xml_path",
                 p.display(),
                 n,
+                if opts.inertials.is_some() {
+                    ", the URDF's inertials"
+                } else {
+                    ", capsule links of 2 kg"
+                },
                 if model.wall {
                     ", the abdominal wall at the start pose's effector"
                 } else {

@@ -3,7 +3,8 @@
 //!
 //! At `create` it finds MuJoCo's library (`library`, `TROCAR_MUJOCO_LIB`,
 //! or the installed `mujoco` Python package), generates the robot's MJCF
-//! (`trocar_mujoco::mjcf`: capsule links of stated masses, position
+//! (`trocar_mujoco::mjcf`: capsule links of stated masses — a URDF robot's
+//! own inertials unless `urdf_inertials = false` —, position
 //! actuators of gains `kp`/`kv`, gravity compensated unless
 //! `gravity_compensation = false`, and the wall as a spring-damper on the
 //! shaft at the trocar), writes it to the run directory as
@@ -58,6 +59,7 @@ struct Config {
     armature: Option<f64>,
     joint_damping: Option<f64>,
     gravity_compensation: Option<bool>,
+    urdf_inertials: Option<bool>,
     wall: Option<bool>,
     wall_stiffness: Option<f64>,
     wall_damping: Option<f64>,
@@ -120,6 +122,16 @@ fn options(c: &Config, chain: &SerialChain, robot: &RobotConfig) -> Result<Model
     }
     if let Some(g) = c.gravity_compensation {
         o.gravity_compensation = g;
+    }
+    if c.urdf_inertials.unwrap_or(true)
+        && let Some(src) = trocar_kinematics::urdf_source(
+            &robot.model,
+            robot.base_link.as_deref(),
+            robot.tip_link.as_deref(),
+        )
+        .map_err(|e| e.to_string())?
+    {
+        o.inertials = Some(trocar_mujoco::urdf_inertials(chain, &src).map_err(|e| e.to_string())?);
     }
     if c.wall.unwrap_or(true) {
         // The registered trocar, else where the effector starts (what the
@@ -322,6 +334,7 @@ export_plugin! {
         armature: float = 0.5, "reflected rotor inertia of every joint", unit "kg·m²";
         joint_damping: float = 0.5, "viscous friction of every joint", unit "N·m·s/rad";
         gravity_compensation: bool = true, "the arm's controller compensates gravity";
+        urdf_inertials: bool = true, "a URDF robot's own link inertials (false: capsules of link_mass)";
         wall: bool = true, "the abdominal wall at the trocar (registered, else the start pose's effector)";
         wall_stiffness: float = 1000.0, "the wall's lateral stiffness", unit "N/m";
         wall_damping: float = 5.0, "the wall's lateral damping", unit "N·s/m";
