@@ -7,8 +7,6 @@
     reason = "tests: a panic is a failed test"
 )]
 
-use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
 use serde_json::json;
 use trocar_integration_tests::{floats, robot_file, run_python};
 use trocar_kinematics::load_robot;
@@ -18,16 +16,8 @@ const TOL: f64 = 1e-12;
 fn crosscheck(robot: &str) {
     let chain = load_robot(&robot_file(&format!("{robot}.toml")), None, None)
         .unwrap_or_else(|e| panic!("{e}"));
-    let mut rng = StdRng::seed_from_u64(0xd0_0b07);
-    let configurations: Vec<Vec<f64>> = (0..120)
-        .map(|_| {
-            chain
-                .joints()
-                .iter()
-                .map(|j| rng.random_range(j.limits.lower..=j.limits.upper))
-                .collect()
-        })
-        .collect();
+    let configurations =
+        trocar_integration_tests::random_configurations(&chain, 120, 0xd0_0b07, f64::INFINITY);
     let reply = run_python(
         "dqrobotics_reference.py",
         &json!({"robot": robot, "configurations": configurations}),

@@ -6,8 +6,6 @@
     reason = "tests: a panic is a failed test"
 )]
 
-use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
 use serde_json::json;
 use std::path::Path;
 use trocar_dq::Quaternion;
@@ -28,16 +26,7 @@ fn crosscheck(tip: &str) {
 fn compare(chain: &SerialChain, urdf: &Path, frame: &str, label: &str) {
     let tip = label;
     let names: Vec<&str> = chain.joints().iter().map(|j| j.name.as_str()).collect();
-    let mut rng = StdRng::seed_from_u64(0x919);
-    let configurations: Vec<Vec<f64>> = (0..100)
-        .map(|_| {
-            chain
-                .joints()
-                .iter()
-                .map(|j| rng.random_range(j.limits.lower.max(-3.0)..=j.limits.upper.min(3.0)))
-                .collect()
-        })
-        .collect();
+    let configurations = trocar_integration_tests::random_configurations(chain, 100, 0x919, 3.0);
     let reply = run_python(
         "pinocchio_reference.py",
         &json!({"urdf": urdf, "frame": frame, "joints": names, "configurations": configurations}),

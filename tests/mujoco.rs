@@ -450,7 +450,6 @@ fn forged_wall_forces_from_the_network_neither_hold_nor_hide() {
 /// configurations across the limits.
 #[test]
 fn a_urdf_robots_mass_matrix_on_mujoco_equals_pinocchios() {
-    use rand::{Rng, SeedableRng};
     let dir = temp_dir("mujoco-inertia");
     let file = repo_root().join("workspaces/robots/franka-panda-urdf.toml");
     let out = dir.join("panda.xml");
@@ -469,16 +468,8 @@ fn a_urdf_robots_mass_matrix_on_mujoco_equals_pinocchios() {
         .expect("trocar runs");
     assert!(st.success());
     let chain = trocar_kinematics::load_robot(&file, None, None).unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(0x28);
-    let configurations: Vec<Vec<f64>> = (0..20)
-        .map(|_| {
-            chain
-                .joints()
-                .iter()
-                .map(|j| rng.random_range(j.limits.lower..=j.limits.upper))
-                .collect()
-        })
-        .collect();
+    let configurations =
+        trocar_integration_tests::random_configurations(&chain, 20, 0x28, f64::INFINITY);
     let names: Vec<&str> = chain.joints().iter().map(|j| j.name.as_str()).collect();
     let reply = run_python(
         "mujoco_mass_matrix.py",

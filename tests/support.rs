@@ -70,6 +70,28 @@ pub fn run_python(script: &str, input: &serde_json::Value) -> serde_json::Value 
     serde_json::from_slice(&out.stdout).expect("the script prints JSON")
 }
 
+/// `n` configurations of `chain` drawn uniformly within its joint limits
+/// (each clamped to `±bound` for joints without finite ones), from `seed`.
+#[must_use]
+pub fn random_configurations(
+    chain: &trocar_kinematics::SerialChain,
+    n: usize,
+    seed: u64,
+    bound: f64,
+) -> Vec<Vec<f64>> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            chain
+                .joints()
+                .iter()
+                .map(|j| rng.random_range(j.limits.lower.max(-bound)..=j.limits.upper.min(bound)))
+                .collect()
+        })
+        .collect()
+}
+
 /// Reads a JSON array of numbers.
 #[must_use]
 pub fn floats(v: &serde_json::Value) -> Vec<f64> {

@@ -204,6 +204,24 @@ impl Xml {
         let e = BytesStart::new(tag).with_attributes(attrs.iter().copied());
         self.w.write_event(Event::Empty(e))
     }
+    /// An empty element with `attrs`, and `range = "lower upper"` of the
+    /// joint's limits when both are finite.
+    fn limited(
+        &mut self,
+        tag: &str,
+        attrs: &[(&str, String)],
+        range: &str,
+        j: &trocar_kinematics::Joint,
+    ) -> io::Result<()> {
+        let limits = (j.limits.lower.is_finite() && j.limits.upper.is_finite())
+            .then(|| format!("{} {}", num(j.limits.lower), num(j.limits.upper)));
+        let mut a: Vec<(&str, &str)> = attrs.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        if let Some(l) = &limits {
+            a.push((range, l));
+        }
+        self.empty(tag, &a)
+    }
+
     fn pose(&mut self, name: &str, x: &UnitDualQuaternion, gravcomp: bool) -> io::Result<()> {
         let (p, q) = (vec3(x.translation()), quat(x.rotation()));
         let mut attrs = vec![("name", name), ("pos", p.as_str()), ("quat", q.as_str())];
@@ -306,19 +324,12 @@ fn write(
             JointKind::Revolute => "hinge",
             JointKind::Prismatic => "slide",
         };
-        let mut attrs: Vec<(&str, String)> = vec![
+        let attrs = [
             ("name", j.name.clone()),
             ("type", kind.into()),
             ("axis", vec3(j.axis)),
         ];
-        if j.limits.lower.is_finite() && j.limits.upper.is_finite() {
-            attrs.push((
-                "range",
-                format!("{} {}", num(j.limits.lower), num(j.limits.upper)),
-            ));
-        }
-        let a: Vec<(&str, &str)> = attrs.iter().map(|(k, v)| (*k, v.as_str())).collect();
-        x.empty("joint", &a)?;
+        x.limited("joint", &attrs, "range", j)?;
         // From this joint to the next one's frame (or the effector).
         let to = if i + 1 < n {
             j.after * joints[i + 1].before
@@ -460,20 +471,13 @@ fn write(
     }
     x.open("actuator", &[])?;
     for (i, j) in joints.iter().enumerate() {
-        let mut attrs: Vec<(&str, String)> = vec![
+        let attrs = [
             ("name", format!("{}_position", j.name)),
             ("joint", j.name.clone()),
             ("kp", num(opts.kp[i])),
             ("kv", num(opts.kv[i])),
         ];
-        if j.limits.lower.is_finite() && j.limits.upper.is_finite() {
-            attrs.push((
-                "ctrlrange",
-                format!("{} {}", num(j.limits.lower), num(j.limits.upper)),
-            ));
-        }
-        let a: Vec<(&str, &str)> = attrs.iter().map(|(k, v)| (*k, v.as_str())).collect();
-        x.empty("position", &a)?;
+        x.limited("position", &attrs, "ctrlrange", j)?;
     }
     x.close("actuator")?;
     x.open("keyframe", &[])?;

@@ -198,15 +198,16 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
         guides: vec![],
         log_y: false,
     };
+    // One series per topic of the metric `name`, scaled.
+    let each = |topics: &[(&String, &Vec<(f64, Value)>)], name: &'static str, scale: f64| {
+        topics
+            .iter()
+            .map(|(k, v)| series_of(v, metric(name), scale, &short(k)))
+            .collect::<Vec<Series>>()
+    };
     if !trackers.is_empty() {
-        let rcm = trackers
-            .iter()
-            .map(|(k, v)| series_of(v, metric("rcm_error_m"), 1e3, &short(k)))
-            .collect();
-        let tip = trackers
-            .iter()
-            .map(|(k, v)| series_of(v, metric("tip_error_m"), 1e3, &short(k)))
-            .collect();
+        let rcm = each(&trackers, "rcm_error_m", 1e3);
+        let tip = each(&trackers, "tip_error_m", 1e3);
         let f = dir.join("rcm-and-tracking-error.png");
         write_panels(
             &f,
@@ -292,14 +293,8 @@ pub fn write_report(log: &Log, dir: &Path) -> ExpResult<Vec<PathBuf>> {
         })
         .collect();
     if !walls.is_empty() {
-        let force = walls
-            .iter()
-            .map(|(k, v)| series_of(v, metric("trocar_force_n"), 1.0, &short(k)))
-            .collect();
-        let shift = walls
-            .iter()
-            .map(|(k, v)| series_of(v, metric("trocar_displacement_m"), 1e3, &short(k)))
-            .collect();
+        let force = each(&walls, "trocar_force_n", 1.0);
+        let shift = each(&walls, "trocar_displacement_m", 1e3);
         let f = dir.join("trocar-force.png");
         write_panels(
             &f,
