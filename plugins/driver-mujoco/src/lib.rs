@@ -19,12 +19,20 @@
 //! `trocar_force_n` (the lateral force on the wall, `|k·d + c·ḋ|`),
 //! `trocar_displacement_m` (`|d|`) and their run maxima: the supervisor
 //! holds the robot when the force passes its `max_trocar_force_n`.
+//!
+//! An instrument's jaw (optional input `gripper`, from the supervisor) is
+//! kinematic, as `driver-sim`'s (`trocar_plugin_support::SimJaw`): it
+//! moves toward the opening at the command's speed, at most
+//! `gripper_speed`, and is reported on `gripper_state`; it is not part of
+//! the physics.
 
 use serde::Deserialize;
 use trocar_kinematics::SerialChain;
 use trocar_mujoco::{Library, ModelOptions, Sim, Wall, mjcf};
 use trocar_plugin_api::config::{RobotConfig, RunConfig, parse};
-use trocar_plugin_api::msg::{CommandMode, JointCommand, JointState, Metrics};
+use trocar_plugin_api::msg::{
+    CommandMode, GripperCommand, GripperState, JointCommand, JointState, Metrics,
+};
 use trocar_plugin_api::{Context, Plugin, export_plugin};
 
 /// A number for every joint, or one list of them.
@@ -63,6 +71,7 @@ struct Config {
     wall: Option<bool>,
     wall_stiffness: Option<f64>,
     wall_damping: Option<f64>,
+    gripper_speed: Option<f64>,
 }
 
 /// The wall's readings of one cycle.
@@ -93,6 +102,7 @@ pub struct MujocoDriver {
     force_max: f64,
     displacement_max: f64,
     metrics: Metrics,
+    jaw: trocar_plugin_support::SimJaw,
 }
 
 /// The model options of a configuration over the defaults.
@@ -245,6 +255,7 @@ impl Plugin for MujocoDriver {
             force_max: 0.0,
             displacement_max: 0.0,
             metrics: Metrics::default(),
+            jaw: trocar_plugin_support::SimJaw::new(c.gripper_speed)?,
         };
         d.sim.qpos_into(&mut d.qpos);
         d.sim.qvel_into(&mut d.qvel);
@@ -291,6 +302,12 @@ impl Plugin for MujocoDriver {
             return Err(format!("MuJoCo's state is not finite at t = {t} s"));
         }
         let now = ctx.now_ns();
+        if let Some(g) = ctx.read(ports::gripper)?.fresh() {
+            self.jaw.command(&g);
+        }
+        if let Some(s) = self.jaw.step(self.period, now) {
+            ctx.write(ports::gripper_state, &s)?;
+        }
         if self.wall.is_some() {
             let r = self.wall_reading();
             self.force_max = self.force_max.max(r.force_n);
@@ -322,6 +339,8 @@ export_plugin! {
         input joint_command: JointCommand,
         output joint_state: JointState,
         output wall: Metrics,
+        input gripper: GripperCommand,
+        output gripper_state: GripperState,
     ],
     config: [
         library: path, "MuJoCo's libmujoco.so (default: TROCAR_MUJOCO_LIB, else the `mujoco` Python package's)";
@@ -338,5 +357,6 @@ export_plugin! {
         wall: bool = true, "the abdominal wall at the trocar (registered, else the start pose's effector)";
         wall_stiffness: float = 1000.0, "the wall's lateral stiffness", unit "N/m";
         wall_damping: float = 5.0, "the wall's lateral damping", unit "N·s/m";
+        gripper_speed: float = 2.0, "jaw opening speed (the jaw is kinematic, as driver-sim's)", unit "1/s";
     ],
 }

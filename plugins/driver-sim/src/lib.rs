@@ -46,9 +46,7 @@ pub struct SimDriver {
     delay: VecDeque<Option<JointCommand>>,
     quantization: f64,
     active: Option<JointCommand>,
-    /// The jaw: (commanded opening, speed, actual), once commanded.
-    grip: Option<(f64, f64, f64)>,
-    gripper_speed: f64,
+    jaw: trocar_plugin_support::SimJaw,
 }
 
 impl Plugin for SimDriver {
@@ -70,14 +68,10 @@ impl Plugin for SimDriver {
                 c.latency_cycles
             ));
         }
-        let gripper_speed = c.gripper_speed.unwrap_or(2.0);
-        if !(gripper_speed.is_finite() && gripper_speed > 0.0) {
-            return Err(format!("gripper_speed = {gripper_speed}: must be > 0"));
-        }
+        let jaw = trocar_plugin_support::SimJaw::new(c.gripper_speed)?;
         let n = chain.dof();
         Ok(Self {
-            grip: None,
-            gripper_speed,
+            jaw,
             q: robot.initial_joints,
             qdot: vec![0.0; n],
             period: c.run.period(),
@@ -133,22 +127,10 @@ impl Plugin for SimDriver {
             self.q.clone()
         };
         if let Some(g) = ctx.read(ports::gripper)?.fresh() {
-            let actual = self.grip.map_or(0.0, |(_, _, a)| a);
-            let speed = g.speed.clamp(0.0, self.gripper_speed);
-            self.grip = Some((g.opening.clamp(0.0, 1.0), speed, actual));
+            self.jaw.command(&g);
         }
-        if let Some((want, speed, actual)) = &mut self.grip {
-            let step = *speed * self.period;
-            let moved = (*want - *actual).clamp(-step, step);
-            *actual += moved;
-            ctx.write(
-                ports::gripper_state,
-                &GripperState {
-                    time_ns: ctx.now_ns(),
-                    opening: *actual,
-                    velocity: moved / self.period,
-                },
-            )?;
+        if let Some(s) = self.jaw.step(self.period, ctx.now_ns()) {
+            ctx.write(ports::gripper_state, &s)?;
         }
         ctx.write(
             ports::joint_state,

@@ -120,3 +120,94 @@ impl RcmSettings {
         }
     }
 }
+
+/// A simulated instrument jaw, for drivers that have no jaw model of their
+/// own (`driver-sim`, `driver-mujoco`): it moves toward the commanded
+/// opening (0 closed … 1 open) at the smaller of the command's speed and
+/// its own fastest speed; speed 0 stands it where it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimJaw {
+    /// (commanded opening, speed, actual opening), once commanded.
+    grip: Option<(f64, f64, f64)>,
+    max_speed: f64,
+}
+
+impl SimJaw {
+    /// A jaw whose fastest speed is `max_speed` (opening fraction per
+    /// second; the `gripper_speed` of a driver's config, default 2).
+    ///
+    /// # Errors
+    /// A speed that is not a positive number.
+    pub fn new(max_speed: Option<f64>) -> Result<Self, String> {
+        let max_speed = max_speed.unwrap_or(2.0);
+        if !(max_speed.is_finite() && max_speed > 0.0) {
+            return Err(format!("gripper_speed = {max_speed}: must be > 0"));
+        }
+        Ok(Self {
+            grip: None,
+            max_speed,
+        })
+    }
+
+    /// Takes a (supervised) jaw command.
+    pub fn command(&mut self, g: &trocar_plugin_api::msg::GripperCommand) {
+        let actual = self.grip.map_or(0.0, |(_, _, a)| a);
+        let speed = g.speed.clamp(0.0, self.max_speed);
+        self.grip = Some((g.opening.clamp(0.0, 1.0), speed, actual));
+    }
+
+    /// One period of `period` s: the jaw's state stamped `time_ns`, once
+    /// it has been commanded.
+    pub fn step(
+        &mut self,
+        period: f64,
+        time_ns: u64,
+    ) -> Option<trocar_plugin_api::msg::GripperState> {
+        let (want, speed, actual) = self.grip.as_mut()?;
+        let step = *speed * period;
+        let moved = (*want - *actual).clamp(-step, step);
+        *actual += moved;
+        Some(trocar_plugin_api::msg::GripperState {
+            time_ns,
+            opening: *actual,
+            velocity: moved / period,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SimJaw;
+    use trocar_plugin_api::msg::GripperCommand;
+
+    fn cmd(opening: f64, speed: f64) -> GripperCommand {
+        GripperCommand {
+            time_ns: 0,
+            opening,
+            speed,
+        }
+    }
+
+    #[test]
+    fn a_jaw_moves_at_most_at_its_speed_stands_at_zero_and_refuses_a_bad_one() {
+        let mut jaw = SimJaw::new(Some(1.0)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(jaw.step(0.1, 0), None, "nothing before the first command");
+        // Commanded faster than it may: 1 /s, so 0.1 per 0.1 s step.
+        jaw.command(&cmd(1.0, 5.0));
+        let s = jaw.step(0.1, 7).unwrap_or_else(|| panic!("commanded"));
+        assert!((s.opening - 0.1).abs() < 1e-12 && (s.velocity - 1.0).abs() < 1e-12);
+        assert_eq!(s.time_ns, 7);
+        // Speed 0: it stands where it is.
+        jaw.command(&cmd(0.0, 0.0));
+        let s = jaw.step(0.1, 8).unwrap_or_else(|| panic!("commanded"));
+        assert!((s.opening - 0.1).abs() < 1e-12 && s.velocity == 0.0);
+        // Openings outside 0 … 1 are clamped.
+        jaw.command(&cmd(-3.0, 1.0));
+        for _ in 0..5 {
+            let _ = jaw.step(0.1, 9);
+        }
+        let s = jaw.step(0.1, 9).unwrap_or_else(|| panic!("commanded"));
+        assert!(s.opening.abs() < 1e-12, "{}", s.opening);
+        assert!(SimJaw::new(Some(0.0)).is_err() && SimJaw::new(Some(f64::NAN)).is_err());
+    }
+}
