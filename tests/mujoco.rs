@@ -489,3 +489,56 @@ fn a_urdf_robots_mass_matrix_on_mujoco_equals_pinocchios() {
     assert!(largest > 0.1, "{reply}");
     assert!(worst < 1e-10, "{reply}");
 }
+
+/// The three-arm room with every driver on MuJoCo (the camera a DH arm of
+/// capsules, the instruments URDF xArms with their own inertials): the
+/// camera stays engaged, a jaw opens through its supervisor, the walls
+/// feel a fraction of a newton, and the scripted handover is still held
+/// by the shaft check.
+#[test]
+fn the_three_arm_room_runs_on_mujoco_and_its_handover_is_still_held() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("mujoco-room");
+    let robots = repo_root().join("workspaces/robots");
+    let text = std::fs::read_to_string(repo_root().join("workspaces/or-three-arms.toml"))
+        .unwrap()
+        .replace("\"robots/", &format!("\"{}/", robots.display()));
+    assert_eq!(text.matches("plugin = \"driver-sim\"").count(), 3);
+    let ws = dir.join("room.toml");
+    std::fs::write(
+        &ws,
+        text.replace("plugin = \"driver-sim\"", "plugin = \"driver-mujoco\""),
+    )
+    .unwrap();
+    let r = run_workspace(&ws, &dir.join("run"), None);
+    assert!(r.faults.is_empty(), "{:?}", r.faults);
+    let state = |robot: &str| r.safety.iter().find(|s| s.robot == robot).unwrap();
+    assert_eq!(state("camera_arm").state, State::Engaged);
+    let mut line = Vec::new();
+    for robot in ["tool_left", "tool_right"] {
+        let s = state(robot);
+        let hold = s.transitions.iter().find(|t| t.to == State::Hold);
+        let hold = hold.unwrap_or_else(|| panic!("{robot}: {:#?}", s.transitions));
+        assert!(
+            hold.reason.contains("shaft would come within"),
+            "{}",
+            hold.reason
+        );
+        let force = metric(
+            &r,
+            &format!("supervisor/{robot}_state"),
+            "trocar_force_max_n",
+        );
+        assert!(force > 0.0 && force < 1.0, "{robot}: {force} N");
+        line.push(format!(
+            "{robot} HOLD at {:.2} s, wall force max {force:.3} N",
+            hold.time_ns as f64 * 1e-9
+        ));
+    }
+    let opened = metric(&r, "supervisor/tool_left_state", "gripper_opening");
+    assert!(opened > 0.5, "the left jaw opened: {opened}");
+    println!(
+        "the room on MuJoCo: {}; left jaw at {opened:.3}",
+        line.join("; ")
+    );
+}
