@@ -33,10 +33,13 @@ fn key_qpos(xml: &str) -> Vec<f64> {
         .collect()
 }
 
+/// A change to the default options.
+type Edit = Box<dyn Fn(&mut ModelOptions)>;
+
 #[test]
 fn bad_options_are_refused_naming_the_option() {
     let chain = lwa3();
-    let cases: Vec<(&str, Box<dyn Fn(&mut ModelOptions)>)> = vec![
+    let cases: Vec<(&str, Edit)> = vec![
         ("timestep", Box::new(|o| o.timestep = 0.0)),
         ("timestep", Box::new(|o| o.timestep = 0.5)),
         (
