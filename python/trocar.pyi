@@ -198,8 +198,9 @@ def rcm_error(x: DQ, p: Sequence[float]) -> float:
 def experiment(name: str, robots_dir: Union[str, PathLike] = "workspaces/robots", **options: object) -> dict:
     """The data `trocar experiment NAME --json` prints: "controllers",
     "rcm-interpolation", "helix", "target-task" or "rcm-qp", with the CLI's
-    options by name (robot, target, limits, max_time, n, gain, evasion,
-    numeric_gradient, singularity_threshold, rate, seed, start)."""
+    options by name (robot, target, limits, max_time, n, switch, reading,
+    gain, evasion, numeric_gradient, singularity_threshold, rate, seed,
+    start)."""
 
 
 class Summary(TypedDict):

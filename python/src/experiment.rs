@@ -136,12 +136,32 @@ fn experiment<'py>(
             serde_json::to_string(&controllers::run(&chain, &setup).map_err(|e| refused(&e))?)
         }
         "rcm-interpolation" => {
-            let o = opts(&["robot", "n"]);
+            let o = opts(&["robot", "n", "switch", "reading"]);
             o.check()?;
             let chain = robot_or(&o, "schunk-lwa3-endoscope.toml")?;
             let ns: Vec<usize> = o.get("n", rcm::SECTION_3_3_N.to_vec())?;
-            let outcome = rcm::interpolation(&chain, &rcm::LWA3_START, &ns, 200_000)
-                .map_err(|e| refused(&e))?;
+            let switch = match o.get("switch", "same".to_string())?.as_str() {
+                "same" => trocar_control::rcm::ReferenceSwitch::Same,
+                "next" => trocar_control::rcm::ReferenceSwitch::Next,
+                other => {
+                    return Err(TrocarError::new_err(format!(
+                        "rcm-interpolation: switch = {other:?}: \"same\" or \"next\""
+                    )));
+                }
+            };
+            let reading = match o.get("reading", "printed".to_string())?.as_str() {
+                "printed" => rcm::Reading::Printed,
+                "swapped" => rcm::Reading::Swapped,
+                "both-y" => rcm::Reading::BothY,
+                other => {
+                    return Err(TrocarError::new_err(format!(
+                        "rcm-interpolation: reading = {other:?}: \"printed\", \"swapped\" or \"both-y\""
+                    )));
+                }
+            };
+            let outcome =
+                rcm::interpolation_variant(&chain, &rcm::LWA3_START, &ns, 200_000, switch, reading)
+                    .map_err(|e| refused(&e))?;
             serde_json::to_string(&outcome)
         }
         "helix" => {

@@ -97,6 +97,14 @@ def test_experiment_options_are_checked(root, monkeypatch):
         trocar.experiment("controllers", target="sideways")
     with pytest.raises(trocar.TrocarError, match="robots_dir"):
         trocar.experiment("rcm-qp", robots_dir=root / "nowhere")
+    # §3.3's variants: the switch one iteration later costs one iteration
+    # per intermediate pose; a bad word is refused by name.
+    later = trocar.experiment("rcm-interpolation", n=[5], switch="next", reading="both-y")
+    assert (later["switch"], later["reading"]) == ("next", "both-y")
+    assert later["rows"][0]["iterations"] == trocar.experiment(
+        "rcm-interpolation", n=[5], reading="both-y")["rows"][0]["iterations"] + 5
+    with pytest.raises(trocar.TrocarError, match="both-y"):
+        trocar.experiment("rcm-interpolation", reading="sideways")
     # Options reach the run: a Robot given is used as the default file
     # would be; with a higher gain the helix's tip follows closer.
     default = trocar.experiment("rcm-interpolation", n=[5])["rows"][0]["iterations"]

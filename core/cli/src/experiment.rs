@@ -76,6 +76,35 @@ pub(crate) struct InterpolationArgs {
     /// The N values, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0usize, 5, 10, 20, 50, 100])]
     n: Vec<usize>,
+    /// When a reached intermediate pose is replaced by the next: in the
+    /// same iteration (the default) or the next one (the error measured
+    /// before the update, the switch applied at k + 1).
+    #[arg(long, value_enum, default_value_t = Switch::Same)]
+    switch: Switch,
+    /// How x_d = x_rcm r_x(0.0872) r_y(0.61) t_z(0.05) is read: as printed
+    /// (the default), with the rotations swapped, or both about y.
+    #[arg(long, value_enum, default_value_t = ReadingArg::Printed)]
+    reading: ReadingArg,
+}
+
+/// `--switch`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Switch {
+    /// In the iteration whose error fell below the tolerance.
+    Same,
+    /// In the iteration after.
+    Next,
+}
+
+/// `--reading`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum ReadingArg {
+    /// r_x(0.0872) r_y(0.61), as printed.
+    Printed,
+    /// r_y(0.61) r_x(0.0872).
+    Swapped,
+    /// r_y(0.0872) r_y(0.61).
+    BothY,
 }
 
 /// Arguments of `trocar experiment helix`.
@@ -274,7 +303,16 @@ fn run_interpolation(a: &InterpolationArgs) -> CliResult {
     if !a.out.json {
         eprintln!("running §3.3 on {} for N = {:?}…", chain.name(), a.n);
     }
-    let outcome = rcm::interpolation(&chain, &q0, &a.n, 200_000)?;
+    let switch = match a.switch {
+        Switch::Same => trocar_control::rcm::ReferenceSwitch::Same,
+        Switch::Next => trocar_control::rcm::ReferenceSwitch::Next,
+    };
+    let reading = match a.reading {
+        ReadingArg::Printed => rcm::Reading::Printed,
+        ReadingArg::Swapped => rcm::Reading::Swapped,
+        ReadingArg::BothY => rcm::Reading::BothY,
+    };
+    let outcome = rcm::interpolation_variant(&chain, &q0, &a.n, 200_000, switch, reading)?;
     let plots = match &a.out.plot {
         Some(dir) => rcm::plot_interpolation(&outcome, dir)?,
         None => Vec::new(),
@@ -283,8 +321,8 @@ fn run_interpolation(a: &InterpolationArgs) -> CliResult {
         return print_json(&outcome);
     }
     println!(
-        "§3.3 on {}: x_d = x_rcm r_x(0.0872) r_y(0.61) t_z(0.05), K = 0.3, step reached at e(k) < 0.001",
-        outcome.robot
+        "§3.3 on {}: x_d = {} ({} reading), K = 0.3, step reached at e(k) < 0.001, reference switched in the {} iteration",
+        outcome.robot, outcome.x_d, outcome.reading, outcome.switch
     );
     println!(
         "{:>5} {:>10} {:>14} {:>16} {:>16} {:>12}",

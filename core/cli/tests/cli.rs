@@ -294,6 +294,31 @@ fn rcm_experiments_json() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["experiment"], "rcm-interpolation");
+    assert_eq!(
+        (&v["switch"], &v["reading"]),
+        (&"same".into(), &"printed".into())
+    );
+    let variant = trocar(&[
+        "experiment",
+        "rcm-interpolation",
+        "--json",
+        "--n",
+        "5",
+        "--switch",
+        "next",
+        "--reading",
+        "both-y",
+    ]);
+    assert!(variant.status.success());
+    let w: serde_json::Value = serde_json::from_slice(&variant.stdout).expect("JSON");
+    assert_eq!(
+        (&w["switch"], &w["reading"]),
+        (&"next".into(), &"both-y".into())
+    );
+    assert_eq!(w["x_d"], "x_rcm r_y(0.0872) r_y(0.61) t_z(0.05)");
+    let bad = trocar(&["experiment", "rcm-interpolation", "--reading", "sideways"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("both-y"));
     let rows = v["rows"].as_array().unwrap();
     let ns: Vec<u64> = rows.iter().map(|r| r["n"].as_u64().unwrap()).collect();
     assert_eq!(ns, [0, 5, 10, 20, 50, 100]);

@@ -178,6 +178,20 @@ impl Default for RcmConfig {
     }
 }
 
+/// When an intermediate pose reached is replaced by the next one (§3.3
+/// leaves it open; the iteration counts differ by about 20 % at N = 100).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ReferenceSwitch {
+    /// In the iteration whose error fell below the step tolerance: the next
+    /// pose is tracked at once (the default).
+    #[default]
+    Same,
+    /// In the iteration after: the error is measured before the update,
+    /// the step that found it small still tracks the reached pose, and the
+    /// switch takes effect at k + 1.
+    Next,
+}
+
 /// Why the controller stopped the arm.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
@@ -246,6 +260,10 @@ pub struct RcmController {
     inner: Box<dyn Controller>,
     path: Option<(ConstrainedPath, UnitDualQuaternion, usize)>,
     latched: Option<Fault>,
+    switch: ReferenceSwitch,
+    /// With [`ReferenceSwitch::Next`]: the pose tracked was reached in the
+    /// previous step; the next one takes over in this one.
+    switch_pending: bool,
 }
 
 impl std::fmt::Debug for RcmController {
@@ -255,6 +273,7 @@ impl std::fmt::Debug for RcmController {
             .field("config", &self.config)
             .field("x_rcm", &self.x_rcm)
             .field("latched", &self.latched)
+            .field("switch", &self.switch)
             .finish_non_exhaustive()
     }
 }
@@ -301,6 +320,8 @@ impl RcmController {
             inner,
             path: None,
             latched: None,
+            switch: ReferenceSwitch::Same,
+            switch_pending: false,
         })
     }
 
@@ -352,6 +373,21 @@ impl RcmController {
     pub fn reset(&mut self) {
         self.latched = None;
         self.path = None;
+        self.switch_pending = false;
+    }
+
+    /// The controller switching intermediate poses as `switch` says
+    /// (default [`ReferenceSwitch::Same`]).
+    #[must_use]
+    pub fn with_reference_switch(mut self, switch: ReferenceSwitch) -> Self {
+        self.switch = switch;
+        self
+    }
+
+    /// The RCM frame `x_rcm` (the start pose, or the registered trocar).
+    #[must_use]
+    pub fn x_rcm(&self) -> UnitDualQuaternion {
+        self.x_rcm
     }
 
     /// The reference `x_d = x_rcm r_x r_y r_z t_z` of (3.1).
@@ -422,25 +458,35 @@ impl RcmController {
             .is_some_and(|(_, goal, _)| goal.approx_eq_pose(xd, 1e-12));
         if !same_goal {
             self.path = None;
+            self.switch_pending = false;
             if e_cmd > self.config.interpolation_threshold {
                 let p = ConstrainedPath::new(&self.x_rcm, &x, xd, self.config.interpolation_points);
                 self.path = Some((p, *xd, 1));
                 new_reference = true;
             }
         }
-        let tracked = match &mut self.path {
-            Some((path, _, m)) => {
+        let tolerance = self.config.step_tolerance;
+        let tracked = match (&mut self.path, self.switch) {
+            (Some((path, _, m)), ReferenceSwitch::Same) => {
                 let mut pose = path.pose(*m);
-                if *m < path.len()
-                    && invariant_error(&x, &pose).vec_norm() < self.config.step_tolerance
-                {
+                if *m < path.len() && invariant_error(&x, &pose).vec_norm() < tolerance {
                     *m += 1;
                     new_reference = true;
                     pose = path.pose(*m);
                 }
                 pose
             }
-            None => *xd,
+            (Some((path, _, m)), ReferenceSwitch::Next) => {
+                if std::mem::take(&mut self.switch_pending) && *m < path.len() {
+                    *m += 1;
+                    new_reference = true;
+                }
+                let pose = path.pose(*m);
+                self.switch_pending =
+                    *m < path.len() && invariant_error(&x, &pose).vec_norm() < tolerance;
+                pose
+            }
+            (None, _) => *xd,
         };
         let path_position = self.path.as_ref().map(|(p, _, m)| (*m, p.len()));
         let rcm = rcm_error(&x, self.rcm_point());

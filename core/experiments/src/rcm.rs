@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use trocar_control::Evasion;
 use trocar_control::rcm::{
-    CameraCommand, RcmConfig, RcmController, camera_error, rcm_error, tip_error,
+    CameraCommand, RcmConfig, RcmController, ReferenceSwitch, camera_error, rcm_error, tip_error,
 };
+use trocar_dq::{Quaternion, UnitDualQuaternion};
 use trocar_kinematics::SerialChain;
 
 use crate::plot::{Markers, Panel, Series, write_panels};
@@ -65,6 +66,65 @@ pub struct InterpolationTrace {
     pub new_reference: Vec<usize>,
 }
 
+/// How `x_d = x_rcm r_x(0.0872) r_y(0.61) t_z(0.05)` of §3.3 is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Reading {
+    /// As printed: about x, then about y (the default).
+    #[default]
+    Printed,
+    /// The rotations' order swapped: `r_y(0.61) r_x(0.0872)`.
+    Swapped,
+    /// Both about y (a plausible typo): `r_y(0.0872) r_y(0.61)`.
+    BothY,
+}
+
+impl Reading {
+    /// The name the command line and the JSON use.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Printed => "printed",
+            Self::Swapped => "swapped",
+            Self::BothY => "both-y",
+        }
+    }
+
+    /// `x_d` in words.
+    #[must_use]
+    pub fn formula(self) -> &'static str {
+        match self {
+            Self::Printed => "x_rcm r_x(0.0872) r_y(0.61) t_z(0.05)",
+            Self::Swapped => "x_rcm r_y(0.61) r_x(0.0872) t_z(0.05)",
+            Self::BothY => "x_rcm r_y(0.0872) r_y(0.61) t_z(0.05)",
+        }
+    }
+
+    /// The motion after `x_rcm`.
+    #[must_use]
+    pub fn motion(self) -> UnitDualQuaternion {
+        let c = SECTION_3_3_COMMAND;
+        let rot = |axis: [f64; 3], a: f64| {
+            UnitDualQuaternion::from_rotation(Quaternion::from_axis_angle(axis, a))
+        };
+        let (x, y) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+        let t = UnitDualQuaternion::from_translation([0.0, 0.0, c.u_z]);
+        match self {
+            Self::Printed => c.motion(),
+            Self::Swapped => rot(y, c.u_beta) * rot(x, c.u_alpha) * t,
+            Self::BothY => rot(y, c.u_alpha) * rot(y, c.u_beta) * t,
+        }
+    }
+}
+
+/// The name of a reference switch for the command line and the JSON.
+#[must_use]
+pub fn switch_name(s: ReferenceSwitch) -> &'static str {
+    match s {
+        ReferenceSwitch::Same => "same",
+        ReferenceSwitch::Next => "next",
+    }
+}
+
 /// The §3.3 result (`--json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct InterpolationOutcome {
@@ -72,6 +132,13 @@ pub struct InterpolationOutcome {
     pub experiment: &'static str,
     /// The robot.
     pub robot: String,
+    /// When a reached intermediate pose is replaced: `"same"` (default) or
+    /// `"next"` iteration.
+    pub switch: &'static str,
+    /// How `x_d` is read: `"printed"` (default), `"swapped"`, `"both-y"`.
+    pub reading: &'static str,
+    /// `x_d` in words.
+    pub x_d: &'static str,
     /// One row per N.
     pub rows: Vec<InterpolationRow>,
 }
@@ -103,10 +170,38 @@ pub fn interpolation(
     ns: &[usize],
     max_iterations: usize,
 ) -> Result<InterpolationOutcome> {
+    interpolation_variant(
+        chain,
+        q0,
+        ns,
+        max_iterations,
+        ReferenceSwitch::Same,
+        Reading::Printed,
+    )
+}
+
+/// [`interpolation`] with the reference switched in the `switch` iteration
+/// and `x_d` read as `reading` (issue: §3.3's open points).
+///
+/// # Errors
+/// As [`interpolation`].
+pub fn interpolation_variant(
+    chain: &SerialChain,
+    q0: &[f64],
+    ns: &[usize],
+    max_iterations: usize,
+    switch: ReferenceSwitch,
+    reading: Reading,
+) -> Result<InterpolationOutcome> {
     let mut rows = Vec::new();
     for &n in ns {
-        let mut ctrl = RcmController::new(chain.clone(), q0, section_3_3_config(n))?;
-        let xd = ctrl.reference(&SECTION_3_3_COMMAND);
+        let mut ctrl = RcmController::new(chain.clone(), q0, section_3_3_config(n))?
+            .with_reference_switch(switch);
+        let xd = if reading == Reading::Printed {
+            ctrl.reference(&SECTION_3_3_COMMAND)
+        } else {
+            (ctrl.x_rcm() * reading.motion()).renormalize()
+        };
         let p_rcm = ctrl.rcm_point();
         let mut q = q0.to_vec();
         let mut next = vec![0.0; q.len()];
@@ -125,7 +220,11 @@ pub fn interpolation(
                 iterations = k;
                 break;
             }
-            let step = ctrl.step(&q, &SECTION_3_3_COMMAND, &mut next)?;
+            let step = if reading == Reading::Printed {
+                ctrl.step(&q, &SECTION_3_3_COMMAND, &mut next)?
+            } else {
+                ctrl.step_pose(&q, &xd, &mut next)?
+            };
             if step.fault.is_some() {
                 iterations = k;
                 break;
@@ -154,6 +253,9 @@ pub fn interpolation(
     Ok(InterpolationOutcome {
         experiment: "rcm-interpolation",
         robot: chain.name().to_string(),
+        switch: switch_name(switch),
+        reading: reading.name(),
+        x_d: reading.formula(),
         rows,
     })
 }
