@@ -125,6 +125,11 @@ pub(crate) struct HelixArgs {
     /// Halt when σ_min(N) falls below this.
     #[arg(long, default_value_t = 1e-3, value_name = "SIGMA")]
     singularity_threshold: f64,
+    /// The LWA3's start, comma-separated (its trocar is its effector
+    /// there): default the §3.3 start; `nearer` is 0,0.7,0,0.85,0,1.45,0,
+    /// the trocar 11.6 mm nearer the base, from which the helix completes.
+    #[arg(long, value_name = "Q1,…,Q7|nearer", allow_hyphen_values = true)]
+    lwa3_start: Option<String>,
 }
 
 /// Output options every experiment shares.
@@ -390,7 +395,24 @@ fn run_helix(a: &HelixArgs) -> CliResult {
             rcm::Helix::default().len()
         );
     }
-    let outcome = rcm::helix_outcome(&lwa3, &panda, &settings)?;
+    let start: Vec<f64> = match a.lwa3_start.as_deref() {
+        None => rcm::LWA3_START.to_vec(),
+        Some("nearer") => rcm::LWA3_NEARER_START.to_vec(),
+        Some(s) => {
+            let q = crate::kinematics::parse_q(s)
+                .map_err(|e| CliError(format!("--lwa3-start: {}", e.0)))?;
+            if q.len() != lwa3.dof() {
+                return Err(CliError(format!(
+                    "--lwa3-start: {} values for the LWA3's 7 joints",
+                    q.len()
+                )));
+            }
+            lwa3.check_within_limits(&q)
+                .map_err(|e| CliError(format!("--lwa3-start: {e}")))?;
+            q
+        }
+    };
+    let outcome = rcm::helix_outcome_from(&lwa3, &panda, &settings, &start)?;
     let helix = outcome.helix;
     let plots = match &a.out.plot {
         Some(dir) => rcm::plot_helix(&outcome, dir)?,

@@ -284,6 +284,11 @@ fn experiment_controllers_json_and_plots() {
     assert!(e.contains("--max-time"), "{e}");
 }
 
+/// The §3.3 start.
+fn rcm_start() -> [f64; 7] {
+    [0.0, 0.75, 0.0, 0.75, 0.0, 1.5, 0.0]
+}
+
 #[test]
 fn rcm_experiments_json() {
     let out = trocar(&["experiment", "rcm-interpolation", "--json"]);
@@ -333,9 +338,21 @@ fn rcm_experiments_json() {
             assert!(r[k].is_number(), "{k}");
         }
     }
+    let nearer = trocar(&["experiment", "helix", "--json", "--lwa3-start", "nearer"]);
+    assert!(nearer.status.success());
+    let w: serde_json::Value = serde_json::from_slice(&nearer.stdout).expect("JSON");
+    assert_eq!(
+        w["starts"][0],
+        serde_json::json!([0.0, 0.7, 0.0, 0.85, 0.0, 1.45, 0.0])
+    );
+    assert_eq!(
+        w["robots"][0]["iterations"], 4401,
+        "the LWA3 completes from there"
+    );
     let out = trocar(&["experiment", "helix", "--json"]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["starts"][0], serde_json::json!(rcm_start()));
     for r in v["robots"].as_array().unwrap() {
         for k in [
             "max_tip_error_mm",

@@ -3,6 +3,7 @@
 
 pub mod contact_sheet;
 pub mod controllers;
+pub mod helix;
 pub mod log_info;
 pub mod plot;
 pub mod qp;

@@ -121,3 +121,118 @@ fn switching_in_the_next_iteration_costs_one_iteration_per_pose() {
         assert_eq!(a.trace.new_reference.len(), b.trace.new_reference.len());
     }
 }
+
+/// §3.4 on the LWA3 (issue item 3): the helix halts on its last turn from
+/// the §3.3 start whatever the redundancy does — from starts across the
+/// start pose's self-motion, and with evasion on any measure — and
+/// completes from a start whose trocar is 11.6 mm nearer the base.
+#[test]
+fn the_lwa3_helix_halts_whatever_the_self_motion_and_completes_from_a_nearer_trocar() {
+    use trocar_control::nalgebra::{DMatrix, SymmetricEigen};
+    use trocar_control::{Controller, Evasion, Gradient, Measure, MoorePenrose, PoseController};
+    use trocar_experiments::rcm::{Helix, HelixSettings, LWA3_NEARER_START, helix_run};
+    let chain = lwa3();
+    let helix = Helix::default();
+    let run = |q0: &[f64], s: &HelixSettings| helix_run(&chain, q0, &helix, s).unwrap();
+    let default = run(&LWA3_START, &HelixSettings::default());
+    assert!(
+        default.fault.is_some() && default.iterations == 4093,
+        "{default:?}"
+    );
+
+    // Starts on the self-motion of the §3.3 start pose: the same effector
+    // pose (the same trocar and shaft), other joints.
+    let x0 = chain.fkm(&LWA3_START).unwrap();
+    let mut pc = PoseController::new(
+        chain.clone(),
+        trocar_control::PoseError::Invariant,
+        0.5,
+        Box::new(MoorePenrose),
+    )
+    .unwrap();
+    let mut w = trocar_kinematics::Matrix6xX::zeros(7);
+    for sign in [1.0, -1.0] {
+        let mut q = LWA3_START.to_vec();
+        for _ in 0..12 {
+            chain.twist_jacobian_into(&q, &mut w).unwrap();
+            let m = DMatrix::from_column_slice(6, 7, w.as_slice());
+            let e = SymmetricEigen::new(m.transpose() * &m);
+            let i = (0..7)
+                .min_by(|a, b| e.eigenvalues[*a].total_cmp(&e.eigenvalues[*b]))
+                .unwrap();
+            // Keep going the same way along the self-motion (joint 1's sign).
+            let s = sign * e.eigenvectors[(0, i)].signum();
+            for (k, qk) in q.iter_mut().enumerate() {
+                *qk += 0.08 * s * e.eigenvectors[(k, i)];
+            }
+            let mut next = vec![0.0; 7];
+            for _ in 0..60 {
+                pc.step(&q, &x0, 1.0, &mut next).unwrap();
+                q.copy_from_slice(&next);
+            }
+        }
+        assert!(trocar_control::rcm::camera_error(&chain.fkm(&q).unwrap(), &x0) < 1e-12);
+        assert!(
+            (q[2] - LWA3_START[2]).abs() > 0.5,
+            "moved along the self-motion: {q:?}"
+        );
+        let r = run(&q, &HelixSettings::default());
+        println!(
+            "self-motion start {:?}: {} iterations, min σ(N) {:.2e}",
+            q.iter()
+                .map(|v| (v * 1e3).round() / 1e3)
+                .collect::<Vec<_>>(),
+            r.iterations,
+            r.min_sigma_min
+        );
+        assert!(r.fault.is_some() && r.iterations == 4093, "{r:?}");
+    }
+    for measure in [
+        Measure::InverseKappa,
+        Measure::SigmaMin,
+        Measure::Manipulability,
+    ] {
+        let s = HelixSettings {
+            evasion: Some(Evasion {
+                measure,
+                gradient: Gradient::Analytic,
+                desired: 1.0,
+                gain: 0.01,
+            }),
+            ..HelixSettings::default()
+        };
+        let r = run(&LWA3_START, &s);
+        println!(
+            "evasion {measure:?}, K_s = 0.01: {} iterations, {:?}",
+            r.iterations, r.fault
+        );
+        assert!(
+            r.fault.is_some() && r.iterations <= 4093,
+            "{measure:?}: {r:?}"
+        );
+    }
+
+    // The nearer trocar: the same shaft direction, 11.6 mm toward the base.
+    let (a, b) = (
+        chain.fkm(&LWA3_START).unwrap(),
+        chain.fkm(&LWA3_NEARER_START).unwrap(),
+    );
+    let z = |x: &trocar_dq::UnitDualQuaternion| x.rotation().rotate([0.0, 0.0, 1.0]);
+    assert!(z(&a).iter().zip(z(&b)).all(|(u, v)| (u - v).abs() < 1e-12));
+    let d = a.translation()[0] - b.translation()[0];
+    assert!((d - 0.0116).abs() < 1e-4, "{d}");
+    let nearer = run(&LWA3_NEARER_START, &HelixSettings::default());
+    println!(
+        "nearer start: {} of {} iterations, max tip {:.4} mm, max RCM {:.6} mm, min σ(N) {:.3e}",
+        nearer.iterations,
+        helix.len(),
+        nearer.max_tip_error_mm,
+        nearer.max_rcm_error_mm,
+        nearer.min_sigma_min
+    );
+    assert!(nearer.fault.is_none() && nearer.iterations == helix.len());
+    assert!(
+        nearer.max_rcm_error_mm < 0.01 && nearer.min_sigma_min > 1e-2,
+        "{nearer:?}"
+    );
+}
