@@ -199,8 +199,8 @@ def experiment(name: str, robots_dir: Union[str, PathLike] = "workspaces/robots"
     """The data `trocar experiment NAME --json` prints: "controllers",
     "rcm-interpolation", "helix", "target-task" or "rcm-qp", with the CLI's
     options by name (robot, target, limits, max_time, n, switch, reading,
-    gain, evasion, numeric_gradient, singularity_threshold, rate, seed,
-    start)."""
+    gain, evasion, numeric_gradient, singularity_threshold, lwa3_start,
+    rate, seed, start)."""
 
 
 class Summary(TypedDict):

@@ -165,8 +165,9 @@ fn experiment<'py>(
             serde_json::to_string(&outcome)
         }
         "helix" => {
-            let o = opts(&["gain", "evasion", "numeric_gradient", "singularity_threshold"]);
+            let o = opts(&["gain", "evasion", "numeric_gradient", "singularity_threshold", "lwa3_start"]);
             o.check()?;
+            let start: Vec<f64> = o.get("lwa3_start", rcm::LWA3_START.to_vec())?;
             let settings = rcm::HelixSettings {
                 gain: o.positive("gain", 0.3, f64::MIN_POSITIVE)?,
                 evasion: evasion(o.positive("evasion", 0.0, 0.0)?, o.get("numeric_gradient", false)?),
@@ -175,7 +176,8 @@ fn experiment<'py>(
             let lwa3 = load("schunk-lwa3-endoscope.toml")?;
             let panda = load("franka-panda-endoscope.toml")?;
             serde_json::to_string(
-                &rcm::helix_outcome(&lwa3, &panda, &settings).map_err(|e| refused(&e))?,
+                &rcm::helix_outcome_from(&lwa3, &panda, &settings, &start)
+                    .map_err(|e| refused(&e))?,
             )
         }
         "target-task" => {

@@ -105,6 +105,9 @@ def test_experiment_options_are_checked(root, monkeypatch):
         "rcm-interpolation", n=[5], reading="both-y")["rows"][0]["iterations"] + 5
     with pytest.raises(trocar.TrocarError, match="both-y"):
         trocar.experiment("rcm-interpolation", reading="sideways")
+    # §3.4 from the nearer trocar: the LWA3 completes the helix.
+    nearer = trocar.experiment("helix", lwa3_start=[0.0, 0.7, 0.0, 0.85, 0.0, 1.45, 0.0])
+    assert nearer["robots"][0]["iterations"] == 4401 and nearer["robots"][0]["fault"] is None
     # Options reach the run: a Robot given is used as the default file
     # would be; with a higher gain the helix's tip follows closer.
     default = trocar.experiment("rcm-interpolation", n=[5])["rows"][0]["iterations"]
