@@ -87,6 +87,16 @@ pub(crate) struct InterpolationArgs {
     reading: ReadingArg,
 }
 
+/// `--setup`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SetupArg {
+    /// `workspaces/robots/schunk-lwa3.toml` (thesis Table 3.1).
+    #[value(name = "table3.1")]
+    Table31,
+    /// `workspaces/robots/schunk-lwa3-dqr2013.toml` (DQ Robotics, 2013).
+    Dqr2013,
+}
+
 /// `--switch`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum Switch {
@@ -156,13 +166,14 @@ enum TargetArg {
 pub(crate) struct ControllersArgs {
     #[command(flatten)]
     out: Output,
-    /// Robot file (default: the LWA3 of thesis Table 3.1).
-    #[arg(
-        long,
-        value_name = "FILE",
-        default_value = "workspaces/robots/schunk-lwa3.toml"
-    )]
-    robot: PathBuf,
+    /// Robot file (default: the `--setup`'s).
+    #[arg(long, value_name = "FILE", conflicts_with = "setup")]
+    robot: Option<PathBuf>,
+    /// The robot: the LWA3 of thesis Table 3.1 (the default), or DQ
+    /// Robotics' 2013 LWA3 with its gripper (d7 = 0.40049 m), on which
+    /// the printed target is the full stretch.
+    #[arg(long, value_enum, default_value_t = SetupArg::Table31)]
+    setup: SetupArg,
     /// Which target pose.
     #[arg(long, value_enum, default_value = "printed")]
     target: TargetArg,
@@ -204,7 +215,13 @@ fn run_controllers(a: &ControllersArgs) -> CliResult {
             a.max_time
         )));
     }
-    let chain = robot(&a.robot)?;
+    let file = a.robot.clone().unwrap_or_else(|| {
+        PathBuf::from(match a.setup {
+            SetupArg::Table31 => "workspaces/robots/schunk-lwa3.toml",
+            SetupArg::Dqr2013 => "workspaces/robots/schunk-lwa3-dqr2013.toml",
+        })
+    });
+    let chain = robot(&file)?;
     let opts = controllers::Options {
         target: match a.target {
             TargetArg::Printed => controllers::Target::Printed,
@@ -234,8 +251,9 @@ fn run_controllers(a: &ControllersArgs) -> CliResult {
         return Ok(());
     }
     println!(
-        "§2.5 on {}: start {:?}, target z = {:.4} m ({}), {} Hz, limits {}",
+        "§2.5 on {} (setup {}): start {:?}, target z = {:.4} m ({}), {} Hz, limits {}",
         outcome.robot,
+        outcome.setup,
         outcome.start,
         trocar_dq::UnitDualQuaternion::new_unchecked(trocar_dq::DualQuaternion::from_array(
             outcome.target_pose

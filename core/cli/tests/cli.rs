@@ -338,6 +338,36 @@ fn rcm_experiments_json() {
             assert!(r[k].is_number(), "{k}");
         }
     }
+    let dqr = trocar(&[
+        "experiment",
+        "controllers",
+        "--json",
+        "--setup",
+        "dqr2013",
+        "--max-time",
+        "20",
+    ]);
+    assert!(
+        dqr.status.success(),
+        "{}",
+        String::from_utf8_lossy(&dqr.stderr)
+    );
+    let d: serde_json::Value = serde_json::from_slice(&dqr.stdout).expect("JSON");
+    assert_eq!(
+        (&d["setup"], &d["robot"]),
+        (&"dqr2013".into(), &"schunk-lwa3-dqr2013".into())
+    );
+    // pinv gets there at 16.7 s: the printed target is reachable on it.
+    assert_eq!(d["target_reachable"], true);
+    let both = trocar(&[
+        "experiment",
+        "controllers",
+        "--setup",
+        "dqr2013",
+        "--robot",
+        "x.toml",
+    ]);
+    assert!(!both.status.success(), "--setup and --robot conflict");
     let nearer = trocar(&["experiment", "helix", "--json", "--lwa3-start", "nearer"]);
     assert!(nearer.status.success());
     let w: serde_json::Value = serde_json::from_slice(&nearer.stdout).expect("JSON");

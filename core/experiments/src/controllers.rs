@@ -96,6 +96,10 @@ pub struct Outcome {
     pub experiment: &'static str,
     /// The robot's name.
     pub robot: String,
+    /// The robot's setup: `"table3.1"` (thesis Table 3.1,
+    /// `schunk-lwa3.toml`), `"dqr2013"` (DQ Robotics' 2013 LWA3 with its
+    /// gripper, `schunk-lwa3-dqr2013.toml`) or `"custom"`.
+    pub setup: &'static str,
     /// Which target was used.
     pub target: Target,
     /// The target pose, vec8.
@@ -114,6 +118,16 @@ pub struct Outcome {
     pub limits_enforced: bool,
     /// One entry per controller.
     pub controllers: Vec<Run>,
+}
+
+/// The setup a robot of this name stands for (see [`Outcome::setup`]).
+#[must_use]
+pub fn setup_of(robot: &str) -> &'static str {
+    match robot {
+        "schunk-lwa3" => "table3.1",
+        "schunk-lwa3-dqr2013" => "dqr2013",
+        _ => "custom",
+    }
 }
 
 /// The start of §2.5. The thesis prints six entries for a 7-joint arm,
@@ -329,6 +343,7 @@ pub fn run(chain: &SerialChain, opts: &Options) -> Result<Outcome> {
     Ok(Outcome {
         experiment: "controllers",
         robot: chain.name().to_string(),
+        setup: setup_of(chain.name()),
         target: opts.target,
         target_pose: target.to_array(),
         target_reachable: closest < TOLERANCE,

@@ -236,3 +236,79 @@ fn the_lwa3_helix_halts_whatever_the_self_motion_and_completes_from_a_nearer_tro
         "{nearer:?}"
     );
 }
+
+/// §2.5 on DQ Robotics' 2013 LWA3 (issue item 1, its robot): the model
+/// file is the 2013 unit test's, to the digits that test asserts; the
+/// printed target is its full stretch; the run is pinned.
+#[test]
+fn the_2013_lwa3_is_dq_robotics_own_and_reaches_the_printed_target() {
+    use trocar_experiments::controllers::{self, Options, Target};
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../workspaces/robots/schunk-lwa3-dqr2013.toml");
+    let chain = trocar_kinematics::load_robot(&p, None, None).unwrap();
+    // DQTest::kinematicsTest (dqrobotics/cpp trunk/C++/unit_testing/
+    // DQTest.cpp @ 985ba220): fkm([0, pi2, 0, 0, 0, 0, 0]) with that test's
+    // pi2 = 3.14159/2, in the joint and in the DH alphas alike.
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("\"-pi/2\"", "-1.570795")
+        .replace("\"pi/2\"", "1.570795");
+    let theirs = trocar_kinematics::parse_robot_file(&p, &text).unwrap();
+    #[allow(clippy::approx_constant, reason = "DQTest's own pi, 3.14159")]
+    let pi2 = 3.14159 / 2.0;
+    let x = theirs.fkm(&[0.0, pi2, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap();
+    let expected = [
+        0.707_107_250_279_226_3,
+        0.0,
+        0.707_106_312_092_935_2,
+        9.381_850_463_204_672e-7,
+        -6.121_610_518_039_718e-7,
+        0.249_251_439_481_199_2,
+        0.0,
+        0.461_383_945_270_943_8,
+    ];
+    let ours = x.into_inner().to_array();
+    for (a, b) in ours.iter().zip(expected) {
+        assert!((a - b).abs() < 1e-12, "{ours:?} vs {expected:?}");
+    }
+    // Stretched straight up it reaches z = 2 × 0.652495 m, the 2013
+    // example's reference DQ(1, 0, 0, 0, 0, 0, 0, 0.652495).
+    let z = chain.fkm(&[0.0; 7]).unwrap().translation()[2];
+    assert!((z - 2.0 * 0.652_495).abs() < 1e-9, "{z}");
+
+    let run = |chain: &trocar_kinematics::SerialChain| {
+        controllers::run(
+            chain,
+            &Options {
+                target: Target::Printed,
+                ..Options::default()
+            },
+        )
+        .unwrap()
+    };
+    let table = run(&lwa3_plain());
+    let dqr = run(&chain);
+    assert_eq!((table.setup, dqr.setup), ("table3.1", "dqr2013"));
+    assert!(!table.target_reachable && dqr.target_reachable);
+    let converged: Vec<(&str, Option<usize>)> = dqr
+        .controllers
+        .iter()
+        .map(|r| (r.name.as_str(), r.converged.then_some(r.iterations)))
+        .collect();
+    println!("§2.5 on the 2013 LWA3, limits enforced: {converged:?}");
+    assert_eq!(
+        converged,
+        [
+            ("pinv", Some(1670)),
+            ("damped", None),
+            ("filtered", Some(2285)),
+            ("priority", None)
+        ]
+    );
+}
+
+fn lwa3_plain() -> trocar_kinematics::SerialChain {
+    let p =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../workspaces/robots/schunk-lwa3.toml");
+    trocar_kinematics::load_robot(&p, None, None).unwrap()
+}
