@@ -542,3 +542,30 @@ fn the_three_arm_room_runs_on_mujoco_and_its_handover_is_still_held() {
         line.join("; ")
     );
 }
+
+/// A timestep that does not divide the period, or so small that a cycle
+/// would take more than 10 000 physics steps, is refused at `create`,
+/// saying what to change.
+#[test]
+fn bad_timesteps_are_refused_saying_what_to_change() {
+    let _ = built_plugins_dir();
+    let dir = temp_dir("mujoco-timestep");
+    for (i, (step, says)) in [
+        ("0.003", "does not divide the control period"),
+        ("0.0000001", "at most 10000"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let ws = workspace(&dir, &format!("ws{i}.toml"), |t| {
+            edit(&t, "timestep = 0.001 ", &format!("timestep = {step} "))
+        });
+        let ws = trocar_runtime::Workspace::load(&ws).unwrap_or_else(|p| panic!("{p}"));
+        let checked = trocar_runtime::check(ws).unwrap_or_else(|p| panic!("{p}"));
+        let Err(err) = trocar_runtime::prepare(checked, &dir.join(format!("run{i}"))) else {
+            panic!("timestep {step} was accepted");
+        };
+        let err = err.to_string();
+        assert!(err.contains(says) && err.contains("timestep"), "{err}");
+    }
+}

@@ -13,10 +13,15 @@ use trocar_experiments::rcm::{
     LWA3_START, Reading, SECTION_3_3_N, interpolation, interpolation_variant,
 };
 
-fn lwa3() -> trocar_kinematics::SerialChain {
+fn robot(file: &str) -> trocar_kinematics::SerialChain {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../workspaces/robots/schunk-lwa3-endoscope.toml");
+        .join("../../workspaces/robots")
+        .join(file);
     trocar_kinematics::load_robot(&p, None, None).unwrap()
+}
+
+fn lwa3() -> trocar_kinematics::SerialChain {
+    robot("schunk-lwa3-endoscope.toml")
 }
 
 /// Iterations for N = 0, 5, 10, 20, 50, 100 and the largest RCM error at
@@ -286,7 +291,7 @@ fn the_2013_lwa3_is_dq_robotics_own_and_reaches_the_printed_target() {
         )
         .unwrap()
     };
-    let table = run(&lwa3_plain());
+    let table = run(&robot("schunk-lwa3.toml"));
     let dqr = run(&chain);
     assert_eq!((table.setup, dqr.setup), ("table3.1", "dqr2013"));
     assert!(!table.target_reachable && dqr.target_reachable);
@@ -305,10 +310,4 @@ fn the_2013_lwa3_is_dq_robotics_own_and_reaches_the_printed_target() {
             ("priority", None)
         ]
     );
-}
-
-fn lwa3_plain() -> trocar_kinematics::SerialChain {
-    let p =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../workspaces/robots/schunk-lwa3.toml");
-    trocar_kinematics::load_robot(&p, None, None).unwrap()
 }

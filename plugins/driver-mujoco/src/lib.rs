@@ -74,6 +74,10 @@ struct Config {
     gripper_speed: Option<f64>,
 }
 
+/// The most physics steps one control cycle may take (10 s of physics at
+/// 1 kHz per cycle).
+pub const MAX_SUBSTEPS: usize = 10_000;
+
 /// The wall's readings of one cycle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct WallReading {
@@ -203,6 +207,14 @@ impl Plugin for MujocoDriver {
                 "timestep = {} s does not divide the control period {period} s: choose a timestep of period / n (e.g. {} s)",
                 opts.timestep,
                 period / (period / opts.timestep).ceil()
+            ));
+        }
+        // A cycle runs its physics steps in a row: bound them, so that a
+        // tiny timestep on a slow clock is refused instead of hanging.
+        if substeps > MAX_SUBSTEPS as f64 {
+            return Err(format!(
+                "timestep = {} s makes {substeps} physics steps per {period} s cycle: at most {MAX_SUBSTEPS}; raise the timestep or the workspace's rate_hz",
+                opts.timestep
             ));
         }
         let model =
